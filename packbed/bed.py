@@ -1,0 +1,134 @@
+"""A packed bed as data: what was frozen where, and how to store it without loss."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from packbed.errors import PackbedError
+
+BED_FORMAT = "packbed-bed"
+BED_VERSION = 1
+
+STATUS_NAMES = {0: "rest", 1: "step_cap", 2: "non_finite"}
+
+
+@dataclass
+class Bed:
+    """Frozen elements of one run.
+
+    ``kind_table`` holds one shape description per particle kind (``{"shape":
+    name, <param>: value}``); element i is of kind ``kinds[i]``, sits at
+    ``centres[i]`` and is rotated by the unit quaternion ``quats[i]`` (w, x, y,
+    z) that turns the shape's local z axis into its axis. ``status[i]`` is 0
+    for an element that came to rest and 1 for one frozen at the step cap.
+    """
+
+    column_diameter: float
+    kind_table: list[dict[str, Any]]
+    kinds: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    quats: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    status: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.kinds)
+
+    def shapes(self, plugins: Any) -> list[Any]:
+        """Instantiate the kind table with the shape plugins."""
+        out = []
+        for entry in self.kind_table:
+            values = {k: v for k, v in entry.items() if k != "shape"}
+            out.append(plugins.shapes.get(entry["shape"])(**values))
+        return out
+
+    # ---- native format: exact round trip -----------------------------------
+    def save(self, path: str | Path) -> None:
+        """Write atomically: a reader never sees a half-written bed under ``path``."""
+        header = {
+            "format": BED_FORMAT,
+            "version": BED_VERSION,
+            "column_diameter": self.column_diameter,
+            "kind_table": self.kind_table,
+            "meta": self.meta,
+        }
+        buffer = io.BytesIO()
+        np.savez(
+            buffer,
+            header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+            kinds=self.kinds.astype(np.int64),
+            centres=self.centres.astype(np.float64),
+            quats=self.quats.astype(np.float64),
+            status=self.status.astype(np.int8),
+        )
+        atomic_write_bytes(Path(path), buffer.getvalue())
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Bed":
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                header = json.loads(bytes(data["header"]).decode())
+                if header.get("format") != BED_FORMAT:
+                    raise ValueError("not a packbed bed file")
+                return cls(
+                    column_diameter=float(header["column_diameter"]),
+                    kind_table=header["kind_table"],
+                    kinds=data["kinds"],
+                    centres=data["centres"],
+                    quats=data["quats"],
+                    status=data["status"],
+                    meta=header.get("meta", {}),
+                )
+        except FileNotFoundError:
+            raise PackbedError(f"{path}: no bed file here") from None
+        except Exception as exc:
+            raise PackbedError(f"{path}: not a readable packbed bed file ({exc})") from None
+
+    # ---- exchange format ---------------------------------------------------
+    def write_csv(self, path: str | Path) -> None:
+        """``id,shape,x,y,z,qw,qx,qy,qz`` then every shape parameter seen in the kind table."""
+        param_names: list[str] = []
+        for entry in self.kind_table:
+            for key in entry:
+                if key != "shape" and key not in param_names:
+                    param_names.append(key)
+        text = io.StringIO()
+        writer = csv.writer(text, lineterminator="\n")
+        writer.writerow(["id", "shape", "x", "y", "z", "qw", "qx", "qy", "qz", *param_names])
+        for i in range(len(self)):
+            entry = self.kind_table[int(self.kinds[i])]
+            row = [i, entry["shape"], *(repr(float(v)) for v in self.centres[i]), *(repr(float(v)) for v in self.quats[i])]
+            row += [repr(entry[name]) if name in entry else "" for name in param_names]
+            writer.writerow(row)
+        atomic_write_bytes(Path(path), text.getvalue().encode())
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write to a temporary file beside ``path``, fsync, then rename over it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())

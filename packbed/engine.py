@@ -1,0 +1,239 @@
+"""The element loop: spawn, settle through the stages, freeze. Python per element, compiled per step."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from packbed.bed import Bed
+from packbed.errors import PackbedError
+from packbed.geometry import PARAM_WIDTH, BedGeometry
+from packbed.kernels import settle as K
+from packbed.kernels._jit import MAX_FIELD_FORCES
+from packbed.kernels.fields import no_field
+from packbed.kernels.rotation import quat_to_matrix, random_quaternion
+from packbed.pipeline import Pipeline
+
+MAX_SPAWN_TRIES = 100_000
+
+
+@dataclass
+class CompiledStage:
+    name: str
+    uniform: np.ndarray
+    fields: tuple
+    field_params: np.ndarray
+    n_fields: int
+
+
+@dataclass
+class RunState:
+    """Everything a run needs to go on from where it stopped (what a checkpoint holds)."""
+
+    rng: np.random.Generator
+    bed_top: float = 0.0
+    records: list[dict[str, Any]] = field(default_factory=list)
+    finished: bool = False
+    stop_reason: str = ""
+
+
+class Run:
+    """One filling of a column as a pipeline describes it."""
+
+    def __init__(self, pipeline: Pipeline, plugins: Any, *, on_frozen: Callable[["Run", int, dict], None] | None = None):
+        self.pipeline = pipeline
+        self.plugins = plugins
+        self.on_frozen = on_frozen
+        self.shapes = [p.shape for p in pipeline.particles]
+        fractions = np.array([p.fraction for p in pipeline.particles], dtype=float)
+        self.fractions = fractions / fractions.sum()
+        self.markers = [np.ascontiguousarray(p.shape.markers(p.markers), dtype=np.float64) for p in pipeline.particles]
+        height_hint = pipeline.stop["fill_height"] or 20.0
+        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0)
+        self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
+        self.state = RunState(rng=np.random.default_rng(pipeline.seed))
+        self.timings = {"spawn": 0.0, "settle": 0.0, "freeze": 0.0}
+        self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
+        self._stats = np.zeros(K.N_STATS)
+        self._rot = np.empty((3, 3))
+
+    # ---- set-up ------------------------------------------------------------
+    @staticmethod
+    def _compile_stage(stage: Any) -> CompiledStage:
+        uniform = np.zeros(3)
+        kernels, params = [], []
+        for force in stage.forces:
+            if force.uniform:
+                uniform += np.asarray(force.total(), dtype=float)
+            else:
+                kernels.append(type(force).field_kernel)  # class access: no bound method
+                params.append(np.asarray(force.kernel_params(), dtype=float))
+        n_fields = len(kernels)
+        field_params = np.zeros((MAX_FIELD_FORCES, PARAM_WIDTH))
+        for index, vector in enumerate(params):
+            field_params[index, : vector.size] = vector
+        fields = tuple(kernels + [no_field] * (MAX_FIELD_FORCES - n_fields))
+        return CompiledStage(stage.name, uniform, fields, field_params, n_fields)
+
+    def _settings_for(self, kind: int) -> np.ndarray:
+        s = self.pipeline.settle
+        v = np.zeros(K.N_SETTINGS)
+        v[K.S_STIFFNESS] = s["stiffness"]
+        v[K.S_DT] = s["time_step"]
+        v[K.S_EPS_S] = s["eps_translation"]
+        v[K.S_EPS_PHI] = s["eps_rotation"]
+        v[K.S_CF] = s["mobility_translation"]
+        v[K.S_CM] = s["mobility_rotation"]
+        v[K.S_MAX_STEPS] = s["max_steps"]
+        v[K.S_ADAPTIVE] = 1.0 if s["step"] == "adaptive" else 0.0
+        v[K.S_MAX_DISP] = s["max_displacement"]
+        v[K.S_COLUMN_RADIUS] = self.pipeline.column_radius
+        v[K.S_SKIN] = s["skin"]
+        v[K.S_FREEFALL] = 1.0 if s["free_fall"] else 0.0
+        v[K.S_MAX_STEP_FACTOR] = s["max_step_factor"]
+        v[K.S_BOUNDING_RADIUS] = self.shapes[kind].bounding_radius()
+        v[K.S_FIELD_SCALE] = 1.0 / len(self.markers[kind])
+        v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
+        return v
+
+    # ---- one element -----------------------------------------------------
+    def spawn(self) -> tuple[int, np.ndarray, np.ndarray]:
+        rng = self.state.rng
+        kind = int(rng.choice(len(self.shapes), p=self.fractions))
+        radius = self.pipeline.column_radius
+        for _ in range(MAX_SPAWN_TRIES):
+            quat = random_quaternion(rng)
+            quat_to_matrix(quat, self._rot)
+            points = self.markers[kind] @ self._rot.T
+            extent = float(np.hypot(points[:, 0], points[:, 1]).max())
+            if extent < radius:
+                break
+        else:
+            raise PackbedError(
+                f"no orientation of {self.shapes[kind].name} fits the column of diameter {2 * radius:g} "
+                f"in {MAX_SPAWN_TRIES} tries; widen column.diameter"
+            )
+        r = (radius - extent) * math.sqrt(rng.random())
+        theta = 2.0 * math.pi * rng.random()
+        z = self.state.bed_top + self.pipeline.settle["spawn_clearance"] - float(points[:, 2].min())
+        centre = np.array([r * math.cos(theta), r * math.sin(theta), z])
+        return kind, centre, quat
+
+    def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
+        """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place."""
+        g = self.geometry
+        record: dict[str, Any] = {"kind": kind, "stages": []}
+        status = K.STATUS_REST
+        for stage in self.stages:
+            self._stats[:] = 0.0
+            K.settle(
+                centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
+                g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
+                self._settings[kind], self._stats,
+            )
+            st = self._stats
+            record["stages"].append(
+                {
+                    "stage": stage.name,
+                    "status": int(st[K.T_STATUS]),
+                    "steps": int(st[K.T_STEPS]),
+                    "free_fall_steps": float(st[K.T_SKIPPED]),
+                    "contacts": int(st[K.T_CONTACTS]),
+                    "max_depth": float(st[K.T_MAX_DEPTH]),
+                    "force": float(st[K.T_FORCE]),
+                    "moment": float(st[K.T_MOMENT]),
+                }
+            )
+            status = max(status, int(st[K.T_STATUS]))
+            if st[K.T_STATUS] == K.STATUS_NONFINITE:
+                break
+        record["status"] = status
+        return record
+
+    def step_element(self) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        kind, centre, quat = self.spawn()
+        t1 = time.perf_counter()
+        record = self.settle(kind, centre, quat)
+        t2 = time.perf_counter()
+        if record["status"] == K.STATUS_NONFINITE:
+            raise PackbedError(
+                f"element {self.geometry.n} reached a non-finite state in stage "
+                f"'{record['stages'][-1]['stage']}'; the settle parameters are outside the stable range (see docs/stability.md)"
+            )
+        index = self.geometry.add(kind, centre, quat)
+        quat_to_matrix(quat, self._rot)
+        top = centre[2] + float((self.markers[kind] @ self._rot.T)[:, 2].max())
+        self.state.bed_top = max(self.state.bed_top, top)
+        record.update(index=index, z=float(centre[2]))
+        self.state.records.append(record)
+        t3 = time.perf_counter()
+        self.timings["spawn"] += t1 - t0
+        self.timings["settle"] += t2 - t1
+        self.timings["freeze"] += t3 - t2
+        return record
+
+    # ---- the loop --------------------------------------------------------
+    def should_stop(self) -> str:
+        stop = self.pipeline.stop
+        g = self.geometry
+        if stop["fill_height"] is not None and g.n and g.centres[g.n - 1, 2] >= stop["fill_height"]:
+            return "fill_height"
+        if stop["max_elements"] is not None and g.n >= stop["max_elements"]:
+            return "max_elements"
+        return ""
+
+    def fill(self, progress: Callable[["Run"], None] | None = None, checkpoint: Callable[["Run"], None] | None = None) -> Bed:
+        hook = self.plugins.hook
+        if not self.state.records:
+            hook.packbed_run_started(run=self)
+        while not self.state.finished:
+            reason = self.should_stop()
+            if reason:
+                self.state.finished, self.state.stop_reason = True, reason
+                break
+            record = self.step_element()
+            hook.packbed_element_frozen(run=self, index=record["index"], record=record)
+            if progress:
+                progress(self)
+            if checkpoint:
+                checkpoint(self)
+        return self.bed()
+
+    def bed(self) -> Bed:
+        g = self.geometry
+        n = g.n
+        return Bed(
+            column_diameter=self.pipeline.column_diameter,
+            kind_table=[shape.describe() for shape in self.shapes],
+            kinds=g.kinds[:n].copy(),
+            centres=g.centres[:n].copy(),
+            quats=g.quats[:n].copy(),
+            status=np.array([r["status"] for r in self.state.records], dtype=np.int8),
+            meta={"pipeline": self.pipeline.name, "seed": self.pipeline.seed},
+        )
+
+    def counts(self) -> dict[str, int]:
+        statuses = [r["status"] for r in self.state.records]
+        return {
+            "elements": len(statuses),
+            "step_capped": sum(1 for s in statuses if s == K.STATUS_CAPPED),
+        }
+
+    def step_statistics(self) -> dict[str, Any]:
+        out = {}
+        for index, stage in enumerate(self.stages):
+            steps = np.array([r["stages"][index]["steps"] for r in self.state.records if len(r["stages"]) > index])
+            jumps = np.array([r["stages"][index]["free_fall_steps"] for r in self.state.records if len(r["stages"]) > index])
+            if steps.size:
+                out[f"{index}:{stage.name}"] = {
+                    "mean_steps": float(steps.mean()),
+                    "median_steps": float(np.median(steps)),
+                    "max_steps": int(steps.max()),
+                    "mean_free_fall_steps": float(jumps.mean()),
+                }
+        return out

@@ -1,0 +1,1 @@
+"""Compiled per-step work. Kernels take arrays and scalars only; the Python side allocates."""

@@ -1,0 +1,397 @@
+"""One element, one stage: overdamped motion to rest, all steps compiled.
+
+Forces per marker (SPEC section 2): a uniform part (gravity, applied at the
+centroid), optional field forces (centrifugal) and contact reactions
+``k * x * n`` from the container and from frozen neighbours.
+
+The step is semi-implicit: the contact reactions are linearised in the six
+rigid-body coordinates q = (s, phi), giving the stiffness
+
+    K = sum_contacts k * J J^T,   J = [n ; a x n]
+
+and the update solves (C^-1 + h K) dq = h [F ; M], with C = diag(C_F, C_M).
+That matrix is symmetric positive definite for any number of contacts, so
+the step is stable whatever k, h or the contact count (the explicit step
+diverges once h * C_F * k * n_contacts > 2, SPEC section 4).
+
+Rest is tested in force terms, independent of the step actually taken:
+C_F * dt * |F| < eps_s and C_M * dt * |M| < eps_phi, with dt the nominal
+time step. For the published explicit method that is exactly its test
+|ds| < eps_s, |dphi| < eps_phi, so the rest states are the published ones.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from packbed.kernels._jit import jit
+from packbed.kernels.grid import gather_box, gather_near
+from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
+
+# settings vector layout
+S_STIFFNESS = 0
+S_DT = 1
+S_EPS_S = 2
+S_EPS_PHI = 3
+S_CF = 4
+S_CM = 5
+S_MAX_STEPS = 6
+S_ADAPTIVE = 7
+S_MAX_DISP = 8
+S_COLUMN_RADIUS = 9
+S_SKIN = 10
+S_FREEFALL = 11
+S_MAX_STEP_FACTOR = 12
+S_BOUNDING_RADIUS = 13
+S_FIELD_SCALE = 14
+S_N_FIELDS = 15
+S_LOOKAHEAD = 16
+N_SETTINGS = 17
+
+# stats vector layout
+T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
+T_STEPS = 1  # steps taken
+T_SKIPPED = 2  # nominal steps replaced by free-fall jumps
+T_CONTACTS = 3  # marker contacts in the last step
+T_MAX_DEPTH = 4  # deepest marker penetration in the last step
+T_REBUILDS = 5  # neighbour-list rebuilds
+T_FORCE = 6  # |F| at the end
+T_MOMENT = 7  # |M| at the end
+T_SIM_TIME = 8  # model time elapsed (sum of step sizes)
+N_STATS = 9
+
+STATUS_REST = 0
+STATUS_CAPPED = 1
+STATUS_NONFINITE = 2
+
+
+@jit
+def _add_contact(k, depth, nx, ny, nz, ax, ay, az, K):
+    """Accumulate k * J J^T, J = [n, a x n], into the upper triangle of K; return the reaction."""
+    mx = ay * nz - az * ny
+    my = az * nx - ax * nz
+    mz = ax * ny - ay * nx
+    j0, j1, j2, j3, j4, j5 = nx, ny, nz, mx, my, mz
+    K[0, 0] += k * j0 * j0
+    K[0, 1] += k * j0 * j1
+    K[0, 2] += k * j0 * j2
+    K[0, 3] += k * j0 * j3
+    K[0, 4] += k * j0 * j4
+    K[0, 5] += k * j0 * j5
+    K[1, 1] += k * j1 * j1
+    K[1, 2] += k * j1 * j2
+    K[1, 3] += k * j1 * j3
+    K[1, 4] += k * j1 * j4
+    K[1, 5] += k * j1 * j5
+    K[2, 2] += k * j2 * j2
+    K[2, 3] += k * j2 * j3
+    K[2, 4] += k * j2 * j4
+    K[2, 5] += k * j2 * j5
+    K[3, 3] += k * j3 * j3
+    K[3, 4] += k * j3 * j4
+    K[3, 5] += k * j3 * j5
+    K[4, 4] += k * j4 * j4
+    K[4, 5] += k * j4 * j5
+    K[5, 5] += k * j5 * j5
+    return k * depth * nx, k * depth * ny, k * depth * nz
+
+
+@jit
+def _solve_spd6(A, b, x):
+    """Solve A x = b for a symmetric positive definite 6x6 A given by its upper triangle (Cholesky)."""
+    L = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            s = A[j, i]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            if i == j:
+                L[i, i] = math.sqrt(s) if s > 0.0 else 1e-300
+            else:
+                L[i, j] = s / L[j, j]
+    y = np.zeros(6)
+    for i in range(6):
+        s = b[i]
+        for p in range(i):
+            s -= L[i, p] * y[p]
+        y[i] = s / L[i, i]
+    for i in range(5, -1, -1):
+        s = y[i]
+        for p in range(i + 1, 6):
+            s -= L[p, i] * x[p]
+        x[i] = s / L[i, i]
+
+
+@jit
+def _ray_sphere(px, py, pz, ux, uy, uz, cx, cy, cz, radius):
+    """Distance along unit u from p to the sphere's surface (0 if inside, inf if missed)."""
+    wx, wy, wz = px - cx, py - cy, pz - cz
+    c = wx * wx + wy * wy + wz * wz - radius * radius
+    if c <= 0.0:
+        return 0.0
+    b = wx * ux + wy * uy + wz * uz
+    if b >= 0.0:
+        return np.inf
+    disc = b * b - c
+    if disc < 0.0:
+        return np.inf
+    return -b - math.sqrt(disc)
+
+
+@jit
+def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centres, brad, head, nxt, origin, size, scratch):
+    """How far the element can translate along unit u before any marker may touch an obstacle.
+
+    Exact for the container; for frozen elements it uses their bounding spheres,
+    so the answer never passes a contact. Capped at ``lookahead``.
+    """
+    ex, ey, ez = c[0] + lookahead * ux, c[1] + lookahead * uy, c[2] + lookahead * uz
+    pad = reach + 0.5 * size
+    found = gather_box(
+        min(c[0], ex) - pad, min(c[1], ey) - pad, min(c[2], ez) - pad,
+        max(c[0], ex) + pad, max(c[1], ey) + pad, max(c[2], ez) + pad,
+        head, nxt, origin, size, scratch,
+    )
+    if found > scratch.shape[0]:
+        return 0.0
+    best = lookahead
+    horizontal = ux * ux + uy * uy
+    for i in range(markers.shape[0]):
+        mx, my, mz = markers[i, 0], markers[i, 1], markers[i, 2]
+        px = c[0] + R[0, 0] * mx + R[0, 1] * my + R[0, 2] * mz
+        py = c[1] + R[1, 0] * mx + R[1, 1] * my + R[1, 2] * mz
+        pz = c[2] + R[2, 0] * mx + R[2, 1] * my + R[2, 2] * mz
+        if uz < 0.0:
+            t = pz / (-uz)
+            if t < best:
+                best = t
+        if horizontal > 0.0:
+            b = px * ux + py * uy
+            cc = px * px + py * py - column_radius * column_radius
+            t = (-b + math.sqrt(max(b * b - horizontal * cc, 0.0))) / horizontal
+            if t < best:
+                best = t
+        for k in range(found):
+            j = scratch[k]
+            t = _ray_sphere(px, py, pz, ux, uy, uz, centres[j, 0], centres[j, 1], centres[j, 2], brad[j])
+            if t < best:
+                best = t
+        if best <= 0.0:
+            return 0.0
+    return best
+
+
+@jit
+def settle(
+    c, q, markers, uniform, fields, field_params,
+    kernels, kinds, params, centres, rots, brad, head, nxt, origin, size,
+    settings, stats,
+):
+    """Move one element (centre ``c``, quaternion ``q``, both updated in place) until rest or the step cap.
+
+    ``kernels[kinds[j]]`` is the penetration kernel of frozen element j with
+    parameters ``params[j]``; ``fields[f]`` with ``field_params[f]`` the f-th
+    field force. ``settings`` and ``stats`` follow the S_* and T_* layouts.
+    """
+    k = settings[S_STIFFNESS]
+    dt = settings[S_DT]
+    eps_s = settings[S_EPS_S]
+    eps_phi = settings[S_EPS_PHI]
+    cf = settings[S_CF]
+    cm = settings[S_CM]
+    max_steps = int(settings[S_MAX_STEPS])
+    adaptive = settings[S_ADAPTIVE] != 0.0
+    max_disp = settings[S_MAX_DISP]
+    column_radius = settings[S_COLUMN_RADIUS]
+    skin = settings[S_SKIN]
+    freefall = settings[S_FREEFALL] != 0.0
+    max_factor = settings[S_MAX_STEP_FACTOR]
+    radius = settings[S_BOUNDING_RADIUS]
+    field_scale = settings[S_FIELD_SCALE]
+    n_fields = int(settings[S_N_FIELDS])
+    lookahead = settings[S_LOOKAHEAD]
+    n_markers = markers.shape[0]
+    brad_max = 0.5 * size
+
+    R = np.empty((3, 3))
+    Rj = np.empty((3, 3))
+    K = np.zeros((6, 6))
+    rhs = np.zeros(6)
+    dq = np.zeros(6)
+    scratch = np.empty(256, dtype=np.int64)
+    near = np.empty(256, dtype=np.int64)
+    active = np.empty(256, dtype=np.int64)
+    list_centre = np.empty(3)
+    n_near = -1  # force a build
+
+    ux, uy, uz = uniform[0], uniform[1], uniform[2]
+    uniform_norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+    steps = 0
+    skipped = 0.0
+    rebuilds = 0
+    sim_time = 0.0
+    status = STATUS_CAPPED
+    n_contacts = 0
+    max_depth = 0.0
+    f_norm = 0.0
+    m_norm = 0.0
+
+    while True:
+        quat_to_matrix(q, R)
+        # ---- neighbour list (Verlet): rebuilt once the centre moved a skin ----
+        if n_near < 0 or (
+            (c[0] - list_centre[0]) ** 2 + (c[1] - list_centre[1]) ** 2 + (c[2] - list_centre[2]) ** 2 >= skin * skin
+        ):
+            while True:
+                n_near = gather_near(c[0], c[1], c[2], radius, 2.0 * skin, centres, brad, head, nxt, origin, size, scratch, near)
+                if n_near >= 0:
+                    break
+                scratch = np.empty(-2 * n_near, dtype=np.int64)
+                near = np.empty(-2 * n_near, dtype=np.int64)
+                active = np.empty(-2 * n_near, dtype=np.int64)
+            list_centre[0], list_centre[1], list_centre[2] = c[0], c[1], c[2]
+            rebuilds += 1
+        n_active = 0
+        for m in range(n_near):
+            j = near[m]
+            dx, dy, dz = c[0] - centres[j, 0], c[1] - centres[j, 1], c[2] - centres[j, 2]
+            limit = radius + brad[j]
+            if dx * dx + dy * dy + dz * dz < limit * limit:
+                active[n_active] = j
+                n_active += 1
+        near_base = c[2] - radius < 0.0
+        near_wall = math.sqrt(c[0] * c[0] + c[1] * c[1]) + radius > column_radius
+
+        # ---- free fall: no contact possible, constant force: jump, do not step ----
+        if freefall and n_active == 0 and not near_base and not near_wall and n_fields == 0 and uniform_norm > 0.0:
+            dirx, diry, dirz = ux / uniform_norm, uy / uniform_norm, uz / uniform_norm
+            path = _free_path(
+                c, R, markers, dirx, diry, dirz, column_radius, lookahead, radius,
+                centres, brad, head, nxt, origin, size, scratch,
+            )
+            nominal = cf * dt * uniform_norm  # one nominal step's travel
+            if adaptive:
+                travel = path
+            else:
+                travel = math.floor(path / nominal) * nominal
+            if travel >= nominal:
+                c[0] += travel * dirx
+                c[1] += travel * diry
+                c[2] += travel * dirz
+                skipped += travel / nominal
+                sim_time += travel / (cf * uniform_norm)
+                n_near = -1
+                continue
+
+        # ---- forces, moments and contact stiffness ----
+        fx, fy, fz = ux, uy, uz
+        mx, my, mz = 0.0, 0.0, 0.0
+        for a in range(6):
+            for b in range(6):
+                K[a, b] = 0.0
+        n_contacts = 0
+        max_depth = 0.0
+        if n_active > 0 or near_base or near_wall or n_fields > 0:
+            for i in range(n_markers):
+                lx, ly, lz = markers[i, 0], markers[i, 1], markers[i, 2]
+                ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
+                ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
+                az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+                px, py, pz = c[0] + ax, c[1] + ay, c[2] + az
+                gx, gy, gz = 0.0, 0.0, 0.0
+                for f in range(n_fields):
+                    hx, hy, hz = fields[f](px, py, pz, field_params[f])
+                    gx += hx * field_scale
+                    gy += hy * field_scale
+                    gz += hz * field_scale
+                if near_base and pz < 0.0:
+                    rx, ry, rz = _add_contact(k, -pz, 0.0, 0.0, 1.0, ax, ay, az, K)
+                    gx += rx
+                    gy += ry
+                    gz += rz
+                    n_contacts += 1
+                    max_depth = max(max_depth, -pz)
+                if near_wall:
+                    r = math.sqrt(px * px + py * py)
+                    if r > column_radius:
+                        rx, ry, rz = _add_contact(k, r - column_radius, -px / r, -py / r, 0.0, ax, ay, az, K)
+                        gx += rx
+                        gy += ry
+                        gz += rz
+                        n_contacts += 1
+                        max_depth = max(max_depth, r - column_radius)
+                for m in range(n_active):
+                    j = active[m]
+                    wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
+                    if wx * wx + wy * wy + wz * wz >= brad[j] * brad[j]:
+                        continue
+                    # into element j's frame: R_j^T w
+                    qx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
+                    qy = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
+                    qz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
+                    depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, params[j])
+                    if depth > 0.0:
+                        nwx = rots[j, 0, 0] * nlx + rots[j, 0, 1] * nly + rots[j, 0, 2] * nlz
+                        nwy = rots[j, 1, 0] * nlx + rots[j, 1, 1] * nly + rots[j, 1, 2] * nlz
+                        nwz = rots[j, 2, 0] * nlx + rots[j, 2, 1] * nly + rots[j, 2, 2] * nlz
+                        rx, ry, rz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
+                        gx += rx
+                        gy += ry
+                        gz += rz
+                        n_contacts += 1
+                        max_depth = max(max_depth, depth)
+                fx += gx
+                fy += gy
+                fz += gz
+                mx += ay * gz - az * gy
+                my += az * gx - ax * gz
+                mz += ax * gy - ay * gx
+
+        f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        m_norm = math.sqrt(mx * mx + my * my + mz * mz)
+        if not (math.isfinite(f_norm) and math.isfinite(m_norm)):
+            status = STATUS_NONFINITE
+            break
+        if cf * dt * f_norm < eps_s and cm * dt * m_norm < eps_phi:
+            status = STATUS_REST
+            break
+        if steps >= max_steps:
+            status = STATUS_CAPPED
+            break
+
+        # ---- semi-implicit step ----
+        h = dt
+        if adaptive:
+            explicit = cf * f_norm + cm * m_norm * radius
+            if explicit > 0.0:
+                h = min(max(dt, max_disp / explicit), max_factor * dt)
+        for a in range(6):
+            for b in range(a, 6):
+                K[a, b] *= h
+        for a in range(3):
+            K[a, a] += 1.0 / cf
+            K[a + 3, a + 3] += 1.0 / cm
+        rhs[0], rhs[1], rhs[2] = h * fx, h * fy, h * fz
+        rhs[3], rhs[4], rhs[5] = h * mx, h * my, h * mz
+        _solve_spd6(K, rhs, dq)
+        c[0] += dq[0]
+        c[1] += dq[1]
+        c[2] += dq[2]
+        rotate_by_vector(q, dq[3], dq[4], dq[5])
+        steps += 1
+        sim_time += h
+        if not (math.isfinite(c[0]) and math.isfinite(c[1]) and math.isfinite(c[2]) and math.isfinite(q[0])):
+            status = STATUS_NONFINITE
+            break
+
+    stats[T_STATUS] = status
+    stats[T_STEPS] = steps
+    stats[T_SKIPPED] = skipped
+    stats[T_CONTACTS] = n_contacts
+    stats[T_MAX_DEPTH] = max_depth
+    stats[T_REBUILDS] = rebuilds
+    stats[T_FORCE] = f_norm
+    stats[T_MOMENT] = m_norm
+    stats[T_SIM_TIME] = sim_time

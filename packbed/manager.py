@@ -1,0 +1,134 @@
+"""Builds the plugin manager: built-ins from an explicit tuple, third parties by entry point.
+
+Environment switches:
+
+``PACKBED_DISABLE_PLUGINS``
+    comma-separated plugin names (built-in module names or entry-point names) not to load.
+``PACKBED_TRACE_HOOKS``
+    set to ``1`` to print every hook call to stderr.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any
+
+import pluggy
+
+from packbed import hookspecs
+from packbed.errors import PluginError
+from packbed.plugin import ENTRY_POINT_GROUP, PROJECT
+from packbed.registry import Registry
+
+#: Built-in plugins, registered exactly as third-party ones are: each module
+#: implements ``packbed_register_*`` hooks.
+BUILTIN_PLUGINS: tuple[str, ...] = (
+    "packbed_shapes.cylinder",
+    "packbed_shapes.raschig_ring",
+    "packbed_shapes.sphere",
+    "packbed_plugins.gravity",
+    "packbed_plugins.centrifugal",
+)
+
+
+@dataclass
+class PluginInfo:
+    name: str
+    source: str  # "builtin" or "<distribution> <version>"
+    module: str
+
+
+@dataclass
+class Plugins:
+    """The loaded plugin manager and the registries its hooks filled."""
+
+    manager: pluggy.PluginManager
+    shapes: Registry = field(default_factory=lambda: Registry("shape"))
+    forces: Registry = field(default_factory=lambda: Registry("force"))
+    analysers: Registry = field(default_factory=lambda: Registry("analyser"))
+    exporters: Registry = field(default_factory=lambda: Registry("export format"))
+    loaded: list[PluginInfo] = field(default_factory=list)
+
+    @property
+    def hook(self) -> Any:
+        return self.manager.hook
+
+
+def _disabled() -> set[str]:
+    return {name.strip() for name in os.environ.get("PACKBED_DISABLE_PLUGINS", "").split(",") if name.strip()}
+
+
+def _register(pm: pluggy.PluginManager, plugins: Plugins, obj: Any, info: PluginInfo) -> None:
+    try:
+        pm.register(obj, name=info.name)
+    except ValueError as exc:  # pluggy: already registered under this name
+        raise PluginError(f"plugin '{info.name}' ({info.source}): {exc}") from None
+    plugins.loaded.append(info)
+
+
+def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> Plugins:
+    """Build a fresh plugin manager; ``extra`` objects are registered after the built-ins."""
+    pm = pluggy.PluginManager(PROJECT)
+    pm.add_hookspecs(hookspecs)
+    plugins = Plugins(manager=pm)
+    disabled = _disabled()
+
+    for module_name in BUILTIN_PLUGINS:
+        if module_name in disabled:
+            continue
+        try:
+            module = importlib.import_module(module_name)
+        except Exception as exc:
+            raise PluginError(f"built-in plugin '{module_name}' failed to import: {exc}") from None
+        _register(pm, plugins, module, PluginInfo(module_name, "builtin", module_name))
+
+    if entry_points:
+        for ep in sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+            if ep.name in disabled or pm.has_plugin(ep.name):
+                continue
+            dist = f"{ep.dist.name} {ep.dist.version}" if ep.dist else "unknown distribution"
+            try:
+                obj = ep.load()
+            except Exception as exc:
+                raise PluginError(f"plugin '{ep.name}' ({dist}) failed to load: {exc}") from None
+            _register(pm, plugins, obj, PluginInfo(ep.name, dist, ep.value))
+
+    for index, obj in enumerate(extra):
+        name = getattr(obj, "__name__", None) or f"extra-{index}"
+        _register(pm, plugins, obj, PluginInfo(name, "passed in", name))
+
+    pm.check_pending()  # a misspelt hook name fails here, loudly
+    if os.environ.get("PACKBED_TRACE_HOOKS") == "1":
+        pm.trace.root.setwriter(sys.stderr.write)
+        pm.enable_tracing()
+
+    for registry, hook in (
+        (plugins.shapes, pm.hook.packbed_register_shapes),
+        (plugins.forces, pm.hook.packbed_register_forces),
+        (plugins.analysers, pm.hook.packbed_register_analysers),
+        (plugins.exporters, pm.hook.packbed_register_exporters),
+    ):
+        for impl in hook.get_hookimpls():
+            registry.current_source = impl.plugin_name
+            try:
+                impl.function(registry)
+            except PluginError:
+                raise
+            except Exception as exc:
+                raise PluginError(f"plugin '{impl.plugin_name}' failed in {hook.name}: {exc}") from None
+    return plugins
+
+
+_cached: Plugins | None = None
+
+
+def get_plugins() -> Plugins:
+    """The process-wide plugin set, built on first use (never at import)."""
+    global _cached
+    if _cached is None:
+        _cached = load_plugins()
+    return _cached

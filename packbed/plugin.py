@@ -1,0 +1,43 @@
+"""What a plugin author imports: hook markers and the compiled-kernel signatures.
+
+A shape or force plugin is a module (or object) with hook implementations::
+
+    from packbed.plugin import hookimpl
+
+    @hookimpl
+    def packbed_register_shapes(registry):
+        registry.add(MyShape)
+
+and is announced to packbed by an entry point in its ``pyproject.toml``::
+
+    [project.entry-points.packbed]
+    my_shapes = "my_package.shapes"
+
+This module imports nothing of the engine, so plugins stay light.
+"""
+
+from __future__ import annotations
+
+import pluggy
+from numba import types
+
+PROJECT = "packbed"
+ENTRY_POINT_GROUP = "packbed"
+
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+#: Penetration kernel of a shape: ``(x, y, z, params) -> (depth, nx, ny, nz)``.
+#: The point is in the shape's local frame (centroid at the origin, axis along z).
+#: ``depth > 0`` means inside; then ``(nx, ny, nz)`` is the unit outward normal of
+#: the face nearest the point, in the local frame. Outside, ``depth <= 0``.
+PENETRATION_SIGNATURE = types.UniTuple(types.float64, 4)(
+    types.float64, types.float64, types.float64, types.float64[::1]
+)
+
+#: Body-force field of a force plugin: ``(x, y, z, params) -> (fx, fy, fz)``: the
+#: force on the whole element were every marker at world point (x, y, z); the
+#: engine gives each of the M markers 1/M of it.
+FIELD_FORCE_SIGNATURE = types.UniTuple(types.float64, 3)(
+    types.float64, types.float64, types.float64, types.float64[::1]
+)

@@ -1,0 +1,63 @@
+"""Name-keyed registries that plugins fill through ``packbed_register_*`` hooks."""
+
+from __future__ import annotations
+
+import difflib
+from typing import Generic, Iterator, TypeVar
+
+from packbed.errors import PluginError
+
+T = TypeVar("T")
+
+
+class UnknownName(KeyError):
+    """Lookup of a name that no plugin registered; ``str()`` is the one-line reason."""
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class Registry(Generic[T]):
+    """Plugins' classes of one kind (``shape``, ``force``…) keyed by their ``name``."""
+
+    def __init__(self, kind: str):
+        self.kind = kind
+        self._items: dict[str, T] = {}
+        self._sources: dict[str, str] = {}
+        self.current_source = "<unknown>"
+
+    def add(self, item: T) -> T:
+        name = getattr(item, "name", None)
+        if not isinstance(name, str) or not name:
+            raise PluginError(f"{self.current_source}: a {self.kind} needs a non-empty string 'name' (got {item!r})")
+        if name in self._items and self._items[name] is not item:
+            raise PluginError(
+                f"{self.kind} '{name}' from {self.current_source} clashes with the one from {self._sources[name]}"
+            )
+        self._items[name] = item
+        self._sources[name] = self.current_source
+        return item
+
+    def get(self, name: str) -> T:
+        try:
+            return self._items[name]
+        except KeyError:
+            raise UnknownName(self.unknown_message(name)) from None
+
+    def unknown_message(self, name: object) -> str:
+        known = ", ".join(sorted(self._items)) or "none"
+        message = f"unknown {self.kind} {name!r}; known: {known}"
+        close = difflib.get_close_matches(str(name), list(self._items), n=1)
+        return message + (f" (did you mean '{close[0]}'?)" if close else "")
+
+    def source(self, name: str) -> str:
+        return self._sources[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._items
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(sorted(self._items))
+
+    def __len__(self) -> int:
+        return len(self._items)

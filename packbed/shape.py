@@ -1,0 +1,68 @@
+"""The contract every shape plugin fulfils; the engine knows shapes only through it."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from packbed.schema import Param
+
+
+class Shape:
+    """A rigid particle shape, in its local frame: centroid at the origin, axis along z.
+
+    Subclasses set ``name``, ``params`` (a :class:`~packbed.schema.Param` schema),
+    ``kernel`` (a numba function with :data:`packbed.plugin.PENETRATION_SIGNATURE`)
+    and implement the geometric methods below. Lengths are in units of Dp.
+    """
+
+    name: ClassVar[str]
+    params: ClassVar[Mapping[str, Param]] = {}
+    kernel: ClassVar[Any]
+    #: False for shapes whose spin about their axis matters to the bed.
+    axisymmetric: ClassVar[bool] = True
+
+    def __init__(self, **values: Any):
+        unknown = set(values) - set(self.params)
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {sorted(unknown)} for shape '{self.name}'")
+        self.values = {key: param.default for key, param in self.params.items()}
+        for key, value in values.items():
+            self.values[key] = self.params[key].check(value)
+        self.validate()
+
+    # ---- what a subclass provides ---------------------------------------
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the parameter if the values do not make a solid."""
+
+    def kernel_params(self) -> np.ndarray:
+        """The float64 parameter vector handed to ``kernel``."""
+        raise NotImplementedError
+
+    def volume(self) -> float:
+        raise NotImplementedError
+
+    def bounding_radius(self) -> float:
+        """Radius of the smallest centroid-centred sphere holding the solid."""
+        raise NotImplementedError
+
+    def markers(self, count: int) -> np.ndarray:
+        """``(count, 3)`` surface points, area-uniform, rim edges covered; deterministic."""
+        raise NotImplementedError
+
+    def mesh(self) -> Any:
+        """A watertight ``trimesh.Trimesh`` of the solid in the local frame."""
+        raise NotImplementedError
+
+    def min_feature(self) -> float:
+        """The thinnest dimension of the solid (a wall, a height), for marker-spacing checks."""
+        raise NotImplementedError
+
+    # ---- shared ----------------------------------------------------------
+    def describe(self) -> dict[str, Any]:
+        return {"shape": self.name, **self.values}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.values.items())
+        return f"{type(self).__name__}({args})"

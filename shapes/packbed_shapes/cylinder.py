@@ -1,0 +1,71 @@
+"""Solid circular cylinder; the reference shape is the equilateral one (D = H = 1)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
+from packbed.schema import Param
+from packbed.shape import Shape
+from packbed_shapes._surface import cylinder_markers
+
+
+@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+def cylinder_penetration(x, y, z, params):
+    radius = params[0]
+    half_height = params[1]
+    d = math.sqrt(x * x + y * y)
+    radial = radius - d
+    axial = half_height - abs(z)
+    if radial <= 0.0 or axial <= 0.0:
+        return -1.0, 0.0, 0.0, 0.0
+    if radial < axial:
+        if d > 0.0:
+            return radial, x / d, y / d, 0.0
+        return radial, 1.0, 0.0, 0.0
+    return axial, 0.0, 0.0, 1.0 if z >= 0.0 else -1.0
+
+
+class Cylinder(Shape):
+    name = "cylinder"
+    params = {
+        "diameter": Param(float, 1.0, gt=0, help="outer diameter"),
+        "height": Param(float, 1.0, gt=0, help="height along the axis"),
+    }
+    kernel = cylinder_penetration
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.values["diameter"]
+
+    @property
+    def height(self) -> float:
+        return self.values["height"]
+
+    def kernel_params(self) -> np.ndarray:
+        return np.array([self.radius, 0.5 * self.height])
+
+    def volume(self) -> float:
+        return math.pi * self.radius**2 * self.height
+
+    def bounding_radius(self) -> float:
+        return math.hypot(self.radius, 0.5 * self.height)
+
+    def markers(self, count: int) -> np.ndarray:
+        return cylinder_markers(self.radius, self.height, 0.0, count)
+
+    def min_feature(self) -> float:
+        return min(self.values["diameter"], self.height)
+
+    def mesh(self):
+        import trimesh
+
+        return trimesh.creation.cylinder(radius=self.radius, height=self.height, sections=128)
+
+
+@hookimpl
+def packbed_register_shapes(registry):
+    registry.add(Cylinder)

@@ -1,0 +1,84 @@
+"""Raschig ring: a cylinder with a coaxial through-hole; the hole is void everywhere."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
+from packbed.schema import Param
+from packbed.shape import Shape
+from packbed_shapes._surface import cylinder_markers
+
+
+@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+def ring_penetration(x, y, z, params):
+    radius = params[0]
+    half_height = params[1]
+    inner = params[2]
+    d = math.sqrt(x * x + y * y)
+    outer_depth = radius - d
+    inner_depth = d - inner
+    axial = half_height - abs(z)
+    if outer_depth <= 0.0 or inner_depth <= 0.0 or axial <= 0.0:
+        return -1.0, 0.0, 0.0, 0.0
+    if axial <= outer_depth and axial <= inner_depth:
+        return axial, 0.0, 0.0, 1.0 if z >= 0.0 else -1.0
+    if outer_depth <= inner_depth:
+        return outer_depth, x / d, y / d, 0.0
+    return inner_depth, -x / d, -y / d, 0.0
+
+
+class RaschigRing(Shape):
+    name = "raschig_ring"
+    params = {
+        "diameter": Param(float, 1.0, gt=0, help="outer diameter"),
+        "height": Param(float, 1.0, gt=0, help="height along the axis"),
+        "inner_diameter": Param(float, 0.5, gt=0, help="diameter of the through-hole"),
+    }
+    kernel = ring_penetration
+
+    def validate(self) -> None:
+        if not self.values["inner_diameter"] < self.values["diameter"]:
+            raise ValueError(
+                f"inner_diameter must be < diameter ({self.values['diameter']:g}), got {self.values['inner_diameter']:g}"
+            )
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.values["diameter"]
+
+    @property
+    def inner_radius(self) -> float:
+        return 0.5 * self.values["inner_diameter"]
+
+    @property
+    def height(self) -> float:
+        return self.values["height"]
+
+    def kernel_params(self) -> np.ndarray:
+        return np.array([self.radius, 0.5 * self.height, self.inner_radius])
+
+    def volume(self) -> float:
+        return math.pi * (self.radius**2 - self.inner_radius**2) * self.height
+
+    def bounding_radius(self) -> float:
+        return math.hypot(self.radius, 0.5 * self.height)
+
+    def markers(self, count: int) -> np.ndarray:
+        return cylinder_markers(self.radius, self.height, self.inner_radius, count)
+
+    def min_feature(self) -> float:
+        return min(self.radius - self.inner_radius, self.height)
+
+    def mesh(self):
+        import trimesh
+
+        return trimesh.creation.annulus(r_min=self.inner_radius, r_max=self.radius, height=self.height, sections=128)
+
+
+@hookimpl
+def packbed_register_shapes(registry):
+    registry.add(RaschigRing)
