@@ -32,6 +32,8 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_shapes.sphere",
     "packbed_plugins.gravity",
     "packbed_plugins.centrifugal",
+    "packbed_plugins.geometric",
+    "packbed_plugins.montecarlo",
 )
 
 

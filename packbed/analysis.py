@@ -1,0 +1,29 @@
+"""Run a pipeline's analysers on a bed and collect their results under unique keys."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from packbed.analyser import AnalysisContext
+from packbed.errors import PluginError
+
+
+def run_analysers(analysers: list[Any], context: AnalysisContext) -> tuple[dict[str, Any], dict[str, float]]:
+    """Returns ``(results, seconds)`` keyed by analyser name (``name#2`` for a repeat)."""
+    results: dict[str, Any] = {}
+    seconds: dict[str, float] = {}
+    for analyser in analysers:
+        key = analyser.name
+        index = 2
+        while key in results:
+            key = f"{analyser.name}#{index}"
+            index += 1
+        start = time.perf_counter()
+        try:
+            result = analyser.analyse(context)
+        except Exception as exc:
+            raise PluginError(f"analyser '{analyser.name}' ({type(analyser).__module__}) failed: {exc}") from exc
+        seconds[key] = time.perf_counter() - start
+        results[key] = {"analyser": analyser.name, "params": dict(analyser.values), **result}
+    return results, seconds

@@ -1,0 +1,122 @@
+"""The ``packbed`` command line."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from packbed.errors import PackbedError
+
+
+def fail(message: str, code: int = 2) -> None:
+    click.echo(f"packbed: error: {message}", err=True)
+    sys.exit(code)
+
+
+class PackbedGroup(click.Group):
+    """Turns every packbed error into one line and exit code 2, never a traceback."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except PackbedError as exc:
+            fail(str(exc))
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException, SystemExit):
+            raise
+        except KeyboardInterrupt:
+            fail("interrupted", 130)
+        except Exception as exc:  # a bug: say so in one line, keep the traceback on request
+            if os.environ.get("PACKBED_DEBUG") == "1":
+                raise
+            fail(f"internal error: {type(exc).__name__}: {exc} (set PACKBED_DEBUG=1 for the traceback)", 1)
+
+
+@click.group(cls=PackbedGroup)
+@click.version_option(package_name="packbed")
+def main() -> None:
+    """Fill cylindrical columns with random packed beds and measure their porosity."""
+
+
+class Progress:
+    """A progress bar on stderr: elements placed, bed height against the fill height, rate."""
+
+    def __init__(self, pipeline, enabled: bool):
+        from tqdm import tqdm
+
+        self.fill_height = pipeline.stop["fill_height"]
+        total = self.fill_height if self.fill_height else pipeline.stop["max_elements"]
+        self.bar = tqdm(total=total, unit="Dp" if self.fill_height else "el", disable=not enabled, file=sys.stderr,
+                        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} [{elapsed}<{remaining}] {postfix}")
+
+    def __call__(self, run) -> None:
+        n = run.geometry.n
+        height = float(run.geometry.centres[n - 1, 2]) if self.fill_height else n
+        height = max(height, getattr(self, "_best", 0.0))
+        self._best = height
+        self.bar.n = min(height, self.bar.total)
+        rate = n / self.bar.format_dict["elapsed"] if self.bar.format_dict["elapsed"] else 0.0
+        self.bar.set_postfix_str(f"{n} elements, {rate:.1f} el/s, capped {run.counts()['step_capped']}", refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+@main.command()
+@click.argument("pipeline_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="run directory (default: runs/<pipeline name>)")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="override the pipeline's seed")
+@click.option("--force", is_flag=True, help="overwrite an existing run directory")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def run(pipeline_file: Path, out: Path | None, seed: int | None, force: bool, quiet: bool) -> None:
+    """Fill a column as PIPELINE_FILE describes and write a run directory."""
+    from packbed.manager import get_plugins
+    from packbed.pipeline import load_pipeline
+    from packbed.report import format_table
+    from packbed.runner import execute
+
+    plugins = get_plugins()
+    pipeline = load_pipeline(pipeline_file, plugins, seed=seed)
+    out = out or Path("runs") / pipeline.name
+    progress = Progress(pipeline, enabled=not quiet and sys.stderr.isatty() or os.environ.get("PACKBED_PROGRESS") == "1")
+    try:
+        report = execute(pipeline, plugins, out, force=force, progress=progress)
+    finally:
+        progress.close()
+    click.echo(format_table(report, plugins))
+    click.echo(f"  run directory: {out}")
+
+
+@main.command()
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
+def report(run_dirs: tuple[Path, ...]) -> None:
+    """Print the porosity table of finished run directories."""
+    from packbed.manager import get_plugins
+    from packbed.report import format_table, load_report
+
+    plugins = get_plugins()
+    for run_dir in run_dirs:
+        click.echo(format_table(load_report(run_dir), plugins))
+
+
+@main.command()
+def plugins() -> None:
+    """List the loaded plugins and what each registered."""
+    from packbed.manager import get_plugins
+
+    loaded = get_plugins()
+    provided: dict[str, list[str]] = {}
+    for kind, registry in (("shape", loaded.shapes), ("force", loaded.forces), ("analyser", loaded.analysers),
+                           ("export", loaded.exporters)):
+        for name in registry:
+            provided.setdefault(registry.source(name), []).append(f"{kind} {name}")
+    for info in loaded.loaded:
+        click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
