@@ -130,6 +130,8 @@ class Run:
         status = K.STATUS_REST
         for stage in self.stages:
             self._stats[:] = 0.0
+            # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
+            self._settings[kind][K.S_N_FIELDS] = stage.n_fields
             K.settle(
                 centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
                 g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
