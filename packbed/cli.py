@@ -118,5 +118,34 @@ def plugins() -> None:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
 
 
+@main.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", default=None, metavar="FORMAT",
+              help="stl, obj, ply or vtu (or any format a plugin adds; see 'packbed plugins'); default: from --out's suffix")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="file to write (default: RUN_DIR/bed.<suffix>); replaced atomically")
+@click.option("--with-column", is_flag=True,
+              help="add the column as one closed, open-topped cup: inner wall at r = Dc/2, base top at z = 0, "
+                   "0.1 Dp thick outward and downward, as tall as the bed top rounded up to a whole Dp")
+def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool) -> None:
+    """Write the bed of RUN_DIR as a triangle mesh: each element its shape's closed surface, placed and rotated.
+
+    STL, OBJ and PLY hold one surface of all bodies (PLY adds per-face
+    element_id and kind); VTU adds per-element cell data: element_id, kind
+    (index into the bed's kind table), height (centre z), status (0 rest,
+    1 step cap) and overlap when the run's report has an overlap analyser's
+    per-element result. --with-column adds the column as a closed
+    thin-walled cup rather than open wall and base surfaces, so every body in
+    the file is watertight and the file can go straight into a mesher or a
+    boolean tool; its faces carry element_id -1 in VTU and PLY.
+    """
+    from packbed.export import export_run
+
+    path, info = export_run(run_dir, fmt, out, with_column=with_column)
+    extra = f", fields {', '.join(info['fields'])}" if info.get("fields") else ""
+    column = " + column" if info.get("column") else ""
+    click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra})")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

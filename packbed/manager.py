@@ -34,6 +34,7 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_plugins.centrifugal",
     "packbed_plugins.geometric",
     "packbed_plugins.montecarlo",
+    "packbed_plugins.exporters",
 )
 
 

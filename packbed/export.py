@@ -1,0 +1,276 @@
+"""Triangle meshes of a frozen bed, and the run-directory side of ``packbed export``.
+
+Every element becomes its shape's watertight mesh (``Shape.mesh()``, in the
+shape's local frame) rotated by the element's quaternion and moved to its
+centre; the bodies are concatenated without merging vertices, so each stays
+a closed surface of its own and element ``i`` owns a contiguous block of
+faces. Format writers live in plugins (``packbed_plugins.exporters``); this
+module gives them the arrays and writes their output atomically.
+
+The column, on request, is one closed solid: a thin-walled cup whose inner
+surface is the scene's container (wall at r = Rc, base at z = 0) and whose
+wall and base have thickness ``wall_thickness`` outward and downward. A
+solid rather than two open surfaces, because a watertight body is what
+meshing, boolean and slicing tools accept; open-topped because the column is.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+
+from packbed.errors import PackbedError, PluginError
+from packbed.kernels.rotation import matrices
+
+#: Sections of the column's circles: a 256-gon of radius 10 is within 1e-3 Dp of the circle.
+COLUMN_SECTIONS = 256
+#: Default wall and base thickness of the exported column, in Dp.
+WALL_THICKNESS = 0.1
+
+#: Element id, kind and status given to the column's faces in per-face fields.
+COLUMN_ID = -1
+
+
+@dataclass
+class BedMesh:
+    """All element bodies of a bed as one triangle soup.
+
+    ``face_element[f]`` is the element that owns face ``f`` (``COLUMN_ID`` for
+    the column); element ``i``'s faces are the contiguous block
+    ``face_offsets[i]:face_offsets[i + 1]``.
+    """
+
+    vertices: np.ndarray  # (V, 3) float64
+    faces: np.ndarray  # (F, 3) int64
+    face_element: np.ndarray  # (F,) int64
+    face_offsets: np.ndarray  # (N + 1,) int64
+
+    def trimesh(self) -> Any:
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+
+def local_meshes(shapes: Sequence[Any]) -> list[Any]:
+    """Each kind's mesh, checked once: a shape whose mesh is not a closed, outward solid is a plugin bug."""
+    out = []
+    for shape in shapes:
+        try:
+            mesh = shape.mesh()
+        except Exception as exc:
+            raise PluginError(f"shape '{shape.name}': mesh() failed: {exc}") from None
+        if not mesh.is_watertight:
+            raise PluginError(f"shape '{shape.name}': mesh() is not watertight; it cannot be exported as a solid")
+        if not mesh.volume > 0.0:
+            raise PluginError(f"shape '{shape.name}': mesh() faces point inward (volume {mesh.volume:g})")
+        out.append(mesh)
+    return out
+
+
+def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
+    """Place every element's mesh; vectorised per kind, assembled in element order."""
+    meshes = local_meshes(shapes)
+    n = len(bed)
+    kinds = np.asarray(bed.kinds, dtype=np.int64)
+    nv = np.array([len(m.vertices) for m in meshes], dtype=np.int64)
+    nf = np.array([len(m.faces) for m in meshes], dtype=np.int64)
+    v_off = np.concatenate([[0], np.cumsum(nv[kinds])]).astype(np.int64)
+    f_off = np.concatenate([[0], np.cumsum(nf[kinds])]).astype(np.int64)
+    vertices = np.empty((v_off[-1], 3))
+    faces = np.empty((f_off[-1], 3), dtype=np.int64)
+    rots = matrices(bed.quats) if n else np.zeros((0, 3, 3))
+    centres = np.asarray(bed.centres, dtype=float)
+    for kind, mesh in enumerate(meshes):
+        idx = np.flatnonzero(kinds == kind)
+        if not idx.size:
+            continue
+        local_v = np.asarray(mesh.vertices, dtype=float)
+        local_f = np.asarray(mesh.faces, dtype=np.int64)
+        world = np.einsum("nij,vj->nvi", rots[idx], local_v) + centres[idx, None, :]
+        vertices[(v_off[idx, None] + np.arange(nv[kind])).ravel()] = world.reshape(-1, 3)
+        faces[(f_off[idx, None] + np.arange(nf[kind])).ravel()] = (local_f[None] + v_off[idx, None, None]).reshape(-1, 3)
+    face_element = np.repeat(np.arange(n, dtype=np.int64), nf[kinds])
+    return BedMesh(vertices, faces, face_element, f_off)
+
+
+def bed_top(mesh: BedMesh) -> float:
+    return float(mesh.vertices[:, 2].max()) if len(mesh.vertices) else 0.0
+
+
+def column_mesh(diameter: float, height: float, wall_thickness: float = WALL_THICKNESS,
+                sections: int = COLUMN_SECTIONS) -> Any:
+    """The column as a closed, open-topped cup: inner wall at r = diameter/2 up to ``height``, base top at z = 0."""
+    import trimesh
+
+    if not (diameter > 0 and height > 0 and wall_thickness > 0):
+        raise PackbedError(
+            f"column mesh needs a positive diameter, height and wall thickness, got {diameter:g}, {height:g}, {wall_thickness:g}"
+        )
+    rc, t = 0.5 * diameter, wall_thickness
+    # (r, z) outline of the wall-and-base cross-section, revolved about the axis
+    profile = np.array([[0.0, -t], [rc + t, -t], [rc + t, height], [rc, height], [rc, 0.0], [0.0, 0.0]])
+    cup = trimesh.creation.revolve(profile, sections=sections)
+    if cup.volume < 0:
+        cup.invert()
+    return cup
+
+
+def add_column(mesh: BedMesh, diameter: float, height: float | None = None,
+               wall_thickness: float = WALL_THICKNESS) -> BedMesh:
+    """``mesh`` with the column cup appended; ``height`` defaults to the bed top rounded up to a whole Dp."""
+    if height is None:
+        height = max(1.0, math.ceil(bed_top(mesh)))
+    cup = column_mesh(diameter, height, wall_thickness)
+    offset = len(mesh.vertices)
+    return BedMesh(
+        np.vstack([mesh.vertices, np.asarray(cup.vertices, dtype=float)]),
+        np.vstack([mesh.faces, np.asarray(cup.faces, dtype=np.int64) + offset]),
+        np.concatenate([mesh.face_element, np.full(len(cup.faces), COLUMN_ID, dtype=np.int64)]),
+        mesh.face_offsets,
+    )
+
+
+# ---- per-element data ----------------------------------------------------
+
+#: Keys under which an overlap analyser's result may hold one value per element.
+_OVERLAP_KEYS = ("per_element", "per_element_max", "element_max", "max_per_element", "elements")
+
+
+def overlap_per_element(report: dict[str, Any] | None, n: int) -> np.ndarray | None:
+    """Each element's maximal overlap (in Dp) from an ``overlap`` analyser's result, or None if the report has none.
+
+    Accepts a list of numbers, a list of ``{"max": value}`` records or a
+    mapping with a ``"max"`` list under one of :data:`_OVERLAP_KEYS`; a list
+    whose length is not the element count is not trusted.
+    """
+    if not report:
+        return None
+    for result in (report.get("analysers") or {}).values():
+        if not isinstance(result, dict) or result.get("analyser") != "overlap":
+            continue
+        for key in _OVERLAP_KEYS:
+            values = result.get(key)
+            if isinstance(values, dict):
+                values = values.get("max")
+            if isinstance(values, list) and values and isinstance(values[0], dict):
+                values = [v.get("max") for v in values]
+            if isinstance(values, list) and len(values) == n:
+                try:
+                    return np.array([np.nan if v is None else float(v) for v in values])
+                except (TypeError, ValueError):
+                    continue
+    return None
+
+
+def element_fields(bed: Any, report: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
+    """Per-element data written with the meshes: id, kind index, centre height, status, overlap if analysed."""
+    n = len(bed)
+    fields: dict[str, np.ndarray] = {
+        "element_id": np.arange(n, dtype=np.int64),
+        "kind": np.asarray(bed.kinds, dtype=np.int32),
+        "height": np.asarray(bed.centres, dtype=float)[:, 2].copy() if n else np.zeros(0),
+        "status": np.asarray(bed.status, dtype=np.int32),
+    }
+    overlap = overlap_per_element(report, n)
+    if overlap is not None:
+        fields["overlap"] = overlap
+    return fields
+
+
+def face_fields(mesh: BedMesh, fields: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Element fields spread to faces; the column's faces get -1 (integers) or NaN (reals)."""
+    owner = mesh.face_element
+    on_column = owner == COLUMN_ID
+    out = {}
+    for name, values in fields.items():
+        filler = np.nan if np.issubdtype(values.dtype, np.floating) else COLUMN_ID
+        spread = np.full(len(owner), filler, dtype=values.dtype)
+        spread[~on_column] = values[owner[~on_column]]
+        out[name] = spread
+    return out
+
+
+# ---- atomic output -------------------------------------------------------
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` (same suffix, for writers that read it) renamed over ``path`` on success."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        with open(tmp, "rb") as handle:
+            os.fsync(handle.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; an export is for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+# ---- a run directory -----------------------------------------------------
+
+
+def find_exporter(plugins: Any, fmt: str | None, out: Path | None) -> Any:
+    """The exporter for ``fmt``, or for ``out``'s suffix when no format is given."""
+    from packbed.registry import UnknownName
+
+    if fmt is None:
+        if out is None:
+            raise PackbedError(f"--format: give a format ({', '.join(plugins.exporters)}) or an --out file with a known suffix")
+        for name in plugins.exporters:
+            if plugins.exporters.get(name).suffix.lower() == out.suffix.lower():
+                return plugins.exporters.get(name)
+        raise PackbedError(f"--out: no export format writes '{out.suffix}' files; give --format ({', '.join(plugins.exporters)})")
+    try:
+        return plugins.exporters.get(fmt)
+    except UnknownName as exc:
+        raise PackbedError(f"--format: {exc}") from None
+
+
+def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugins: Any = None,
+               **options: Any) -> tuple[Path, dict[str, Any]]:
+    """Export ``run_dir``'s bed; returns the file written and what the exporter reported."""
+    from packbed.bed import Bed
+    from packbed.manager import get_plugins
+    from packbed.report import REPORT_NAME
+    from packbed.runner import BED_NAME
+
+    plugins = plugins or get_plugins()
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise PackbedError(f"{run_dir}: no such run directory")
+    exporter = find_exporter(plugins, fmt, out)
+    bed = Bed.load(run_dir / BED_NAME)
+    try:
+        shapes = bed.shapes(plugins)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise PackbedError(f"{run_dir / BED_NAME}: kind table does not match the installed shapes ({exc})") from None
+    report = None
+    report_path = run_dir / REPORT_NAME
+    if report_path.is_file():
+        try:
+            report = json.loads(report_path.read_text())
+        except (OSError, ValueError):
+            report = None  # per-element extras only; the bed itself is complete without them
+    out = out or run_dir / f"bed{exporter.suffix}"
+    info = exporter(bed, shapes, out, report=report, **options) or {}
+    return out, info
