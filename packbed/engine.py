@@ -56,7 +56,8 @@ class Run:
         self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0)
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
         self.state = RunState(rng=np.random.default_rng(pipeline.seed))
-        self.timings = {"spawn": 0.0, "settle": 0.0, "freeze": 0.0}
+        self.timings = {"spawn": 0.0, "free_fall": 0.0, "contact": 0.0, "freeze": 0.0}
+        self._n_capped = 0
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
         self._stats = np.zeros(K.N_STATS)
         self._rot = np.empty((3, 3))
@@ -98,6 +99,7 @@ class Run:
         v[K.S_BOUNDING_RADIUS] = self.shapes[kind].bounding_radius()
         v[K.S_FIELD_SCALE] = 1.0 / len(self.markers[kind])
         v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
+        v[K.S_FREE_FALL_ONLY] = 0.0
         return v
 
     # ---- one element -----------------------------------------------------
@@ -123,27 +125,42 @@ class Run:
         centre = np.array([r * math.cos(theta), r * math.sin(theta), z])
         return kind, centre, quat
 
+    def _call_settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, stage: CompiledStage, settings: np.ndarray) -> None:
+        g = self.geometry
+        self._stats[:] = 0.0
+        K.settle(
+            centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
+            g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
+            settings, self._stats,
+        )
+
     def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
         """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place."""
-        g = self.geometry
         record: dict[str, Any] = {"kind": kind, "stages": []}
         status = K.STATUS_REST
-        for stage in self.stages:
-            self._stats[:] = 0.0
+        settings = self._settings[kind]
+        for index, stage in enumerate(self.stages):
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
-            self._settings[kind][K.S_N_FIELDS] = stage.n_fields
-            K.settle(
-                centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
-                g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
-                self._settings[kind], self._stats,
-            )
+            settings[K.S_N_FIELDS] = stage.n_fields
+            dropped = 0.0
+            if index == 0 and settings[K.S_FREEFALL] != 0.0:
+                # the fall from the spawn point, timed on its own; the kernel resumes the same motion
+                t0 = time.perf_counter()
+                settings[K.S_FREE_FALL_ONLY] = 1.0
+                self._call_settle(kind, centre, quat, stage, settings)
+                settings[K.S_FREE_FALL_ONLY] = 0.0
+                dropped = float(self._stats[K.T_SKIPPED])
+                self.timings["free_fall"] += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            self._call_settle(kind, centre, quat, stage, settings)
+            self.timings["contact"] += time.perf_counter() - t0
             st = self._stats
             record["stages"].append(
                 {
                     "stage": stage.name,
                     "status": int(st[K.T_STATUS]),
                     "steps": int(st[K.T_STEPS]),
-                    "free_fall_steps": float(st[K.T_SKIPPED]),
+                    "free_fall_steps": float(st[K.T_SKIPPED]) + dropped,
                     "contacts": int(st[K.T_CONTACTS]),
                     "max_depth": float(st[K.T_MAX_DEPTH]),
                     "force": float(st[K.T_FORCE]),
@@ -162,6 +179,7 @@ class Run:
         t1 = time.perf_counter()
         record = self.settle(kind, centre, quat)
         t2 = time.perf_counter()
+        self._n_capped += record["status"] == K.STATUS_CAPPED
         if record["status"] == K.STATUS_NONFINITE:
             raise PackbedError(
                 f"element {self.geometry.n} reached a non-finite state in stage "
@@ -175,7 +193,6 @@ class Run:
         self.state.records.append(record)
         t3 = time.perf_counter()
         self.timings["spawn"] += t1 - t0
-        self.timings["settle"] += t2 - t1
         self.timings["freeze"] += t3 - t2
         return record
 
@@ -220,11 +237,8 @@ class Run:
         )
 
     def counts(self) -> dict[str, int]:
-        statuses = [r["status"] for r in self.state.records]
-        return {
-            "elements": len(statuses),
-            "step_capped": sum(1 for s in statuses if s == K.STATUS_CAPPED),
-        }
+        # kept as running totals: the progress bar asks after every element
+        return {"elements": self.geometry.n, "step_capped": self._n_capped}
 
     def step_statistics(self) -> dict[str, Any]:
         out = {}

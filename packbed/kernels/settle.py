@@ -48,7 +48,8 @@ S_BOUNDING_RADIUS = 13
 S_FIELD_SCALE = 14
 S_N_FIELDS = 15
 S_LOOKAHEAD = 16
-N_SETTINGS = 17
+S_FREE_FALL_ONLY = 17  # return once free fall ends (lets the caller time the fall apart)
+N_SETTINGS = 18
 
 # stats vector layout
 T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
@@ -65,6 +66,7 @@ N_STATS = 9
 STATUS_REST = 0
 STATUS_CAPPED = 1
 STATUS_NONFINITE = 2
+STATUS_FALL_ENDED = 3  # only with S_FREE_FALL_ONLY
 
 
 @jit
@@ -212,6 +214,7 @@ def settle(
     field_scale = settings[S_FIELD_SCALE]
     n_fields = int(settings[S_N_FIELDS])
     lookahead = settings[S_LOOKAHEAD]
+    free_fall_only = settings[S_FREE_FALL_ONLY] != 0.0
     n_markers = markers.shape[0]
     brad_max = 0.5 * size
 
@@ -284,6 +287,9 @@ def settle(
                 sim_time += travel / (cf * uniform_norm)
                 n_near = -1
                 continue
+        if free_fall_only:
+            status = STATUS_FALL_ENDED
+            break
 
         # ---- forces, moments and contact stiffness ----
         fx, fy, fz = ux, uy, uz
