@@ -189,7 +189,7 @@ class Run:
         quat_to_matrix(quat, self._rot)
         top = centre[2] + float((self.markers[kind] @ self._rot.T)[:, 2].max())
         self.state.bed_top = max(self.state.bed_top, top)
-        record.update(index=index, z=float(centre[2]))
+        record.update(index=index, z=float(centre[2]), seconds=t2 - t0)
         self.state.records.append(record)
         t3 = time.perf_counter()
         self.timings["spawn"] += t1 - t0
