@@ -140,33 +140,31 @@ def add_column(mesh: BedMesh, diameter: float, height: float | None = None,
 
 # ---- per-element data ----------------------------------------------------
 
-#: Keys under which an overlap analyser's result may hold one value per element.
-_OVERLAP_KEYS = ("per_element", "per_element_max", "element_max", "max_per_element", "elements")
-
-
 def overlap_per_element(report: dict[str, Any] | None, n: int) -> np.ndarray | None:
     """Each element's maximal overlap (in Dp) from an ``overlap`` analyser's result, or None if the report has none.
 
-    Accepts a list of numbers, a list of ``{"max": value}`` records or a
-    mapping with a ``"max"`` list under one of :data:`_OVERLAP_KEYS`; a list
-    whose length is not the element count is not trusted.
+    The overlap analyser reports ``max_overlap[k]`` for element ``elements[k]``
+    (all elements, or a random subset); elements it did not analyse get NaN.
+    A result that does not fit a bed of ``n`` elements is not trusted.
     """
     if not report:
         return None
     for result in (report.get("analysers") or {}).values():
         if not isinstance(result, dict) or result.get("analyser") != "overlap":
             continue
-        for key in _OVERLAP_KEYS:
-            values = result.get(key)
-            if isinstance(values, dict):
-                values = values.get("max")
-            if isinstance(values, list) and values and isinstance(values[0], dict):
-                values = [v.get("max") for v in values]
-            if isinstance(values, list) and len(values) == n:
-                try:
-                    return np.array([np.nan if v is None else float(v) for v in values])
-                except (TypeError, ValueError):
-                    continue
+        values, indices = result.get("max_overlap"), result.get("elements")
+        if not isinstance(values, list) or not isinstance(indices, list) or len(values) != len(indices):
+            continue
+        try:
+            index = np.asarray(indices, dtype=np.int64)
+            value = np.array([np.nan if v is None else float(v) for v in values])
+        except (TypeError, ValueError):
+            continue
+        if index.size and (index.min() < 0 or index.max() >= n):
+            continue
+        out = np.full(n, np.nan)
+        out[index] = value
+        return out
     return None
 
 

@@ -193,14 +193,38 @@ def test_vtu_takes_per_element_overlap_from_the_report(mixed_run, tmp_path):
     copy.mkdir()
     (copy / "bed.npz").write_bytes((run_dir / "bed.npz").read_bytes())
     report = json.loads((run_dir / "report.json").read_text())
-    overlap = np.random.default_rng(0).random(len(bed)) * 0.01
-    report["analysers"]["overlap"] = {"analyser": "overlap", "params": {}, "per_element": overlap.tolist()}
+    # the overlap analyser may analyse a subset: the others have no value
+    subset = np.arange(0, len(bed), 2)
+    values = np.random.default_rng(0).random(len(subset)) * 0.01
+    report["analysers"]["overlap"] = {"analyser": "overlap", "params": {}, "elements": subset.tolist(),
+                                      "max_overlap": values.tolist()}
     (copy / "report.json").write_text(json.dumps(report))
     result = export(copy, "--format", "vtu")
     assert "overlap" in result.output
     grid = meshio.read(copy / "bed.vtu")
     ids = grid.cell_data["element_id"][0]
-    assert np.array_equal(grid.cell_data["overlap"][0], overlap[ids])
+    expected = np.full(len(bed), np.nan)
+    expected[subset] = values
+    assert np.array_equal(grid.cell_data["overlap"][0], expected[ids], equal_nan=True)
+
+
+def test_vtu_overlap_from_a_real_overlap_analyser(tmp_path):
+    if "overlap" not in PLUGINS.analysers:
+        pytest.fail("the overlap analyser is not registered")
+    run_dir = tmp_path / "run"
+    data = {"seed": 2, "column": {"diameter": 3.0}, "particles": [{"shape": "cylinder"}],
+            "settle": {"step": "adaptive"}, "stop": {"max_elements": 8, "fill_height": None},
+            "analysers": [{"analyser": "overlap", "points": 3000}]}
+    execute(build_pipeline(data, "t.yaml", lambda key: None, PLUGINS), PLUGINS, run_dir)
+    result = json.loads((run_dir / "report.json").read_text())["analysers"]["overlap"]
+    export(run_dir, "--format", "vtu")
+    grid = meshio.read(run_dir / "bed.vtu")
+    ids = grid.cell_data["element_id"][0]
+    expected = np.full(8, np.nan)
+    expected[result["elements"]] = result["max_overlap"]
+    assert not np.isnan(expected).any()
+    assert np.array_equal(grid.cell_data["overlap"][0], expected[ids])
+    assert np.any(expected > 0)  # a settled bed overlaps a little (markers leave gaps): the field is not all zero
 
 
 def test_format_follows_the_out_suffix(mixed_run, tmp_path):
