@@ -51,7 +51,13 @@ class Run:
         self.shapes = [p.shape for p in pipeline.particles]
         fractions = np.array([p.fraction for p in pipeline.particles], dtype=float)
         self.fractions = fractions / fractions.sum()
-        self.markers = [np.ascontiguousarray(p.shape.markers(p.markers), dtype=np.float64) for p in pipeline.particles]
+        self.markers = [
+            np.ascontiguousarray(p.shape.markers(p.markers, p.rim_density), dtype=np.float64) for p in pipeline.particles
+        ]
+        edge_sets = [np.asarray(p.shape.edge_markers(p.markers, p.rim_density), dtype=np.float64).reshape(-1, 3)
+                     for p in pipeline.particles]
+        self.edges = np.ascontiguousarray(np.vstack(edge_sets)) if edge_sets else np.empty((0, 3))
+        self.edge_start = np.concatenate([[0], np.cumsum([len(e) for e in edge_sets])]).astype(np.int64)
         height_hint = pipeline.stop["fill_height"] or 20.0
         self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0)
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
@@ -100,6 +106,7 @@ class Run:
         v[K.S_FIELD_SCALE] = 1.0 / len(self.markers[kind])
         v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
         v[K.S_FREE_FALL_ONLY] = 0.0
+        v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
         return v
 
     # ---- one element -----------------------------------------------------
@@ -131,6 +138,7 @@ class Run:
         K.settle(
             centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
             g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
+            self.edges, self.edge_start, kind, g.kind_params[kind],
             settings, self._stats,
         )
 

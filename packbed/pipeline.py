@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,7 @@ from packbed.kernels._jit import MAX_FIELD_FORCES, MAX_SHAPE_KINDS
 from packbed.kernels.rotation import matrices, random_quaternion
 from packbed.manager import Plugins, get_plugins
 from packbed.registry import UnknownName
-from packbed.schema import Param, check_params
+from packbed.schema import Param, check_params, shown
 
 TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run")
 
@@ -23,6 +24,7 @@ COLUMN = {"diameter": Param(float, 10.0, gt=0, help="column diameter Dc in units
 PARTICLE_KEYS = {
     "markers": Param(int, 750, ge=8, le=200_000, help="surface markers per element"),
     "fraction": Param(float, 1.0, gt=0, help="number fraction among the particle kinds"),
+    "rim_density": Param(float, 1.0, ge=1, le=16, help="marker density on sharp edges relative to the faces"),
 }
 
 SETTLE = {
@@ -32,13 +34,14 @@ SETTLE = {
     "eps_rotation": Param(float, 1e-5, gt=0, help="rest when C_M*dt*|M| is below this"),
     "mobility_translation": Param(float, 1.0, gt=0, help="C_F"),
     "mobility_rotation": Param(float, 1.0, gt=0, help="C_M"),
-    "max_steps": Param(int, 200_000, ge=1, help="step cap per element and stage"),
+    "max_steps": Param(int, 200_000, ge=1, le=10**12, help="step cap per element and stage"),
     "step": Param(str, "fixed", choices=("fixed", "adaptive"), help="fixed dt, or dt grown until a marker moves max_displacement"),
     "max_displacement": Param(float, 0.01, gt=0, le=0.5, help="adaptive step: largest marker travel per step, in Dp"),
     "max_step_factor": Param(float, 1000.0, ge=1, help="adaptive step: largest step as a multiple of dt"),
-    "spawn_clearance": Param(float, 0.5, ge=0, help="gap between the bed top and a new element's lowest point"),
-    "skin": Param(float, 0.1, gt=0, help="neighbour-list margin"),
+    "spawn_clearance": Param(float, 0.5, ge=0, le=100, help="gap between the bed top and a new element's lowest point"),
+    "skin": Param(float, 0.1, gt=0, le=10, help="neighbour-list margin"),
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
+    "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
 }
 
 STOP = {
@@ -52,6 +55,11 @@ RUN = {
 }
 
 DEFAULT_STAGES = [{"forces": ["gravity"]}]
+
+#: A pipeline name becomes a directory name (``runs/<name>``): no separators, no leading dot.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
+#: Most linked cells the bed's grid may have (8 bytes each): a bound on what a pipeline may allocate.
+MAX_GRID_CELLS = 50_000_000
 DEFAULT_ANALYSERS = ["geometric", "montecarlo"]
 
 
@@ -60,6 +68,7 @@ class Particle:
     shape: Any  # a packbed.shape.Shape
     markers: int
     fraction: float
+    rim_density: float = 1.0
 
 
 @dataclass
@@ -92,7 +101,10 @@ class Pipeline:
             "name": self.name,
             "seed": self.seed,
             "column": {"diameter": self.column_diameter},
-            "particles": [{**p.shape.describe(), "markers": p.markers, "fraction": p.fraction} for p in self.particles],
+            "particles": [
+                {**p.shape.describe(), "markers": p.markers, "fraction": p.fraction, "rim_density": p.rim_density}
+                for p in self.particles
+            ],
             "stages": [{"name": s.name, "forces": [f.describe() for f in s.forces]} for s in self.stages],
             "settle": self.settle,
             "stop": self.stop,
@@ -132,7 +144,11 @@ class _Loader:
             name = entry[selector]
             given = {k: v for k, v in entry.items() if k != selector}
         else:
-            raise self.error(key, f"must be a {registry.kind} name or a mapping with '{selector}', got {entry!r}")
+            raise self.error(key, f"must be a {registry.kind} name or a mapping with '{selector}', got {shown(entry)}")
+        if not isinstance(name, str):
+            where = f"{key}.{selector}" if isinstance(entry, dict) else key
+            raise self.error(where, f"must be a {registry.kind} name (a string), got {shown(name)}; "
+                                    f"known: {', '.join(registry) or 'none'}")
         try:
             cls = registry.get(name)
         except UnknownName as exc:
@@ -146,7 +162,90 @@ class _Loader:
         except ValueError as exc:
             raise self.error(key, str(exc)) from None
         except Exception as exc:  # a plugin's own fault: name it
-            raise self.error(key, f"plugin class {cls.__module__}.{cls.__qualname__} failed: {exc}") from None
+            raise self.error(key, f"plugin class {cls.__module__}.{cls.__qualname__} failed: {one_line(exc)}") from None
+
+    # ---- plugins asked up front what the engine will ask them (hostile-input checks) --
+    def call(self, obj: Any, method: str, key: str, *args: Any) -> Any:
+        """``obj.method(*args)``; a plugin that raises is named in a one-line error."""
+        try:
+            return getattr(obj, method)(*args)
+        except Exception as exc:
+            raise self.error(key, f"{plugin_label(obj)} failed in {method}(): {one_line(exc)}") from None
+
+    def number(self, obj: Any, method: str, key: str, *args: Any) -> float:
+        """A plugin's scalar answer, checked finite and positive."""
+        value = self.call(obj, method, key, *args)
+        try:
+            number = float(value)
+        except (TypeError, ValueError, OverflowError):
+            number = math.nan
+        if not (math.isfinite(number) and number > 0):
+            raise self.error(key, f"{plugin_label(obj)}: {method}() returned {shown(value)}, "
+                                  "not a finite positive number; the parameters are out of range")
+        return number
+
+    def array(self, obj: Any, method: str, key: str, shape: tuple[int | None, ...], *args: Any) -> np.ndarray:
+        """A plugin's array answer, checked for shape (``None``: any length) and finiteness."""
+        value = self.call(obj, method, key, *args)
+        where = f"{plugin_label(obj)}: {method}()"
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise self.error(key, f"{where} returned no float array ({one_line(exc)})") from None
+        if array.ndim != len(shape) or any(want is not None and got != want for got, want in zip(array.shape, shape)):
+            expected = "(" + ", ".join("n" if w is None else str(w) for w in shape) + ")"
+            raise self.error(key, f"{where} returned an array of shape {array.shape}, expected {expected}")
+        if not np.isfinite(array).all():
+            raise self.error(key, f"{where} returned non-finite values; the parameters are out of range")
+        return array
+
+    def check_shape(self, particle: "Particle", key: str) -> None:
+        from packbed.geometry import PARAM_WIDTH
+
+        shape = particle.shape
+        params = self.array(shape, "kernel_params", key, (None,))
+        if params.size > PARAM_WIDTH:
+            raise self.error(key, f"{plugin_label(shape)}: kernel_params() has {params.size} values; at most {PARAM_WIDTH}")
+        self.number(shape, "volume", key)
+        self.number(shape, "bounding_radius", key)
+        self.array(shape, "markers", key, (particle.markers, 3), particle.markers, particle.rim_density)
+        self.array(shape, "markers", key, (256, 3), 256)  # what narrowest_width asks
+
+    def check_force(self, force: Any, key: str) -> None:
+        from packbed.geometry import PARAM_WIDTH
+
+        if force.uniform:
+            self.array(force, "total", key, (3,))
+            return
+        params = self.array(force, "kernel_params", key, (None,))
+        if params.size > PARAM_WIDTH:
+            raise self.error(key, f"{plugin_label(force)}: kernel_params() has {params.size} values; at most {PARAM_WIDTH}")
+
+
+def plugin_label(obj: Any) -> str:
+    """``shape 'cylinder' (packbed_shapes.cylinder.Cylinder)``: how errors name a plugin class."""
+    cls = type(obj)
+    return f"'{getattr(obj, 'name', cls.__name__)}' ({cls.__module__}.{cls.__qualname__})"
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as one short line: its type when the message is empty, newlines folded."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 200 else text[:196] + " ..."
+
+
+def default_name(file: str) -> str:
+    """The file's stem made safe as a directory name."""
+    stem = re.sub(r"[^A-Za-z0-9._+-]", "_", Path(file).stem).lstrip(".")[:100]
+    return stem or "pipeline"
+
+
+def grid_cells(column_radius: float, bounding_radius: float, height: float) -> float:
+    """About how many cells the linked-cell grid of a run allocates up front (as BedGeometry sizes it)."""
+    cell = 2.0 * bounding_radius * 1.0000001
+    n_xy = 2.0 * (column_radius + cell) / cell + 2.0
+    n_z = (height + 4.0 + 2.0 * cell) / cell + 2.0
+    return n_xy * n_xy * n_z
 
 
 def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | None = None) -> Pipeline:
@@ -173,9 +272,12 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise load.error(str(key), f"unknown section; allowed: {', '.join(TOP_LEVEL)}{hint}")
 
-    name = data.get("name", Path(file).stem)
+    name = data.get("name", default_name(file))
     if not isinstance(name, str):
-        raise load.error("name", f"must be a string, got {name!r}")
+        raise load.error("name", f"must be a string, got {shown(name)}")
+    if not NAME_PATTERN.fullmatch(name):
+        raise load.error("name", f"must be 1 to 100 letters, digits and . _ + - not starting with '.' "
+                                 f"(it names the run directory), got {shown(name)}")
     seed_value = data.get("seed", 0) if seed is None else seed
     try:
         seed_value = Param(int, ge=0).check(seed_value)
@@ -195,13 +297,17 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         cls, given = load.plugin_entry(entry, key, "shape", plugins.shapes)
         shared = load.params(PARTICLE_KEYS, {k: v for k, v in given.items() if k in PARTICLE_KEYS}, key)
         shape = load.instantiate(cls, {k: v for k, v in given.items() if k not in PARTICLE_KEYS}, key)
-        particles.append(Particle(shape, shared["markers"], shared["fraction"]))
+        particles.append(Particle(shape, shared["markers"], shared["fraction"], shared["rim_density"]))
+        load.check_shape(particles[-1], key)
         width = narrowest_width(shape)
         if not column["diameter"] > width * 1.0001:
             raise load.error(
                 "column.diameter",
                 f"must be > {width:.4g}, the narrowest horizontal width of {key} ({shape.name}), got {column['diameter']:g}",
             )
+
+    if not math.isfinite(sum(p.fraction for p in particles)):
+        raise load.error("particles", "the fractions add up to more than a float holds; give them on a smaller scale")
 
     stages_raw = data.get("stages", DEFAULT_STAGES)
     if not isinstance(stages_raw, list) or not stages_raw:
@@ -210,10 +316,10 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     for index, entry in enumerate(stages_raw):
         key = f"stages[{index}]"
         if not isinstance(entry, dict):
-            raise load.error(key, f"must be a mapping with 'forces' (and optionally 'name'), got {entry!r}")
-        extra = set(entry) - {"name", "forces"}
+            raise load.error(key, f"must be a mapping with 'forces' (and optionally 'name'), got {shown(entry)}")
+        extra = [k for k in entry if k not in ("name", "forces")]  # keys may mix types: no sorting
         if extra:
-            raise load.error(f"{key}.{sorted(extra)[0]}", "unknown key; allowed: forces, name")
+            raise load.error(f"{key}.{extra[0]}", "unknown key; allowed: forces, name")
         forces_raw = entry.get("forces")
         if not isinstance(forces_raw, list) or not forces_raw:
             raise load.error(f"{key}.forces", "must be a non-empty list of forces")
@@ -222,11 +328,12 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             f_key = f"{key}.forces[{f_index}]"
             cls, given = load.plugin_entry(f_entry, f_key, "force", plugins.forces)
             forces.append(load.instantiate(cls, given, f_key))
+            load.check_force(forces[-1], f_key)
         if sum(1 for f in forces if not f.uniform) > MAX_FIELD_FORCES:
             raise load.error(f"{key}.forces", f"at most {MAX_FIELD_FORCES} non-uniform forces per stage")
         stage_name = entry.get("name", "+".join(f.name for f in forces))
         if not isinstance(stage_name, str):
-            raise load.error(f"{key}.name", f"must be a string, got {stage_name!r}")
+            raise load.error(f"{key}.name", f"must be a string, got {shown(stage_name)}")
         stages.append(Stage(stage_name, forces))
 
     settle = load.params(SETTLE, data.get("settle"), "settle")
@@ -234,6 +341,16 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     if stop["fill_height"] is None and stop["max_elements"] is None:
         raise load.error("stop", "unreachable: give fill_height, max_elements or both")
     run = load.params(RUN, data.get("run"), "run")
+    largest = max(float(p.shape.bounding_radius()) for p in particles)
+    height = stop["fill_height"] or 20.0
+    cells = grid_cells(0.5 * column["diameter"], largest, height)
+    if not cells <= MAX_GRID_CELLS:
+        too_wide = (column["diameter"] / largest) ** 2 > math.sqrt(MAX_GRID_CELLS)
+        raise load.error(
+            "column.diameter" if too_wide else "stop.fill_height",
+            f"the bed's cell grid would need {cells:.3g} cells (at most {MAX_GRID_CELLS:.3g}): column diameter "
+            f"{column['diameter']:g} and fill height {height:g} are too large for particles of bounding radius {largest:.3g}",
+        )
 
     analysers_raw = data.get("analysers", DEFAULT_ANALYSERS)
     if not isinstance(analysers_raw, list):

@@ -47,9 +47,22 @@ class Shape:
         """Radius of the smallest centroid-centred sphere holding the solid."""
         raise NotImplementedError
 
-    def markers(self, count: int) -> np.ndarray:
-        """``(count, 3)`` surface points, area-uniform, rim edges covered; deterministic."""
+    def markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        """``(count, 3)`` surface points, area-uniform, rim edges covered; deterministic.
+
+        ``rim_density`` > 1 asks for that many times more markers per length on
+        sharp edges than the uniform spacing gives (shapes without edges ignore it).
+        """
         raise NotImplementedError
+
+    def edge_markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        """The markers of :meth:`markers` that lie on sharp edges (empty for smooth shapes).
+
+        With ``settle.edge_check`` the engine tests a frozen element's edge
+        markers against the moving element too, because an edge poking into a
+        face between that face's markers is felt by no marker of the mover.
+        """
+        return np.empty((0, 3))
 
     def mesh(self) -> Any:
         """A watertight ``trimesh.Trimesh`` of the solid in the local frame."""

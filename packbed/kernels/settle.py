@@ -49,7 +49,8 @@ S_FIELD_SCALE = 14
 S_N_FIELDS = 15
 S_LOOKAHEAD = 16
 S_FREE_FALL_ONLY = 17  # return once free fall ends (lets the caller time the fall apart)
-N_SETTINGS = 18
+S_EDGE_CHECK = 18  # also test frozen neighbours' edge markers against the mover
+N_SETTINGS = 19
 
 # stats vector layout
 T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
@@ -189,13 +190,17 @@ def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centr
 def settle(
     c, q, markers, uniform, fields, field_params,
     kernels, kinds, params, centres, rots, brad, head, nxt, origin, size,
+    edges, edge_start, self_kind, self_params,
     settings, stats,
 ):
     """Move one element (centre ``c``, quaternion ``q``, both updated in place) until rest or the step cap.
 
     ``kernels[kinds[j]]`` is the penetration kernel of frozen element j with
     parameters ``params[j]``; ``fields[f]`` with ``field_params[f]`` the f-th
-    field force. ``settings`` and ``stats`` follow the S_* and T_* layouts.
+    field force. ``edges[edge_start[kind]:edge_start[kind + 1]]`` are the edge
+    markers of a kind (local frame), tested against the mover (kind
+    ``self_kind``, parameters ``self_params``) when S_EDGE_CHECK is set.
+    ``settings`` and ``stats`` follow the S_* and T_* layouts.
     """
     k = settings[S_STIFFNESS]
     dt = settings[S_DT]
@@ -215,6 +220,8 @@ def settle(
     n_fields = int(settings[S_N_FIELDS])
     lookahead = settings[S_LOOKAHEAD]
     free_fall_only = settings[S_FREE_FALL_ONLY] != 0.0
+    edge_check = settings[S_EDGE_CHECK] != 0.0
+    self_kernel = kernels[self_kind]
     n_markers = markers.shape[0]
     brad_max = 0.5 * size
 
@@ -354,6 +361,34 @@ def settle(
                 mx += ay * gz - az * gy
                 my += az * gx - ax * gz
                 mz += ax * gy - ay * gx
+            if edge_check:
+                # a frozen edge inside the mover pushes the mover away along its own face normal
+                for m in range(n_active):
+                    j = active[m]
+                    for e in range(edge_start[kinds[j]], edge_start[kinds[j] + 1]):
+                        ex, ey, ez = edges[e, 0], edges[e, 1], edges[e, 2]
+                        ax = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez - c[0]
+                        ay = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez - c[1]
+                        az = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez - c[2]
+                        if ax * ax + ay * ay + az * az >= radius * radius:
+                            continue
+                        lx = R[0, 0] * ax + R[1, 0] * ay + R[2, 0] * az
+                        ly = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
+                        lz = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
+                        depth, nlx, nly, nlz = self_kernel(lx, ly, lz, self_params)
+                        if depth > 0.0:
+                            nwx = -(R[0, 0] * nlx + R[0, 1] * nly + R[0, 2] * nlz)
+                            nwy = -(R[1, 0] * nlx + R[1, 1] * nly + R[1, 2] * nlz)
+                            nwz = -(R[2, 0] * nlx + R[2, 1] * nly + R[2, 2] * nlz)
+                            gx, gy, gz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
+                            fx += gx
+                            fy += gy
+                            fz += gz
+                            mx += ay * gz - az * gy
+                            my += az * gx - ax * gz
+                            mz += ax * gy - ay * gx
+                            n_contacts += 1
+                            max_depth = max(max_depth, depth)
 
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         m_norm = math.sqrt(mx * mx + my * my + mz * mz)

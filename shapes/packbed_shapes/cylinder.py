@@ -54,8 +54,12 @@ class Cylinder(Shape):
     def bounding_radius(self) -> float:
         return math.hypot(self.radius, 0.5 * self.height)
 
-    def markers(self, count: int) -> np.ndarray:
-        return cylinder_markers(self.radius, self.height, 0.0, count)
+    def markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        return cylinder_markers(self.radius, self.height, 0.0, count, rim_density)[0]
+
+    def edge_markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        points, n_rims = cylinder_markers(self.radius, self.height, 0.0, count, rim_density)
+        return np.ascontiguousarray(points[:n_rims])
 
     def min_feature(self) -> float:
         return min(self.values["diameter"], self.height)

@@ -67,8 +67,12 @@ class RaschigRing(Shape):
     def bounding_radius(self) -> float:
         return math.hypot(self.radius, 0.5 * self.height)
 
-    def markers(self, count: int) -> np.ndarray:
-        return cylinder_markers(self.radius, self.height, self.inner_radius, count)
+    def markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        return cylinder_markers(self.radius, self.height, self.inner_radius, count, rim_density)[0]
+
+    def edge_markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        points, n_rims = cylinder_markers(self.radius, self.height, self.inner_radius, count, rim_density)
+        return np.ascontiguousarray(points[:n_rims])
 
     def min_feature(self) -> float:
         return min(self.radius - self.inner_radius, self.height)

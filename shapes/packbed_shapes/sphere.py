@@ -43,7 +43,7 @@ class Sphere(Shape):
     def bounding_radius(self) -> float:
         return self.radius
 
-    def markers(self, count: int) -> np.ndarray:
+    def markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
         """A Fibonacci lattice: equal-area bands, so area-uniform on the sphere."""
         if count < 8:
             raise ValueError(f"at least 8 markers are needed, got {count}")
