@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +43,19 @@ SETTLE = {
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
     "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
 }
+
+#: Named settle presets: defaults that a pipeline's explicit keys override.
+#: ``rim_density`` is the default of every particle kind under the preset.
+PRESETS: dict[str, dict[str, Any]] = {
+    "published": {"step": "fixed"},  # the published method, step for step
+    "fast": {"step": "adaptive"},  # same rest test, far fewer steps (docs/engine.md)
+    "accurate": {"step": "adaptive", "edge_check": True, "rim_density": 2.0},  # overlaps below 1 % Dp
+}
+
+
+def _with_defaults(schema: dict[str, Param], defaults: dict[str, Any]) -> dict[str, Param]:
+    return {name: replace(param, default=defaults.get(name, param.default)) for name, param in schema.items()}
+
 
 STOP = {
     "fill_height": Param(float, 20.0, gt=0, optional=True, help="stop once a frozen centre reaches this height"),
@@ -286,6 +299,13 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
 
     column = load.params(COLUMN, data.get("column"), "column")
 
+    settle_raw = data.get("settle")
+    preset_name = settle_raw.get("preset", "published") if isinstance(settle_raw, dict) else "published"
+    if preset_name not in PRESETS:
+        raise load.error("settle.preset", f"must be one of {', '.join(PRESETS)}, got {shown(preset_name)}")
+    preset = PRESETS[preset_name]
+    particle_keys = _with_defaults(PARTICLE_KEYS, preset)
+
     particles_raw = data.get("particles", [{"shape": "cylinder"}])
     if not isinstance(particles_raw, list) or not particles_raw:
         raise load.error("particles", "must be a non-empty list of particle kinds")
@@ -295,7 +315,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     for index, entry in enumerate(particles_raw):
         key = f"particles[{index}]"
         cls, given = load.plugin_entry(entry, key, "shape", plugins.shapes)
-        shared = load.params(PARTICLE_KEYS, {k: v for k, v in given.items() if k in PARTICLE_KEYS}, key)
+        shared = load.params(particle_keys, {k: v for k, v in given.items() if k in particle_keys}, key)
         shape = load.instantiate(cls, {k: v for k, v in given.items() if k not in PARTICLE_KEYS}, key)
         particles.append(Particle(shape, shared["markers"], shared["fraction"], shared["rim_density"]))
         load.check_shape(particles[-1], key)
@@ -336,7 +356,8 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             raise load.error(f"{key}.name", f"must be a string, got {shown(stage_name)}")
         stages.append(Stage(stage_name, forces))
 
-    settle = load.params(SETTLE, data.get("settle"), "settle")
+    settle_schema = {"preset": Param(str, "published", choices=tuple(PRESETS)), **_with_defaults(SETTLE, preset)}
+    settle = load.params(settle_schema, settle_raw, "settle")
     stop = load.params(STOP, data.get("stop"), "stop")
     if stop["fill_height"] is None and stop["max_elements"] is None:
         raise load.error("stop", "unreachable: give fill_height, max_elements or both")
