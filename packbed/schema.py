@@ -13,6 +13,17 @@ from typing import Any, Callable, Mapping
 from packbed.errors import PipelineError
 
 
+def shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, so hostile values keep an error message to one short line."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"  # str() of a huge int is slow
+    try:
+        text = repr(value)
+    except ValueError:  # a container holding an integer past Python's int-to-str digit limit
+        return f"a {type(value).__name__} too large to show"
+    return text if len(text) <= limit else text[: limit - 4] + " ..."
+
+
 @dataclass(frozen=True)
 class Param:
     """One parameter: its type, default, bounds and a line of help."""
@@ -46,30 +57,33 @@ class Param:
             raise ValueError(f"must be {self.allowed()}, got null")
         if self.choices is not None:
             if value not in self.choices:
-                raise ValueError(f"must be {self.allowed()}, got {value!r}")
+                raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
             return value
         if self.type is bool:
             if not isinstance(value, bool):
-                raise ValueError(f"must be true or false, got {value!r}")
+                raise ValueError(f"must be true or false, got {shown(value)}")
             return value
         if self.type in (int, float):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"must be {self.allowed()}, got {value!r}")
+                raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
             if self.type is int and not (isinstance(value, int) or float(value).is_integer()):
-                raise ValueError(f"must be {self.allowed()}, got {value!r}")
+                raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
             if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f"must be {self.allowed()}, got {value!r}")
-            value = self.type(value)
+                raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
+            try:
+                value = self.type(value)
+            except OverflowError:  # an integer too large for a float: not finite either
+                raise ValueError(f"must be {self.allowed()}, got {shown(value)}") from None
             if (
                 (self.gt is not None and not value > self.gt)
                 or (self.ge is not None and not value >= self.ge)
                 or (self.lt is not None and not value < self.lt)
                 or (self.le is not None and not value <= self.le)
             ):
-                raise ValueError(f"must be {self.allowed()}, got {value!r}")
+                raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
             return value
         if not isinstance(value, self.type):
-            raise ValueError(f"must be {self.allowed()}, got {value!r}")
+            raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
         return value
 
 
