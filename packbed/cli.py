@@ -147,5 +147,29 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool) 
     click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra})")
 
 
+@main.command()
+@click.option("--configs", type=click.Path(file_okay=False, exists=True, path_type=Path), default=Path("configs/paper"),
+              show_default=True, help="folder holding c1.yaml ... c6.yaml")
+@click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/study"), show_default=True,
+              help="where the run directories go (overwritten)")
+@click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("docs"), show_default=True,
+              help="where validation.md and its figures go")
+@click.option("--preset", type=click.Choice(["published", "fast", "accurate"]), default=None,
+              help="override every case's settle preset (default: as the pipelines say: published, fixed step)")
+@click.option("--cases", default=",".join(("c1", "c2", "c3", "c4", "c5", "c6")), show_default=True,
+              help="comma-separated cases to run")
+@click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True, help="cases run at once")
+def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str, jobs: int) -> None:
+    """Run the published study (C1-C6) and write docs/validation.md from it."""
+    from packbed.study import main_command, run_study
+
+    names = tuple(name.strip() for name in cases.split(",") if name.strip())
+    missing = [name for name in names if not (configs / f"{name}.yaml").is_file()]
+    if missing:
+        fail(f"{configs}: no pipeline for case(s) {', '.join(missing)}")
+    path = run_study(configs, runs, docs, cases=names, preset=preset, jobs=jobs, command=main_command(sys.argv[1:]))
+    click.echo(f"wrote {path}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -1,0 +1,177 @@
+"""The published study in one command: run C1-C6 and write docs/validation.md from those runs."""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from packbed.report import load_report
+
+CASES = ("c1", "c2", "c3", "c4", "c5", "c6")
+LOOSE_DENSE = (("c1", "c4"), ("c2", "c5"), ("c3", "c6"))  # same Dc, loose then dense
+
+
+def _run_case(config: str, out: str, preset: str | None) -> str:
+    """One case in its own process (the kernels release nothing to share)."""
+    from packbed.manager import get_plugins
+    from packbed.pipeline import build_pipeline
+    from packbed.runner import execute
+    from packbed.yamlio import load_yaml
+
+    plugins = get_plugins()
+    data, locate = load_yaml(config)
+    if preset:
+        settle = dict(data.get("settle") or {})
+        for key in ("step", "edge_check"):  # the preset decides these
+            settle.pop(key, None)
+        settle["preset"] = preset
+        data["settle"] = settle
+    pipeline = build_pipeline(data, config, locate, plugins)
+    execute(pipeline, plugins, Path(out), force=True)
+    return out
+
+
+def run_study(
+    configs: Path, runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES, preset: str | None = None,
+    jobs: int = 2, command: str = "",
+) -> Path:
+    """Run ``cases`` (from ``configs/<case>.yaml``) into ``runs/<case>``, then write ``docs/validation.md``."""
+    start = time.perf_counter()
+    todo = [(str(configs / f"{case}.yaml"), str(runs / case), preset) for case in cases]
+    # slowest first: the dense, wide columns dominate the wall time
+    todo.sort(key=lambda item: -(CASES.index(Path(item[0]).stem) if Path(item[0]).stem in CASES else 0))
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        for future in [pool.submit(_run_case, *item) for item in todo]:
+            future.result()
+    wall = time.perf_counter() - start
+    reports = {case: load_report(runs / case) for case in cases}
+    return write_validation(reports, runs, docs, command=command, wall=wall, preset=preset)
+
+
+def _result(report: dict[str, Any], analyser: str) -> dict[str, Any] | None:
+    for result in report.get("analysers", {}).values():
+        if result.get("analyser") == analyser:
+            return result
+    return None
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return f"{value:.{digits}f}"
+
+
+def oscillation(radial: dict[str, Any] | None, xi_max: float = 3.0) -> tuple[int, float]:
+    """Swings of the radial profile between the wall layer and ``xi_max``: how many successive
+    extrema differ by more than twice their combined standard error, and the largest such swing."""
+    if not radial or not radial.get("xi"):
+        return 0, float("nan")
+    points = [(p, e) for x, p, e in zip(radial["xi"], radial["porosity"], radial["stderr"]) if 0.3 <= x <= xi_max]
+    extrema = [(p1, e1) for (p0, _), (p1, e1), (p2, _) in zip(points, points[1:], points[2:]) if (p1 - p0) * (p2 - p1) < 0]
+    swings = [abs(a - b) for (a, ea), (b, eb) in zip(extrema, extrema[1:]) if abs(a - b) > 2.0 * (ea + eb)]
+    return len(swings), max(swings, default=0.0)
+
+
+def write_validation(
+    reports: dict[str, dict[str, Any]], runs: Path, docs: Path, *, command: str, wall: float, preset: str | None
+) -> Path:
+    from packbed.plots import write_outputs
+
+    figures = docs / "validation"
+    figures.mkdir(parents=True, exist_ok=True)
+    lines = [
+        "# Validation: the published study, C1–C6",
+        "",
+        "Made by one command, from a fresh clone, on this machine (2 cores):",
+        "",
+        f"    {command}",
+        "",
+        f"Settle preset: **{preset or 'as in each pipeline (published values, fixed step)'}**. "
+        f"Study wall time {wall / 60:.1f} min. Every number and figure below comes from these runs "
+        f"(run directories under `{runs}`); packbed's values are not tuned to any published figure.",
+        "",
+        "## Global porosity",
+        "",
+        "| case | Dc/Dp | F_CF | elements | step-capped | geometric ε(h) | Monte Carlo ε ± s.e. | fill time |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for case, report in reports.items():
+        pipeline = report["pipeline"]
+        fcf = max(
+            (f.get("magnitude", 0.0) for stage in pipeline["stages"] for f in stage["forces"] if f["force"] == "centrifugal"),
+            default=0.0,
+        )
+        geometric = _result(report, "geometric") or {}
+        mc = _result(report, "montecarlo") or {}
+        lines.append(
+            f"| {case.upper()} | {pipeline['column']['diameter']:g} | {fcf:g} | {report['counts']['elements']} | "
+            f"{report['counts']['step_capped']} | {_fmt(geometric.get('porosity'))} (h = {geometric.get('h', float('nan')):.3g}) | "
+            f"{_fmt(mc.get('porosity'))} ± {_fmt(mc.get('stderr'), 4)} | {report['timings']['fill'] / 60:.1f} min |"
+        )
+    lines += ["", "## Loose against dense", ""]
+    lines.append("| Dc/Dp | loose | ε (MC) | dense | ε (MC) | dense − loose | radial extrema beyond the wall (dense / loose) |")
+    lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+    for loose, dense in LOOSE_DENSE:
+        if loose in reports and dense in reports:
+            pl = (_result(reports[loose], "montecarlo") or {}).get("porosity")
+            pd = (_result(reports[dense], "montecarlo") or {}).get("porosity")
+            ed, _ = oscillation(_result(reports[dense], "radial"))
+            el, _ = oscillation(_result(reports[loose], "radial"))
+            diff = pd - pl if pd is not None and pl is not None else None
+            lines.append(
+                f"| {reports[loose]['pipeline']['column']['diameter']:g} | {loose.upper()} | {_fmt(pl)} | {dense.upper()} | "
+                f"{_fmt(pd)} | {_fmt(diff)} | {ed} / {el} |"
+            )
+    lines += ["", "## Overlap", "", "Per element: the deepest point of its surface inside any other element, in Dp.", ""]
+    lines.append("| case | elements analysed | points per element | mean | max |")
+    lines.append("| --- | --- | --- | --- | --- |")
+    for case, report in reports.items():
+        overlap = _result(report, "overlap")
+        if overlap:
+            lines.append(
+                f"| {case.upper()} | {len(overlap.get('elements', []))} | {overlap.get('params', {}).get('points', '?')} | "
+                f"{_fmt(overlap.get('mean'))} | {_fmt(overlap.get('max'))} |"
+            )
+    lines += ["", "## Figures", ""]
+    groups = [("all", list(reports))] + [(f"dc{int(reports[a]['pipeline']['column']['diameter'])}", [a, b])
+                                         for a, b in LOOSE_DENSE if a in reports and b in reports]
+    for group, members in groups:
+        runs_for_plot = [(f"{case.upper()} (seed {reports[case]['seed']})", reports[case]) for case in members]
+        written = write_outputs(runs_for_plot, figures / group)
+        pngs = [path for path in written if path.suffix == ".png"]
+        title = "All six cases" if group == "all" else f"Dc/Dp = {group[2:]}: loose against dense"
+        lines += [f"### {title}", ""]
+        for png in pngs:
+            lines.append(f"![{png.stem}]({png.relative_to(docs).as_posix()})")
+        lines.append("")
+    lines += [
+        "## How to read this",
+        "",
+        "* ε(h): geometric porosity below a plane at height h from the element centres; it flattens inside the bed.",
+        "* Radial profile: Monte Carlo porosity of annular rings 0.1 Dp wide and 10 Dp high inside the bed,",
+        "  against the wall distance ξ = (Rc − r)/Dp; 1 at the wall, oscillating with a period of about one",
+        "  element size for dense beds. Error bars: one standard error.",
+        "* Centre map: top view of all element centres; rings of centres near the wall show wall ordering.",
+        "",
+    ]
+    path = docs / "validation.md"
+    from packbed.bed import atomic_write_text
+
+    atomic_write_text(path, "\n".join(lines))
+    (runs / "study.json").write_text(json.dumps({"command": command, "wall_seconds": wall, "preset": preset}, indent=1))
+    return path
+
+
+def main_command(argv: list[str]) -> str:
+    return "packbed " + " ".join(shlex.quote(a) for a in argv)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(main_command(sys.argv[1:]))
