@@ -255,7 +255,7 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     plugins = plugins or get_plugins()
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
-        raise PackbedError(f"{run_dir}: no such run directory")
+        raise PackbedError(f"{run_dir}: {'not a directory' if run_dir.exists() else 'no such run directory'}")
     exporter = find_exporter(plugins, fmt, out)
     bed = Bed.load(run_dir / BED_NAME)
     try:
@@ -269,6 +269,11 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
             report = json.loads(report_path.read_text())
         except (OSError, ValueError):
             report = None  # per-element extras only; the bed itself is complete without them
+    if not len(bed):
+        raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
     out = out or run_dir / f"bed{exporter.suffix}"
-    info = exporter(bed, shapes, out, report=report, **options) or {}
+    try:
+        info = exporter(bed, shapes, out, report=report, **options) or {}
+    except OSError as exc:
+        raise PackbedError(f"{out}: cannot write the {exporter.name} file ({exc.strerror or exc})") from None
     return out, info

@@ -310,12 +310,17 @@ def test_a_failing_exporter_leaves_no_file(mixed_run, tmp_path, monkeypatch):
         (["{run}", "--out", "bed.xyz"], "--out: no export format writes '.xyz' files"),
         (["{run}"], "--format: give a format"),
         (["{empty}", "--format", "stl"], "no bed file here"),
+        (["{file}", "--format", "stl"], "not a directory"),
+        (["{no_elements}", "--format", "vtu"], "the bed has no elements; nothing to export"),
     ],
 )
 def test_export_errors_are_one_line_with_exit_code_2(mixed_run, tmp_path, args, message):
     run_dir, _, _ = mixed_run
     (tmp_path / "empty").mkdir()
-    paths = {"missing": tmp_path / "nowhere", "run": run_dir, "empty": tmp_path / "empty"}
+    (tmp_path / "a_file").write_text("")
+    Bed(column_diameter=4.0, kind_table=[{"shape": "sphere", "diameter": 1.0}]).save(tmp_path / "none" / "bed.npz")
+    paths = {"missing": tmp_path / "nowhere", "run": run_dir, "empty": tmp_path / "empty", "file": tmp_path / "a_file",
+             "no_elements": tmp_path / "none"}
     args = [a.format(**paths) if a.startswith("{") else a for a in args]
     result = CliRunner().invoke(main, ["export", *args])
     assert result.exit_code == 2
