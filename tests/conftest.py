@@ -1,0 +1,89 @@
+"""Shared fixtures: the built-in plugin set, small pipelines built in memory, the CLI as a subprocess."""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: A column and stop rule small enough that a whole fill takes well under a second
+#: once the kernels are compiled (adaptive step, ~5 ms per element).
+SMALL = {
+    "name": "small",
+    "seed": 7,
+    "column": {"diameter": 4.0},
+    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 750}],
+    "stages": [{"name": "gravity", "forces": ["gravity"]}],
+    "settle": {"step": "adaptive"},
+    "stop": {"fill_height": None, "max_elements": 20},
+    "analysers": [],
+}
+
+
+def merged(base: dict[str, Any], **sections: Any) -> dict[str, Any]:
+    """A deep copy of ``base`` with whole sections replaced (``settle=...``) or, for dicts, updated."""
+    out = copy.deepcopy(base)
+    for key, value in sections.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+@pytest.fixture(scope="session")
+def plugins():
+    """The built-in plugins and whatever is installed, loaded once for the session."""
+    from packbed.manager import load_plugins
+
+    return load_plugins()
+
+
+@pytest.fixture
+def build(plugins):
+    """``build(data_dict) -> Pipeline``, checked exactly as a file would be."""
+    from packbed.pipeline import build_pipeline
+
+    def _build(data: dict[str, Any], file: str = "test.yaml"):
+        return build_pipeline(copy.deepcopy(data), file, lambda key: None, plugins)
+
+    return _build
+
+
+@pytest.fixture
+def small_run(build, plugins):
+    """``small_run(**sections) -> Run`` of :data:`SMALL` with sections replaced or updated."""
+    from packbed.engine import Run
+
+    def _run(**sections: Any):
+        return Run(build(merged(SMALL, **sections)), plugins)
+
+    return _run
+
+
+def write_yaml(path: Path, data: dict[str, Any]) -> Path:
+    import yaml
+
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def run_cli(*args: str, cwd: Path | None = None, env: dict[str, str] | None = None, timeout: float = 120.0):
+    """Run ``python -m packbed.cli ARGS`` in a fresh interpreter, as a user would."""
+    full_env = {**os.environ, **(env or {})}
+    full_env.pop("PACKBED_DEBUG", None)  # a traceback must never be what a user sees
+    return subprocess.run(
+        [sys.executable, "-m", "packbed.cli", *args],
+        cwd=cwd,
+        env=full_env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

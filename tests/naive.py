@@ -1,0 +1,308 @@
+"""Slow, obviously correct NumPy twins of packbed's compiled kernels.
+
+Each twin is written from SPEC section 2 with no code shared with the kernels:
+the shapes are described as sets of bounded faces, a point's depth is found by
+measuring its exact distance to every face, rotations use the Hamilton
+product, and the bed is searched element by element with no cell grid. The
+tests compare kernels against these on many points.
+
+Lengths in units of Dp; forces in units of the element weight.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# --------------------------------------------------------------------------
+# rotations
+# --------------------------------------------------------------------------
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions ``(w, x, y, z)``."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return np.array(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
+
+
+def rotate(q: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Rotate ``(N, 3)`` vectors by unit quaternion ``q`` as q (0, v) q*."""
+    q = np.asarray(q, dtype=float)
+    conj = q * np.array([1.0, -1.0, -1.0, -1.0])
+    out = np.empty_like(np.asarray(vectors, dtype=float))
+    for i, v in enumerate(np.asarray(vectors, dtype=float)):
+        out[i] = quat_multiply(quat_multiply(q, np.array([0.0, *v])), conj)[1:]
+    return out
+
+
+def matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of ``q``: its columns are the rotated unit axes."""
+    return rotate(q, np.eye(3)).T
+
+
+def random_unit_quats(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Uniform rotations by normalising 4D Gaussians (a different method from the engine's)."""
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+# --------------------------------------------------------------------------
+# shapes as sets of faces
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Face:
+    """A bounded face of a solid of revolution about z in its local frame.
+
+    ``kind`` is ``"cap"`` (the annulus ``a <= d <= b`` at height ``z``, outward
+    normal ``sign * z``), ``"wall"`` (the cylinder ``d = radius`` for
+    ``|z| <= half``, outward normal ``sign`` times the radial direction) or
+    ``"sphere"`` (radius ``radius``).
+    """
+
+    kind: str
+    radius: float = 0.0
+    half: float = 0.0
+    z: float = 0.0
+    a: float = 0.0
+    b: float = 0.0
+    sign: float = 1.0
+
+    def distance(self, p: np.ndarray) -> np.ndarray:
+        """Exact Euclidean distance of ``(N, 3)`` points to the bounded face."""
+        d = np.hypot(p[:, 0], p[:, 1])
+        if self.kind == "cap":
+            off = np.maximum(self.a - d, 0.0) + np.maximum(d - self.b, 0.0)
+            return np.hypot(p[:, 2] - self.z, off)
+        if self.kind == "wall":
+            return np.hypot(d - self.radius, np.maximum(np.abs(p[:, 2]) - self.half, 0.0))
+        return np.abs(np.linalg.norm(p, axis=1) - self.radius)
+
+    def normal(self, p: np.ndarray) -> np.ndarray:
+        """Outward unit normal of the solid on this face, at the face point nearest each point."""
+        n = np.zeros_like(p)
+        if self.kind == "cap":
+            n[:, 2] = self.sign
+            return n
+        if self.kind == "wall":
+            d = np.hypot(p[:, 0], p[:, 1])
+            with np.errstate(invalid="ignore"):  # on the axis every radial direction is nearest: NaN
+                n[:, 0] = self.sign * p[:, 0] / d
+                n[:, 1] = self.sign * p[:, 1] / d
+            return n
+        return p / np.linalg.norm(p, axis=1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class Solid:
+    """A shape for the twins: its faces and an inside test written from SPEC section 2."""
+
+    name: str
+    faces: tuple[Face, ...]
+    radius: float  # outer radius (sphere: its radius)
+    half_height: float = 0.0
+    inner: float = 0.0
+
+    def inside(self, p: np.ndarray) -> np.ndarray:
+        if self.name == "sphere":
+            return np.linalg.norm(p, axis=1) < self.radius
+        d = np.hypot(p[:, 0], p[:, 1])
+        inside = (d < self.radius) & (np.abs(p[:, 2]) < self.half_height)
+        return inside & (d > self.inner) if self.inner > 0 else inside
+
+    def surface_distance(self, p: np.ndarray) -> np.ndarray:
+        """Distance of each point to the solid's boundary (nearest face)."""
+        return np.min([face.distance(p) for face in self.faces], axis=0)
+
+    def penetration(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(depth, normal)``: inside, the distance to the nearest face and that face's outward
+        normal; outside, depth = minus the distance to the surface and a zero normal."""
+        p = np.asarray(p, dtype=float)
+        distances = np.array([face.distance(p) for face in self.faces])  # (faces, N)
+        nearest = np.argmin(distances, axis=0)
+        depth = distances[nearest, np.arange(len(p))]
+        normal = np.zeros_like(p)
+        for index, face in enumerate(self.faces):
+            pick = nearest == index
+            if pick.any():
+                normal[pick] = face.normal(p[pick])
+        inside = self.inside(p)
+        depth = np.where(inside, depth, -depth)
+        normal[~inside] = 0.0
+        return depth, normal
+
+    @property
+    def bounding_radius(self) -> float:
+        return self.radius if self.name == "sphere" else math.hypot(self.radius, self.half_height)
+
+
+def cylinder(diameter: float = 1.0, height: float = 1.0) -> Solid:
+    r, h = 0.5 * diameter, 0.5 * height
+    faces = (
+        Face("wall", radius=r, half=h, sign=1.0),
+        Face("cap", z=h, a=0.0, b=r, sign=1.0),
+        Face("cap", z=-h, a=0.0, b=r, sign=-1.0),
+    )
+    return Solid("cylinder", faces, r, h)
+
+
+def ring(diameter: float = 1.0, height: float = 1.0, inner_diameter: float = 0.5) -> Solid:
+    r, h, ri = 0.5 * diameter, 0.5 * height, 0.5 * inner_diameter
+    faces = (
+        Face("wall", radius=r, half=h, sign=1.0),
+        Face("wall", radius=ri, half=h, sign=-1.0),  # the hole's wall faces the axis
+        Face("cap", z=h, a=ri, b=r, sign=1.0),
+        Face("cap", z=-h, a=ri, b=r, sign=-1.0),
+    )
+    return Solid("raschig_ring", faces, r, h, ri)
+
+
+def sphere(diameter: float = 1.0) -> Solid:
+    return Solid("sphere", (Face("sphere", radius=0.5 * diameter),), 0.5 * diameter)
+
+
+def solid_of(description: dict) -> Solid:
+    """The twin of a shape from its ``describe()`` dict."""
+    values = {k: v for k, v in description.items() if k != "shape"}
+    return {"cylinder": cylinder, "raschig_ring": ring, "sphere": sphere}[description["shape"]](**values)
+
+
+# --------------------------------------------------------------------------
+# container, bed, forces
+# --------------------------------------------------------------------------
+
+
+def container_contacts(points: np.ndarray, column_radius: float) -> list[tuple[int, float, np.ndarray]]:
+    """``(point index, depth, normal)`` of every base and wall contact of world points."""
+    out = []
+    for i, (x, y, z) in enumerate(np.asarray(points, dtype=float)):
+        if z < 0.0:
+            out.append((i, -z, np.array([0.0, 0.0, 1.0])))
+        r = math.hypot(x, y)
+        if r > column_radius:
+            out.append((i, r - column_radius, np.array([-x / r, -y / r, 0.0])))
+    return out
+
+
+@dataclass
+class Element:
+    solid: Solid
+    centre: np.ndarray
+    quat: np.ndarray
+
+    def to_local(self, points: np.ndarray) -> np.ndarray:
+        return (np.asarray(points, dtype=float) - self.centre) @ matrix(self.quat)
+
+    def to_world_vectors(self, vectors: np.ndarray) -> np.ndarray:
+        return np.asarray(vectors, dtype=float) @ matrix(self.quat).T
+
+
+def bed_depths(points: np.ndarray, elements: list[Element]) -> np.ndarray:
+    """Deepest penetration of each point into any element, 0 if in none (every element tried)."""
+    best = np.zeros(len(points))
+    for element in elements:
+        depth, _ = element.solid.penetration(element.to_local(points))
+        best = np.maximum(best, depth)
+    return best
+
+
+def marker_forces(
+    centre: np.ndarray,
+    quat: np.ndarray,
+    markers: np.ndarray,
+    uniform: np.ndarray,
+    stiffness: float,
+    column_radius: float,
+    frozen: list[Element] = (),
+) -> dict:
+    """Total force, moment about the centre, contact count and deepest contact (SPEC section 2).
+
+    ``uniform`` is the total of the uniform forces (gravity), shared by the
+    markers so that it has no moment; each contact adds ``k * x * n`` at its marker.
+    """
+    arms = rotate(quat, markers)
+    world = centre + arms
+    per_marker = np.zeros_like(world)
+    contacts = 0
+    deepest = 0.0
+    for i, depth, normal in container_contacts(world, column_radius):
+        per_marker[i] += stiffness * depth * normal
+        contacts += 1
+        deepest = max(deepest, depth)
+    for element in frozen:
+        depth, normal = element.solid.penetration(element.to_local(world))
+        hit = depth > 0.0
+        per_marker[hit] += stiffness * depth[hit, None] * element.to_world_vectors(normal[hit])
+        contacts += int(hit.sum())
+        deepest = max(deepest, float(depth[hit].max()) if hit.any() else 0.0)
+    force = np.asarray(uniform, dtype=float) + per_marker.sum(axis=0)
+    moment = np.cross(arms, per_marker).sum(axis=0)
+    return {"force": force, "moment": moment, "contacts": contacts, "max_depth": deepest}
+
+
+def explicit_settle(
+    centre: np.ndarray,
+    quat: np.ndarray,
+    markers: np.ndarray,
+    *,
+    stiffness: float,
+    dt: float,
+    eps: float,
+    mobility: float,
+    column_radius: float,
+    max_steps: int,
+) -> tuple[bool, int, list[float]]:
+    """The published explicit step, ds = C dt F and dphi = C dt |M| about M, on the container only.
+
+    Returns ``(came to rest, steps, centre heights)``: the method as published,
+    to show where it fails (SPEC section 4).
+    """
+    c = np.array(centre, dtype=float)
+    q = np.array(quat, dtype=float)
+    heights = []
+    for step in range(max_steps):
+        result = marker_forces(c, q, markers, np.array([0.0, 0.0, -1.0]), stiffness, column_radius)
+        ds = mobility * dt * result["force"]
+        dphi = mobility * dt * result["moment"]
+        if np.linalg.norm(ds) < eps and np.linalg.norm(dphi) < eps:
+            return True, step, heights
+        c += ds
+        angle = float(np.linalg.norm(dphi))
+        if angle > 0.0:
+            axis = dphi / angle
+            turn = np.array([math.cos(0.5 * angle), *(math.sin(0.5 * angle) * axis)])
+            q = quat_multiply(turn, q)
+            q /= np.linalg.norm(q)
+        heights.append(float(c[2]))
+    return False, max_steps, heights
+
+
+# --------------------------------------------------------------------------
+# point clouds
+# --------------------------------------------------------------------------
+
+
+def nearest_distances(points: np.ndarray, others: np.ndarray | None = None, chunk: int = 512) -> np.ndarray:
+    """Distance from each point to its nearest neighbour (in ``others``, or in ``points`` but itself)."""
+    points = np.asarray(points, dtype=float)
+    same = others is None
+    others = points if same else np.asarray(others, dtype=float)
+    out = np.empty(len(points))
+    for start in range(0, len(points), chunk):
+        block = points[start : start + chunk]
+        d2 = ((block[:, None, :] - others[None, :, :]) ** 2).sum(axis=2)
+        if same:
+            d2[np.arange(len(block)), np.arange(start, start + len(block))] = np.inf
+        out[start : start + chunk] = np.sqrt(d2.min(axis=1))
+    return out
