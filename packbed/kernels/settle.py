@@ -161,6 +161,20 @@ def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centr
         return 0.0
     best = lookahead
     horizontal = ux * ux + uy * uy
+    # coarse first: the element's bounding sphere against theirs, the base and the wall
+    if uz < 0.0:
+        best = min(best, (c[2] - reach) / (-uz))
+    if horizontal > 0.0:
+        b = c[0] * ux + c[1] * uy
+        cc = c[0] * c[0] + c[1] * c[1] - (column_radius - reach) ** 2
+        best = min(best, (-b + math.sqrt(max(b * b - horizontal * cc, 0.0))) / horizontal)
+    for k in range(found):
+        j = scratch[k]
+        best = min(best, _ray_sphere(c[0], c[1], c[2], ux, uy, uz, centres[j, 0], centres[j, 1], centres[j, 2], reach + brad[j]))
+    if best > 0.0:
+        return best
+    # the spheres touch: per marker, which gets the last stretch before a marker can touch
+    best = lookahead
     for i in range(markers.shape[0]):
         mx, my, mz = markers[i, 0], markers[i, 1], markers[i, 2]
         px = c[0] + R[0, 0] * mx + R[0, 1] * my + R[0, 2] * mz
@@ -275,7 +289,17 @@ def settle(
         near_wall = math.sqrt(c[0] * c[0] + c[1] * c[1]) + radius > column_radius
 
         # ---- free fall: no contact possible, constant force: jump, do not step ----
-        if freefall and n_active == 0 and not near_base and not near_wall and n_fields == 0 and uniform_norm > 0.0:
+        container_clear = True
+        if near_base or near_wall:  # the bounding sphere reaches the container: are the markers clear of it?
+            for i in range(n_markers):
+                lx, ly, lz = markers[i, 0], markers[i, 1], markers[i, 2]
+                px = c[0] + R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
+                py = c[1] + R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
+                pz = c[2] + R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+                if pz <= 0.0 or px * px + py * py >= column_radius * column_radius:
+                    container_clear = False
+                    break
+        if freefall and n_active == 0 and container_clear and n_fields == 0 and uniform_norm > 0.0:
             dirx, diry, dirz = ux / uniform_norm, uy / uniform_norm, uz / uniform_norm
             path = _free_path(
                 c, R, markers, dirx, diry, dirz, column_radius, lookahead, radius,
