@@ -28,3 +28,7 @@ analysers:
   - geometric
   - analyser: montecarlo
     points: 2000000
+  - radial
+  - centres
+  - overlap
+  - axial
