@@ -12,6 +12,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from packbed import __version__
 from packbed.report import load_report
 
 CASES = ("c1", "c2", "c3", "c4", "c5", "c6")
@@ -55,6 +56,18 @@ def run_study(
     return write_validation(reports, runs, docs, command=command, wall=wall, preset=preset)
 
 
+def _revision() -> str:
+    """`` at commit abc1234`` when run from a git checkout, else nothing."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
+                             cwd=Path(__file__).resolve().parent)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return f" at commit {out.stdout.strip()}" if out.returncode == 0 and out.stdout.strip() else ""
+
+
 def _result(report: dict[str, Any], analyser: str) -> dict[str, Any] | None:
     for result in report.get("analysers", {}).values():
         if result.get("analyser") == analyser:
@@ -93,6 +106,7 @@ def write_validation(
         "",
         f"    {command}",
         "",
+        f"packbed {__version__}{_revision()}. "
         f"Settle preset: **{preset or 'as in each pipeline (published values, fixed step)'}**. "
         f"Study wall time {wall / 60:.1f} min. Every number and figure below comes from these runs "
         f"(run directories under `{runs}`); packbed's values are not tuned to any published figure.",
