@@ -62,7 +62,7 @@ def _revision() -> str:
 
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
-                             cwd=Path(__file__).resolve().parent)
+                             cwd=Path.cwd())  # the checkout the study is run from
     except (OSError, subprocess.SubprocessError):
         return ""
     return f" at commit {out.stdout.strip()}" if out.returncode == 0 and out.stdout.strip() else ""
