@@ -35,19 +35,16 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     )
 
 
-def rotate(q: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """Rotate ``(N, 3)`` vectors by unit quaternion ``q`` as q (0, v) q*."""
+def matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of unit quaternion ``q``: its columns are the unit axes turned as q (0, v) q*."""
     q = np.asarray(q, dtype=float)
     conj = q * np.array([1.0, -1.0, -1.0, -1.0])
-    out = np.empty_like(np.asarray(vectors, dtype=float))
-    for i, v in enumerate(np.asarray(vectors, dtype=float)):
-        out[i] = quat_multiply(quat_multiply(q, np.array([0.0, *v])), conj)[1:]
-    return out
+    return np.column_stack([quat_multiply(quat_multiply(q, np.array([0.0, *axis])), conj)[1:] for axis in np.eye(3)])
 
 
-def matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of ``q``: its columns are the rotated unit axes."""
-    return rotate(q, np.eye(3)).T
+def rotate(q: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Rotate ``(N, 3)`` vectors by unit quaternion ``q``."""
+    return np.asarray(vectors, dtype=float) @ matrix(q).T
 
 
 def random_unit_quats(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -217,6 +214,28 @@ def bed_depths(points: np.ndarray, elements: list[Element]) -> np.ndarray:
     return best
 
 
+def contacts(
+    centre: np.ndarray, quat: np.ndarray, markers: np.ndarray, column_radius: float, frozen: list[Element] = ()
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every marker contact of an element at (centre, quat): ``(arms, depths, normals)``.
+
+    ``arms`` are the markers' offsets from the centre in the world frame; a marker
+    in several obstacles appears once per obstacle (SPEC: the reactions add up).
+    """
+    arms = rotate(quat, markers)
+    world = centre + arms
+    rows = [(arms[i], depth, normal) for i, depth, normal in container_contacts(world, column_radius)]
+    for element in frozen:
+        depth, normal = element.solid.penetration(element.to_local(world))
+        hit = np.nonzero(depth > 0.0)[0]
+        normals = element.to_world_vectors(normal[hit])
+        rows += [(arms[i], depth[i], n) for i, n in zip(hit, normals)]
+    if not rows:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3))
+    a, x, n = zip(*rows)
+    return np.array(a), np.array(x), np.array(n)
+
+
 def marker_forces(
     centre: np.ndarray,
     quat: np.ndarray,
@@ -231,24 +250,20 @@ def marker_forces(
     ``uniform`` is the total of the uniform forces (gravity), shared by the
     markers so that it has no moment; each contact adds ``k * x * n`` at its marker.
     """
-    arms = rotate(quat, markers)
-    world = centre + arms
-    per_marker = np.zeros_like(world)
-    contacts = 0
-    deepest = 0.0
-    for i, depth, normal in container_contacts(world, column_radius):
-        per_marker[i] += stiffness * depth * normal
-        contacts += 1
-        deepest = max(deepest, depth)
-    for element in frozen:
-        depth, normal = element.solid.penetration(element.to_local(world))
-        hit = depth > 0.0
-        per_marker[hit] += stiffness * depth[hit, None] * element.to_world_vectors(normal[hit])
-        contacts += int(hit.sum())
-        deepest = max(deepest, float(depth[hit].max()) if hit.any() else 0.0)
-    force = np.asarray(uniform, dtype=float) + per_marker.sum(axis=0)
-    moment = np.cross(arms, per_marker).sum(axis=0)
-    return {"force": force, "moment": moment, "contacts": contacts, "max_depth": deepest}
+    arms, depth, normal = contacts(centre, quat, markers, column_radius, frozen)
+    reactions = stiffness * depth[:, None] * normal
+    return {
+        "force": np.asarray(uniform, dtype=float) + reactions.sum(axis=0),
+        "moment": np.cross(arms, reactions).sum(axis=0),
+        "contacts": len(depth),
+        "max_depth": float(depth.max()) if len(depth) else 0.0,
+    }
+
+
+def rotational_stiffness(arms: np.ndarray, normals: np.ndarray, stiffness: float) -> np.ndarray:
+    """``k * sum (a x n)(a x n)^T``: how fast the contact moment grows with a small turn."""
+    lever = np.cross(arms, normals)
+    return stiffness * lever.T @ lever
 
 
 def explicit_settle(
