@@ -16,6 +16,7 @@ from packbed.kernels import settle as K
 from packbed.kernels._jit import MAX_FIELD_FORCES
 from packbed.kernels.fields import no_field
 from packbed.kernels.rotation import quat_to_matrix, random_quaternion
+from packbed.patches import patch_markers
 from packbed.pipeline import Pipeline
 
 MAX_SPAWN_TRIES = 100_000
@@ -51,9 +52,8 @@ class Run:
         self.shapes = [p.shape for p in pipeline.particles]
         fractions = np.array([p.fraction for p in pipeline.particles], dtype=float)
         self.fractions = fractions / fractions.sum()
-        self.markers = [
-            np.ascontiguousarray(p.shape.markers(p.markers, p.rim_density), dtype=np.float64) for p in pipeline.particles
-        ]
+        self.patches = [patch_markers(p.shape.markers(p.markers, p.rim_density)) for p in pipeline.particles]
+        self.markers = [patches.markers for patches in self.patches]
         edge_sets = [np.asarray(p.shape.edge_markers(p.markers, p.rim_density), dtype=np.float64).reshape(-1, 3)
                      for p in pipeline.particles]
         self.edges = np.ascontiguousarray(np.vstack(edge_sets)) if edge_sets else np.empty((0, 3))
@@ -139,6 +139,7 @@ class Run:
             centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
             g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
             self.edges, self.edge_start, kind, g.kind_params[kind],
+            self.patches[kind].start, self.patches[kind].centre, self.patches[kind].radius,
             settings, self._stats,
         )
 

@@ -205,6 +205,7 @@ def settle(
     c, q, markers, uniform, fields, field_params,
     kernels, kinds, params, centres, rots, brad, head, nxt, origin, size,
     edges, edge_start, self_kind, self_params,
+    patch_start, patch_centre, patch_radius,
     settings, stats,
 ):
     """Move one element (centre ``c``, quaternion ``q``, both updated in place) until rest or the step cap.
@@ -214,6 +215,9 @@ def settle(
     field force. ``edges[edge_start[kind]:edge_start[kind + 1]]`` are the edge
     markers of a kind (local frame), tested against the mover (kind
     ``self_kind``, parameters ``self_params``) when S_EDGE_CHECK is set.
+    The markers are grouped in patches (``markers[patch_start[p]:patch_start[p + 1]]``
+    lie within ``patch_radius[p]`` of ``patch_centre[p]``, local frame), so a step
+    tests only the markers of patches that reach a neighbour or the container.
     ``settings`` and ``stats`` follow the S_* and T_* layouts.
     """
     k = settings[S_STIFFNESS]
@@ -247,6 +251,7 @@ def settle(
     scratch = np.empty(256, dtype=np.int64)
     near = np.empty(256, dtype=np.int64)
     active = np.empty(256, dtype=np.int64)
+    reached = np.empty(256, dtype=np.int64)
     list_centre = np.empty(3)
     n_near = -1  # force a build
 
@@ -275,6 +280,7 @@ def settle(
                 scratch = np.empty(-2 * n_near, dtype=np.int64)
                 near = np.empty(-2 * n_near, dtype=np.int64)
                 active = np.empty(-2 * n_near, dtype=np.int64)
+                reached = np.empty(-2 * n_near, dtype=np.int64)
             list_centre[0], list_centre[1], list_centre[2] = c[0], c[1], c[2]
             rebuilds += 1
         n_active = 0
@@ -331,60 +337,79 @@ def settle(
         n_contacts = 0
         max_depth = 0.0
         if n_active > 0 or near_base or near_wall or n_fields > 0:
-            for i in range(n_markers):
-                lx, ly, lz = markers[i, 0], markers[i, 1], markers[i, 2]
-                ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
-                ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
-                az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
-                px, py, pz = c[0] + ax, c[1] + ay, c[2] + az
-                gx, gy, gz = 0.0, 0.0, 0.0
-                for f in range(n_fields):
-                    hx, hy, hz = fields[f](px, py, pz, field_params[f])
-                    gx += hx * field_scale
-                    gy += hy * field_scale
-                    gz += hz * field_scale
-                if near_base and pz < 0.0:
-                    rx, ry, rz = _add_contact(k, -pz, 0.0, 0.0, 1.0, ax, ay, az, K)
-                    gx += rx
-                    gy += ry
-                    gz += rz
-                    n_contacts += 1
-                    max_depth = max(max_depth, -pz)
-                if near_wall:
-                    r = math.sqrt(px * px + py * py)
-                    if r > column_radius:
-                        rx, ry, rz = _add_contact(k, r - column_radius, -px / r, -py / r, 0.0, ax, ay, az, K)
-                        gx += rx
-                        gy += ry
-                        gz += rz
-                        n_contacts += 1
-                        max_depth = max(max_depth, r - column_radius)
+            for patch in range(patch_start.shape[0] - 1):
+                # which neighbours, and which container faces, this patch of markers can reach
+                pl_x, pl_y, pl_z = patch_centre[patch, 0], patch_centre[patch, 1], patch_centre[patch, 2]
+                pcx = c[0] + R[0, 0] * pl_x + R[0, 1] * pl_y + R[0, 2] * pl_z
+                pcy = c[1] + R[1, 0] * pl_x + R[1, 1] * pl_y + R[1, 2] * pl_z
+                pcz = c[2] + R[2, 0] * pl_x + R[2, 1] * pl_y + R[2, 2] * pl_z
+                pr = patch_radius[patch]
+                n_reached = 0
                 for m in range(n_active):
                     j = active[m]
-                    wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
-                    if wx * wx + wy * wy + wz * wz >= brad[j] * brad[j]:
-                        continue
-                    # into element j's frame: R_j^T w
-                    qx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
-                    qy = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
-                    qz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-                    depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, params[j])
-                    if depth > 0.0:
-                        nwx = rots[j, 0, 0] * nlx + rots[j, 0, 1] * nly + rots[j, 0, 2] * nlz
-                        nwy = rots[j, 1, 0] * nlx + rots[j, 1, 1] * nly + rots[j, 1, 2] * nlz
-                        nwz = rots[j, 2, 0] * nlx + rots[j, 2, 1] * nly + rots[j, 2, 2] * nlz
-                        rx, ry, rz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
+                    dx, dy, dz = pcx - centres[j, 0], pcy - centres[j, 1], pcz - centres[j, 2]
+                    limit = brad[j] + pr
+                    if dx * dx + dy * dy + dz * dz < limit * limit:
+                        reached[n_reached] = j
+                        n_reached += 1
+                patch_base = near_base and pcz - pr < 0.0
+                patch_wall = near_wall and math.sqrt(pcx * pcx + pcy * pcy) + pr > column_radius
+                if n_reached == 0 and not patch_base and not patch_wall and n_fields == 0:
+                    continue
+                for i in range(patch_start[patch], patch_start[patch + 1]):
+                    lx, ly, lz = markers[i, 0], markers[i, 1], markers[i, 2]
+                    ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
+                    ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
+                    az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+                    px, py, pz = c[0] + ax, c[1] + ay, c[2] + az
+                    gx, gy, gz = 0.0, 0.0, 0.0
+                    for f in range(n_fields):
+                        hx, hy, hz = fields[f](px, py, pz, field_params[f])
+                        gx += hx * field_scale
+                        gy += hy * field_scale
+                        gz += hz * field_scale
+                    if patch_base and pz < 0.0:
+                        rx, ry, rz = _add_contact(k, -pz, 0.0, 0.0, 1.0, ax, ay, az, K)
                         gx += rx
                         gy += ry
                         gz += rz
                         n_contacts += 1
-                        max_depth = max(max_depth, depth)
-                fx += gx
-                fy += gy
-                fz += gz
-                mx += ay * gz - az * gy
-                my += az * gx - ax * gz
-                mz += ax * gy - ay * gx
+                        max_depth = max(max_depth, -pz)
+                    if patch_wall:
+                        r = math.sqrt(px * px + py * py)
+                        if r > column_radius:
+                            rx, ry, rz = _add_contact(k, r - column_radius, -px / r, -py / r, 0.0, ax, ay, az, K)
+                            gx += rx
+                            gy += ry
+                            gz += rz
+                            n_contacts += 1
+                            max_depth = max(max_depth, r - column_radius)
+                    for m in range(n_reached):
+                        j = reached[m]
+                        wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
+                        if wx * wx + wy * wy + wz * wz >= brad[j] * brad[j]:
+                            continue
+                        # into element j's frame: R_j^T w
+                        qx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
+                        qy = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
+                        qz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
+                        depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, params[j])
+                        if depth > 0.0:
+                            nwx = rots[j, 0, 0] * nlx + rots[j, 0, 1] * nly + rots[j, 0, 2] * nlz
+                            nwy = rots[j, 1, 0] * nlx + rots[j, 1, 1] * nly + rots[j, 1, 2] * nlz
+                            nwz = rots[j, 2, 0] * nlx + rots[j, 2, 1] * nly + rots[j, 2, 2] * nlz
+                            rx, ry, rz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
+                            gx += rx
+                            gy += ry
+                            gz += rz
+                            n_contacts += 1
+                            max_depth = max(max_depth, depth)
+                    fx += gx
+                    fy += gy
+                    fz += gz
+                    mx += ay * gz - az * gy
+                    my += az * gx - ax * gz
+                    mz += ax * gy - ay * gx
             if edge_check:
                 # a frozen edge inside the mover pushes the mover away along its own face normal
                 for m in range(n_active):
