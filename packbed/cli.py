@@ -93,14 +93,35 @@ def run(pipeline_file: Path, out: Path | None, seed: int | None, force: bool, qu
 
 @main.command()
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
-def report(run_dirs: tuple[Path, ...]) -> None:
-    """Print the porosity table of finished run directories."""
+@click.option("--plots/--no-plots", default=True, show_default=True,
+              help="write a PNG plot and a CSV table per quantity (porosity_height, radial_porosity, centres_top, "
+                   "centres_radial, overlap, axial_porosity) for the analysers the runs have")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="write the plots here, all runs overlaid in one plot per quantity (default: each run's own "
+                   "plots into its run directory)")
+def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
+    """Print the porosity table of finished run directories, and plot what their analysers measured."""
     from packbed.manager import get_plugins
     from packbed.report import format_table, load_report
 
     plugins = get_plugins()
-    for run_dir in run_dirs:
-        click.echo(format_table(load_report(run_dir), plugins))
+    reports = [load_report(run_dir) for run_dir in run_dirs]  # every directory is checked before a file is written
+    for loaded in reports:
+        click.echo(format_table(loaded, plugins))
+    if not plots:
+        return
+    from packbed.plots import run_labels, write_outputs
+
+    labels = run_labels(reports, run_dirs)
+    groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
+    for target, runs in groups:
+        try:
+            written = write_outputs(runs, target)
+        except OSError as exc:
+            raise PackbedError(f"{target}: cannot write the plots ({exc.strerror or exc})") from None
+        pngs = sum(1 for path in written if path.suffix == ".png")
+        click.echo(f"  {pngs} plots and {len(written) - pngs} tables in {target}" if written
+                   else f"  {target}: no analyser results to plot")
 
 
 @main.command()

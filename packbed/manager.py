@@ -34,6 +34,10 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_plugins.centrifugal",
     "packbed_plugins.geometric",
     "packbed_plugins.montecarlo",
+    "packbed_plugins.radial",
+    "packbed_plugins.axial",
+    "packbed_plugins.centres",
+    "packbed_plugins.overlap",
     "packbed_plugins.exporters",
 )
 

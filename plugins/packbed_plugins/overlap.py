@@ -1,0 +1,145 @@
+"""Overlap of frozen elements: how deep each element's surface reaches into its neighbours (SPEC section 5).
+
+Each analysed element's surface is covered with a dense, area-uniform grid
+(the shape's marker layout with ``points`` markers; the study used 750,000),
+every grid point is tested for its penetration depth into any *other*
+element, and the element's overlap is the largest depth found, in units of
+Dp. The grid spacing (reported) bounds how much of the true maximum the grid
+can miss.
+
+Cost: the grid is built once per particle kind; an element is tested only
+against the neighbours whose bounding spheres meet its own, and one with no
+such neighbour is skipped. Measured with ``points: 750000`` on a 120-element
+loose bed of equilateral cylinders, 2 shared cores: about 9 ms per element
+(a 4,000-element bed: under a minute), plus about 1.5 s to build the grid.
+``elements: N`` analyses a random subset of N elements.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from packbed.analyser import Analyser, AnalysisContext
+from packbed.kernels._jit import JIT_OPTIONS
+from packbed.plugin import hookimpl
+from packbed.schema import Param
+from packbed_plugins.radial import salt
+
+
+@njit(parallel=True, **JIT_OPTIONS)
+def _surface_depths(local, rot, centre, neighbours, kernels, kinds, params, centres, rots, brad, out):
+    """``out[i]``: depth of grid point ``local[i]`` (placed by ``rot``, ``centre``) in the deepest of ``neighbours``.
+
+    The same depth as :func:`packbed.kernels.points.point_depths` gives, but over
+    a short neighbour list instead of the 27 grid cells around each point:
+    every point of one element shares its neighbours.
+    """
+    for i in prange(local.shape[0]):
+        ax, ay, az = local[i, 0], local[i, 1], local[i, 2]
+        px = rot[0, 0] * ax + rot[0, 1] * ay + rot[0, 2] * az + centre[0]
+        py = rot[1, 0] * ax + rot[1, 1] * ay + rot[1, 2] * az + centre[1]
+        pz = rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2]
+        best = 0.0
+        for k in range(neighbours.shape[0]):
+            j = neighbours[k]
+            wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
+            if wx * wx + wy * wy + wz * wz < brad[j] * brad[j]:
+                lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
+                ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
+                lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
+                depth, nx, ny, nz = kernels[kinds[j]](lx, ly, lz, params[j])
+                if depth > best:
+                    best = depth
+        out[i] = best
+
+
+class SurfaceGrid:
+    """One shape's dense surface grid in its local frame, built once per particle kind."""
+
+    def __init__(self, shape, count: int):
+        self.points = np.ascontiguousarray(shape.markers(count), dtype=np.float64)
+        self.depths = np.empty(len(self.points))  # reused by every element of the kind
+        try:
+            self.spacing = math.sqrt(float(shape.mesh().area) / count)
+        except Exception:  # the spacing is informative only; a shape without a mesh still gets analysed
+            self.spacing = None
+
+
+def neighbours_of(geometry, index: int) -> np.ndarray:
+    """Elements whose bounding sphere meets that of element ``index``: the only ones it can overlap."""
+    g = geometry
+    offset = g.centres[: g.n] - g.centres[index]
+    reach = g.brad[: g.n] + g.brad[index]
+    near = np.flatnonzero(np.einsum("ij,ij->i", offset, offset) < reach**2)
+    return np.ascontiguousarray(near[near != index], dtype=np.int64)
+
+
+def element_overlap(geometry, grid: SurfaceGrid, index: int) -> tuple[float, int]:
+    """Largest depth of element ``index``'s surface grid in any other element, and the points tested."""
+    g = geometry
+    neighbours = neighbours_of(g, index)
+    if len(neighbours) == 0:
+        return 0.0, 0
+    _surface_depths(grid.points, g.rots[index], g.centres[index], neighbours, g.kernels, g.kinds, g.params,
+                    g.centres, g.rots, g.brad, grid.depths)
+    return float(grid.depths.max()), len(grid.points)
+
+
+class Overlap(Analyser):
+    name = "overlap"
+    params = {
+        "points": Param(int, 750_000, ge=8, help="surface grid points per element (the study: 750,000)"),
+        "elements": Param(int, None, ge=1, optional=True,
+                          help="analyse a random subset of this many elements (null: all)"),
+        "bins": Param(int, 20, ge=1, help="bins of the reported histogram"),
+    }
+
+    def analyse(self, context: AnalysisContext) -> dict:
+        v = self.values
+        g = context.geometry
+        total = g.n
+        if v["elements"] is None or v["elements"] >= total:
+            chosen = np.arange(total)
+        else:
+            chosen = np.sort(context.rng(salt(self.name)).choice(total, size=v["elements"], replace=False))
+        grids: dict[int, SurfaceGrid] = {}
+        overlap = np.zeros(len(chosen))
+        tested = 0
+        for slot, index in enumerate(chosen):
+            kind = int(g.kinds[index])
+            if kind not in grids:
+                grids[kind] = SurfaceGrid(g.shapes[kind], v["points"])
+            overlap[slot], count = element_overlap(g, grids[kind], int(index))
+            tested += count
+        top = float(overlap.max()) if len(overlap) else 0.0
+        counts, edges = np.histogram(overlap, bins=v["bins"], range=(0.0, top if top > 0 else 1e-3))
+        return {
+            "elements": chosen.tolist(),
+            "max_overlap": overlap.tolist(),
+            "mean": float(overlap.mean()) if len(overlap) else None,
+            "max": top if len(overlap) else None,
+            "median": float(np.median(overlap)) if len(overlap) else None,
+            "overlapping": int(np.count_nonzero(overlap > 0)),
+            "elements_total": int(total),
+            "points_per_element": int(v["points"]),
+            "points_tested": int(tested),
+            "grid_spacing": {str(k): grid.spacing for k, grid in grids.items()},
+            "histogram": {"edges": edges.tolist(), "counts": counts.tolist()},
+        }
+
+    def summary(self, result: dict) -> list:
+        if result.get("mean") is None:
+            return []
+        n = len(result["elements"])
+        return [
+            (f"overlap mean/Dp ({n} el.)", result["mean"], None),
+            (f"overlap max/Dp ({n} el.)", result["max"], None),
+        ]
+
+
+@hookimpl
+def packbed_register_analysers(registry):
+    registry.add(Overlap)

@@ -1,0 +1,155 @@
+"""Radial porosity profile: Monte Carlo void fraction of coaxial rings against the wall distance (SPEC section 5).
+
+Ring k spans ``Rc - (k+1)·width <= r < Rc - k·width`` (the innermost ring is
+cut at the axis) over a height window inside the bed, away from the base and
+the top. Each ring is sampled uniformly by volume and gets points in batches
+until its binomial standard error ``sqrt(p (1 - p) / n)`` reaches the
+requested ``stderr`` or the ring hits ``max_points_per_ring``. The standard
+error covers the Monte Carlo noise only, not the bed-to-bed scatter.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import numpy as np
+
+from packbed.analyser import Analyser, AnalysisContext
+from packbed.kernels.points import depths
+from packbed.plugin import hookimpl
+from packbed.schema import Param
+from packbed_plugins.montecarlo import CHUNK, cylinder_sampler
+
+#: Ring and slice positions are rounded to this many decimals, so tables read 0.05, not 0.04999999999999982.
+DECIMALS = 12
+
+#: Below this many points in a batch, the binomial estimate that sizes the next batch is too rough.
+FIRST_BATCH_FLOOR = 100
+
+
+def salt(name: str) -> int:
+    """A random-stream salt per analyser name, so analysers of one run draw independent points."""
+    return zlib.crc32(name.encode())
+
+
+def void_counts(geometry, samplers, counts, rng: np.random.Generator) -> np.ndarray:
+    """Points that lie in no element, for ``counts[k]`` points drawn from each ``samplers[k]``.
+
+    All samplers' points go through one :func:`packbed.kernels.points.depths`
+    call (chunked), which keeps the compiled kernel busy when there are many
+    small sample volumes.
+    """
+    out = np.zeros(len(samplers), dtype=np.int64)
+    pending = [(k, int(n)) for k, n in enumerate(counts) if n > 0]
+    while pending:
+        batch, owners, size = [], [], 0
+        while pending and size < CHUNK:
+            k, n = pending.pop(0)
+            take = min(n, CHUNK - size)
+            batch.append(samplers[k](rng, take))
+            owners.append(np.full(take, k))
+            size += take
+            if take < n:
+                pending.insert(0, (k, n - take))
+        void = depths(geometry, np.concatenate(batch)) <= 0.0
+        out += np.bincount(np.concatenate(owners), weights=void, minlength=len(samplers)).astype(np.int64)
+    return out
+
+
+def adaptive_void_fractions(geometry, samplers, target: float, n_min: int, n_max: int, rng: np.random.Generator):
+    """Void fraction of each sample volume to a standard error of ``target`` (or ``n_max`` points).
+
+    Returns ``(porosity, stderr, points)`` arrays. After a first batch of
+    ``n_min`` points, each unfinished volume gets the points the binomial
+    formula says it still needs (10 % more, since the first estimate of p is
+    itself noisy), at least ``n_min`` per round.
+    """
+    m = len(samplers)
+    void = np.zeros(m, dtype=np.int64)
+    n = np.zeros(m, dtype=np.int64)
+    batch = np.full(m, n_min, dtype=np.int64)
+    while True:
+        void += void_counts(geometry, samplers, batch, rng)
+        n += batch
+        p = void / n
+        err = np.sqrt(p * (1.0 - p) / n)
+        unfinished = (err > target) & (n < n_max)
+        if not unfinished.any():
+            return p, err, n
+        need = np.ceil(1.1 * p * (1.0 - p) / target**2).astype(np.int64)
+        batch = np.where(unfinished, np.clip(need - n, n_min, n_max - n), 0)
+
+
+def sample_window(context: AnalysisContext, z_min, z_max, height) -> tuple[float, float]:
+    """``[z_min, z_max]`` (defaults 2 Dp and bed height − 2 Dp), shrunk to its central ``height`` if taller."""
+    lo = 2.0 if z_min is None else float(z_min)
+    hi = context.bed_height - 2.0 if z_max is None else float(z_max)
+    if height is not None and hi - lo > height:
+        middle = 0.5 * (lo + hi)
+        lo, hi = middle - 0.5 * height, middle + 0.5 * height
+    return lo, hi
+
+
+class Radial(Analyser):
+    name = "radial"
+    params = {
+        "width": Param(float, 0.1, gt=0, help="ring width, in Dp"),
+        "height": Param(float, 10.0, gt=0, optional=True,
+                        help="ring height, in Dp, centred in the window [z_min, z_max] (null: the whole window)"),
+        "z_min": Param(float, None, ge=0, optional=True, help="bottom of the window (default: 2 Dp above the base)"),
+        "z_max": Param(float, None, gt=0, optional=True, help="top of the window (default: bed height minus 2 Dp)"),
+        "stderr": Param(float, 0.005, gt=0, lt=0.5, help="standard error each ring's porosity is sampled to"),
+        "min_points_per_ring": Param(int, 2_000, ge=FIRST_BATCH_FLOOR, help="first batch of points per ring"),
+        "max_points_per_ring": Param(int, 1_000_000, ge=FIRST_BATCH_FLOOR, help="cap on points per ring"),
+    }
+
+    def __init__(self, **values):
+        super().__init__(**values)
+        if self.values["max_points_per_ring"] < self.values["min_points_per_ring"]:
+            raise ValueError(
+                f"max_points_per_ring ({self.values['max_points_per_ring']}) must be >= "
+                f"min_points_per_ring ({self.values['min_points_per_ring']})"
+            )
+
+    def analyse(self, context: AnalysisContext) -> dict:
+        v = self.values
+        z_lo, z_hi = sample_window(context, v["z_min"], v["z_max"], v["height"])
+        if not z_hi > z_lo:
+            return {"porosity": None, "error": f"empty sample window: z from {z_lo:g} to {z_hi:g} (bed too low?)"}
+        rc = context.geometry.column_radius
+        n_rings = math.ceil(rc / v["width"] - 1e-9)
+        r_outer = rc - v["width"] * np.arange(n_rings)
+        r_inner = np.maximum(r_outer - v["width"], 0.0)
+        samplers = [cylinder_sampler(ro, z_lo, z_hi, ri) for ro, ri in zip(r_outer, r_inner)]
+        p, err, n = adaptive_void_fractions(
+            context.geometry, samplers, v["stderr"], v["min_points_per_ring"], v["max_points_per_ring"],
+            context.rng(salt(self.name)),
+        )
+        # ring volumes weight the rings into the window's mean porosity, a check against 'montecarlo'
+        weight = (r_outer**2 - r_inner**2) / rc**2
+        return {
+            "xi": np.round(rc - 0.5 * (r_outer + r_inner), DECIMALS).tolist(),
+            "r_inner": np.round(r_inner, DECIMALS).tolist(),
+            "r_outer": np.round(r_outer, DECIMALS).tolist(),
+            "porosity": p.tolist(),
+            "stderr": err.tolist(),
+            "points": n.tolist(),
+            "capped_rings": int(np.count_nonzero(err > v["stderr"])),
+            "z_min": z_lo,
+            "z_max": z_hi,
+            "column_radius": rc,
+            "mean": float(weight @ p),
+            "mean_stderr": float(math.sqrt(np.sum((weight * err) ** 2))),
+        }
+
+    def summary(self, result: dict) -> list:
+        if result.get("porosity") is None:
+            return [("radial eps (ring mean)", float("nan"), None)]
+        label = f"radial eps (ring mean, z {result['z_min']:.3g}-{result['z_max']:.3g})"
+        return [(label, result["mean"], result["mean_stderr"])]
+
+
+@hookimpl
+def packbed_register_analysers(registry):
+    registry.add(Radial)

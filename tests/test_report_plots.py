@@ -1,0 +1,140 @@
+"""`packbed report`: the porosity table, and a PNG plot and CSV table per quantity, for one run or several overlaid."""
+
+from __future__ import annotations
+
+import copy
+import csv
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from conftest import SMALL, merged, run_cli
+from packbed.cli import main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+STEMS = ("porosity_height", "radial_porosity", "centres_top", "centres_radial", "overlap", "axial_porosity")
+
+#: Every analyser that has a plot, each with settings that keep a 20-element run well under a second.
+ANALYSERS = [
+    "geometric",
+    {"analyser": "montecarlo", "points": 20_000, "z_min": 0.5},
+    {"analyser": "radial", "z_min": 0.5, "z_max": 1.5, "stderr": 0.02, "min_points_per_ring": 200},
+    {"analyser": "axial", "thickness": 0.25, "points_per_slice": 2_000},
+    "centres",
+    {"analyser": "overlap", "points": 5_000, "elements": 8},
+]
+
+
+@pytest.fixture(scope="module")
+def run_dirs(plugins, tmp_path_factory):
+    """Two finished run directories of one small pipeline, seeds 1 and 2."""
+    from packbed.pipeline import build_pipeline
+    from packbed.runner import execute
+
+    base = tmp_path_factory.mktemp("runs")
+    dirs = []
+    for seed in (1, 2):
+        data = merged(SMALL, name="tiny", column={"diameter": 3.0}, analysers=copy.deepcopy(ANALYSERS))
+        pipeline = build_pipeline(data, "tiny.yaml", lambda key: None, plugins, seed=seed)
+        out = base / f"seed{seed}"
+        execute(pipeline, plugins, out)
+        dirs.append(out)
+    return dirs
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def report_json(run_dir: Path) -> dict:
+    import json
+
+    return json.loads((run_dir / "report.json").read_text())
+
+
+def test_report_writes_a_plot_and_a_table_per_quantity_into_the_run_dir(run_dirs):
+    run_dir = run_dirs[0]
+    result = CliRunner().invoke(main, ["report", str(run_dir)])
+    assert result.exit_code == 0, result.output
+    assert "packbed run 'tiny'  seed 1" in result.output and "radial eps" in result.output
+    assert f"6 plots and 6 tables in {run_dir}" in result.output
+    for stem in STEMS:
+        png, table = run_dir / f"{stem}.png", run_dir / f"{stem}.csv"
+        assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 10_000, stem
+        rows = read_csv(table)
+        assert rows and {row["run"] for row in rows} == {"tiny seed 1"}, stem
+    analysers = report_json(run_dir)["analysers"]
+    radial = read_csv(run_dir / "radial_porosity.csv")
+    assert [float(r["porosity"]) for r in radial] == analysers["radial"]["porosity"]
+    assert [float(r["xi"]) for r in radial] == analysers["radial"]["xi"]
+    assert len(read_csv(run_dir / "centres_top.csv")) == len(analysers["centres"]["x"])
+    assert [int(r["element"]) for r in read_csv(run_dir / "overlap.csv")] == analysers["overlap"]["elements"]
+    assert len(read_csv(run_dir / "axial_porosity.csv")) == len(analysers["axial"]["z"])
+    assert len(read_csv(run_dir / "porosity_height.csv")) == len(analysers["geometric"]["curve"]["h"])
+
+
+def test_no_plots_prints_the_table_only(run_dirs, tmp_path):
+    result = CliRunner().invoke(main, ["report", "--no-plots", "--out", str(tmp_path / "plots"), str(run_dirs[1])])
+    assert result.exit_code == 0, result.output
+    assert "seed 2" in result.output and "plots" not in result.output
+    assert not (tmp_path / "plots").exists()
+
+
+def test_several_runs_overlay_into_one_plot_per_quantity(run_dirs, tmp_path):
+    out = tmp_path / "overlay"
+    result = CliRunner().invoke(main, ["report", *map(str, run_dirs), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("packbed run 'tiny'") == 2
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in STEMS for ext in ("png", "csv"))
+    for stem in STEMS:
+        assert (out / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
+        assert {row["run"] for row in read_csv(out / f"{stem}.csv")} == {"tiny seed 1", "tiny seed 2"}, stem
+
+
+def test_every_quantity_draws_one_series_per_run(run_dirs):
+    """The figures themselves: one legend entry per run (plus the wall in the top view)."""
+    from matplotlib.figure import Figure
+
+    from packbed.plots import QUANTITIES, collect, run_labels
+
+    reports = [report_json(d) for d in run_dirs]
+    runs = list(zip(run_labels(reports, run_dirs), reports))
+    for quantity in QUANTITIES:
+        series = collect(runs, quantity)
+        assert [s.label for s in series] == ["tiny seed 1", "tiny seed 2"], quantity.stem
+        fig = Figure()
+        quantity.draw(fig, series)
+        ax = fig.axes[0]
+        legend = [text.get_text() for text in ax.get_legend().get_texts()]
+        assert sum("tiny seed 1" in t for t in legend) == 1 and sum("tiny seed 2" in t for t in legend) == 1
+        assert ax.get_xlabel() and ax.get_ylabel() and ax.get_title(), quantity.stem
+
+
+def test_labels_tell_alike_runs_apart_by_directory():
+    from packbed.plots import run_labels
+
+    reports = [{"pipeline": {"name": name}, "seed": 1} for name in ("a", "a", "b")]
+    labels = run_labels(reports, [Path("x/r1"), Path("y/r2"), Path("z/r3")])
+    assert labels == ["a seed 1 (r1)", "a seed 1 (r2)", "b seed 1"]
+
+
+def test_a_run_without_plot_analysers_writes_nothing(plugins, tmp_path):
+    from packbed.pipeline import build_pipeline
+    from packbed.runner import execute
+
+    data = merged(SMALL, column={"diameter": 3.0}, stop={"max_elements": 5},
+                  analysers=[{"analyser": "montecarlo", "points": 1000}])
+    execute(build_pipeline(data, "bare.yaml", lambda key: None, plugins), plugins, tmp_path / "bare")
+    result = CliRunner().invoke(main, ["report", str(tmp_path / "bare")])
+    assert result.exit_code == 0 and "no analyser results to plot" in result.output
+    assert not list((tmp_path / "bare").glob("*.png"))
+
+
+def test_a_directory_that_is_no_run_fails_in_one_line_before_any_plot(run_dirs, tmp_path):
+    out = tmp_path / "never"
+    proc = run_cli("report", str(run_dirs[0]), str(tmp_path), "--out", str(out))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"packbed: error: {tmp_path}: no report.json; not a finished packbed run directory"
+    assert not out.exists()
