@@ -22,6 +22,20 @@ from packbed.pipeline import Pipeline
 MAX_SPAWN_TRIES = 100_000
 
 
+def travel_cap(shape: Any, n_markers: int) -> float:
+    """Longest marker travel allowed in one step: a quarter of the thinnest wall or of the marker spacing.
+
+    A marker that moves less than that per step cannot cross a wall or slip
+    between markers unseen, whatever k, dt or the force magnitudes.
+    """
+    try:
+        area = float(shape.mesh().area)
+    except Exception:  # a shape without a mesh: bound the area by its bounding sphere's
+        area = 4.0 * math.pi * shape.bounding_radius() ** 2
+    spacing = math.sqrt(area / n_markers)
+    return 0.25 * min(float(shape.min_feature()), spacing)
+
+
 @dataclass
 class CompiledStage:
     name: str
@@ -64,6 +78,7 @@ class Run:
         self.state = RunState(rng=np.random.default_rng(pipeline.seed))
         self.timings = {"spawn": 0.0, "free_fall": 0.0, "contact": 0.0, "freeze": 0.0}
         self._n_capped = 0
+        self._n_travel_capped = 0
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
         self._stats = np.zeros(K.N_STATS)
         self._rot = np.empty((3, 3))
@@ -107,6 +122,7 @@ class Run:
         v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
         v[K.S_FREE_FALL_ONLY] = 0.0
         v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
+        v[K.S_MAX_TRAVEL] = travel_cap(self.shapes[kind], len(self.markers[kind]))
         return v
 
     # ---- one element -----------------------------------------------------
@@ -174,6 +190,7 @@ class Run:
                     "max_depth": float(st[K.T_MAX_DEPTH]),
                     "force": float(st[K.T_FORCE]),
                     "moment": float(st[K.T_MOMENT]),
+                    "travel_capped_steps": int(st[K.T_TRAVEL_CAPPED]),
                 }
             )
             status = max(status, int(st[K.T_STATUS]))
@@ -189,6 +206,7 @@ class Run:
         record = self.settle(kind, centre, quat)
         t2 = time.perf_counter()
         self._n_capped += record["status"] == K.STATUS_CAPPED
+        self._n_travel_capped += sum(stage["travel_capped_steps"] for stage in record["stages"])
         if record["status"] == K.STATUS_NONFINITE:
             raise PackbedError(
                 f"element {self.geometry.n} reached a non-finite state in stage "
@@ -247,7 +265,7 @@ class Run:
 
     def counts(self) -> dict[str, int]:
         # kept as running totals: the progress bar asks after every element
-        return {"elements": self.geometry.n, "step_capped": self._n_capped}
+        return {"elements": self.geometry.n, "step_capped": self._n_capped, "travel_capped_steps": self._n_travel_capped}
 
     def step_statistics(self) -> dict[str, Any]:
         out = {}

@@ -50,7 +50,8 @@ S_N_FIELDS = 15
 S_LOOKAHEAD = 16
 S_FREE_FALL_ONLY = 17  # return once free fall ends (lets the caller time the fall apart)
 S_EDGE_CHECK = 18  # also test frozen neighbours' edge markers against the mover
-N_SETTINGS = 19
+S_MAX_TRAVEL = 19  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
+N_SETTINGS = 20
 
 # stats vector layout
 T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
@@ -62,7 +63,8 @@ T_REBUILDS = 5  # neighbour-list rebuilds
 T_FORCE = 6  # |F| at the end
 T_MOMENT = 7  # |M| at the end
 T_SIM_TIME = 8  # model time elapsed (sum of step sizes)
-N_STATS = 9
+T_TRAVEL_CAPPED = 9  # steps shortened to the travel cap
+N_STATS = 10
 
 STATUS_REST = 0
 STATUS_CAPPED = 1
@@ -239,6 +241,7 @@ def settle(
     lookahead = settings[S_LOOKAHEAD]
     free_fall_only = settings[S_FREE_FALL_ONLY] != 0.0
     edge_check = settings[S_EDGE_CHECK] != 0.0
+    max_travel = settings[S_MAX_TRAVEL]
     self_kernel = kernels[self_kind]
     n_markers = markers.shape[0]
     brad_max = 0.5 * size
@@ -466,6 +469,16 @@ def settle(
         rhs[0], rhs[1], rhs[2] = h * fx, h * fy, h * fz
         rhs[3], rhs[4], rhs[5] = h * mx, h * my, h * mz
         _solve_spd6(K, rhs, dq)
+        travel = math.sqrt(dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2]) + radius * math.sqrt(
+            dq[3] * dq[3] + dq[4] * dq[4] + dq[5] * dq[5]
+        )
+        if travel > max_travel:
+            # a step longer than a thin wall or the marker spacing could carry markers through a
+            # neighbour unseen; shorten it (the published parameters never come near this)
+            scale = max_travel / travel
+            for a in range(6):
+                dq[a] *= scale
+            stats[T_TRAVEL_CAPPED] += 1.0
         c[0] += dq[0]
         c[1] += dq[1]
         c[2] += dq[2]
