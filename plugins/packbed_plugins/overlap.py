@@ -7,12 +7,13 @@ element, and the element's overlap is the largest depth found, in units of
 Dp. The grid spacing (reported) bounds how much of the true maximum the grid
 can miss.
 
-Cost: the grid is built once per particle kind; an element is tested only
-against the neighbours whose bounding spheres meet its own, and one with no
-such neighbour is skipped. Measured with ``points: 750000`` on a 120-element
-loose bed of equilateral cylinders, 2 shared cores: about 9 ms per element
-(a 4,000-element bed: under a minute), plus about 1.5 s to build the grid.
-``elements: N`` analyses a random subset of N elements.
+Cost: the grid is built once per particle kind (about 0.4 s for 750,000
+points); an element is tested only against the neighbours whose bounding
+spheres meet its own (about 8 in a loose bed of equilateral cylinders), and
+one with no such neighbour is skipped. With ``points: 750000`` an element
+took about 9 ms on 2 idle cores and 40 ms while other jobs shared them
+(a 598-element Dc = 10 loose bed: 21 s), so a 4,000-element bed takes from
+half a minute to three minutes. ``elements: N`` analyses a random subset of N elements.
 """
 
 from __future__ import annotations
