@@ -48,7 +48,7 @@ def format_table(report: dict[str, Any], plugins: Any) -> str:
     rows = table_rows(report, plugins)
     if rows:
         width = max(len(label) for label, _, _ in rows)
-        lines.append(f"  {'quantity':<{width}}   porosity   std. error")
+        lines.append(f"  {'quantity':<{width}}      value   std. error")
         for label, value, stderr in rows:
             value_text = "     n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:8.4f}"
             err_text = f"{stderr:10.5f}" if stderr is not None else "         -"
