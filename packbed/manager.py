@@ -108,7 +108,10 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
         name = getattr(obj, "__name__", None) or f"extra-{index}"
         _register(pm, plugins, obj, PluginInfo(name, "passed in", name))
 
-    pm.check_pending()  # a misspelt hook name fails here, loudly
+    try:
+        pm.check_pending()  # a misspelt hook name fails here, loudly
+    except pluggy.PluginValidationError as exc:  # the plugin's fault, not packbed's: name it, exit 2
+        raise PluginError(f"plugin '{pm.get_name(exc.plugin)}': {exc}") from None
     if os.environ.get("PACKBED_TRACE_HOOKS") == "1":
         pm.trace.root.setwriter(sys.stderr.write)
         pm.enable_tracing()
