@@ -1,0 +1,320 @@
+"""The plugin manager: entry-point discovery, the block list, failing plugins, hook order, the CLI listing.
+
+Fixture plugins live in tests/plugins/; each test installs the one it needs as
+a fake distribution (module + ``*.dist-info`` with an entry point) in a
+temporary folder put on ``sys.path``, so it is found only through its entry
+point, as an installed third-party package would be.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pluggy
+import pytest
+
+from conftest import SMALL, merged, run_cli
+from packbed import hookspecs
+from packbed.errors import PluginError
+from packbed.manager import BUILTIN_PLUGINS, load_plugins
+from packbed.plugin import hookimpl
+
+FIXTURES = Path(__file__).parent / "plugins"
+
+
+def install(root: Path, module: str, entry: str, dist: str = "fixture-dist", version: str = "0.1") -> Path:
+    """Put ``tests/plugins/<module>.py`` and a dist-info announcing ``entry = module`` under ``root``."""
+    shutil.copy(FIXTURES / f"{module}.py", root / f"{module}.py")
+    info = root / f"{dist.replace('-', '_')}-{version}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+    (info / "entry_points.txt").write_text(f"[packbed]\n{entry} = {module}\n")
+    return root
+
+
+@pytest.fixture
+def installed(tmp_path, monkeypatch):
+    """``installed(module, entry)``: a fake distribution on sys.path for this test only."""
+
+    def _install(module: str, entry: str, **kwargs) -> Path:
+        root = install(tmp_path, module, entry, **kwargs)
+        monkeypatch.syspath_prepend(str(root))
+        monkeypatch.delitem(sys.modules, module, raising=False)  # import it afresh from here
+        importlib.invalidate_caches()
+        return root
+
+    yield _install
+
+
+def test_entry_point_plugin_is_found(installed):
+    installed("fixture_cube", "my_shape")
+    plugins = load_plugins()
+    assert "fixture_cube" in plugins.shapes
+    assert plugins.shapes.source("fixture_cube") == "my_shape"
+    info = next(info for info in plugins.loaded if info.name == "my_shape")
+    assert info.source == "fixture-dist 0.1"
+    assert info.module == "fixture_cube"
+    # and the built-ins are still there, loaded the same way
+    assert {info.name for info in plugins.loaded if info.source == "builtin"} == set(BUILTIN_PLUGINS)
+
+
+def test_no_entry_point_no_plugin():
+    assert "fixture_cube" not in load_plugins().shapes
+
+
+def test_entry_points_can_be_skipped(installed):
+    installed("fixture_cube", "my_shape")
+    assert "fixture_cube" not in load_plugins(entry_points=False).shapes
+
+
+def test_plugin_shape_runs_in_a_pipeline(installed, tmp_path):
+    """A third-party shape with its own compiled kernel fills a column like a built-in one."""
+    from packbed.engine import Run
+    from packbed.pipeline import build_pipeline
+
+    installed("fixture_cube", "my_shape")
+    plugins = load_plugins()
+    data = merged(SMALL, particles=[{"shape": "fixture_cube", "half": 0.4, "markers": 300}],
+                  stop={"max_elements": 6, "fill_height": None})
+    run = Run(build_pipeline(data, "cube.yaml", lambda key: None, plugins), plugins)
+    bed = run.fill()
+    assert len(bed) == 6 and bed.kind_table == [{"shape": "fixture_cube", "half": 0.4}]
+    assert np.all(bed.status == 0)
+    # the first cube lies on the base: its lowest corner region within the rest band of z = 0
+    from naive import rotate
+
+    lowest = min((bed.centres[i] + rotate(bed.quats[i], run.markers[0]))[:, 2].min() for i in range(6))
+    assert -0.02 < lowest < 0.02
+
+
+def test_disable_plugins_blocks_entry_point(installed, monkeypatch):
+    installed("fixture_cube", "my_shape")
+    monkeypatch.setenv("PACKBED_DISABLE_PLUGINS", " other, my_shape ")
+    plugins = load_plugins()
+    assert "fixture_cube" not in plugins.shapes
+    assert "my_shape" not in {info.name for info in plugins.loaded}
+
+
+def test_disable_plugins_blocks_builtin(monkeypatch):
+    monkeypatch.setenv("PACKBED_DISABLE_PLUGINS", "packbed_plugins.centrifugal")
+    plugins = load_plugins(entry_points=False)
+    assert "centrifugal" not in plugins.forces and "gravity" in plugins.forces
+
+
+def test_failing_register_hook_is_named(installed):
+    installed("fixture_broken", "broken_plugin")
+    with pytest.raises(PluginError) as info:
+        load_plugins()
+    message = str(info.value)
+    assert "broken_plugin" in message and "packbed_register_shapes" in message
+    assert "the fixture plugin cannot start" in message
+
+
+def test_failing_plugin_stops_the_cli_in_one_line(tmp_path):
+    root = install(tmp_path, "fixture_broken", "broken_plugin")
+    result = run_cli("plugins", env={"PYTHONPATH": str(root)})
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "packbed: error: plugin 'broken_plugin' failed in packbed_register_shapes: the fixture plugin cannot start"
+    ]
+
+
+def test_misspelt_hook_fails_check_pending(installed):
+    installed("fixture_misspelt", "misspelt_plugin")
+    with pytest.raises(PluginError) as info:
+        load_plugins()
+    message = str(info.value)
+    assert message.startswith("plugin 'misspelt_plugin': unknown hook 'packbed_register_shape'")
+    assert isinstance(info.value.__context__, pluggy.PluginValidationError)  # what check_pending raised
+
+
+def test_misspelt_hook_stops_the_cli_in_one_line(tmp_path):
+    root = install(tmp_path, "fixture_misspelt", "misspelt_plugin")
+    result = run_cli("plugins", env={"PYTHONPATH": str(root)})
+    assert result.returncode == 2  # the plugin's fault, not an internal error
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith("packbed: error: plugin 'misspelt_plugin': unknown hook 'packbed_register_shape'")
+
+
+def test_misspelt_hook_in_extra_object():
+    class Typo:
+        @hookimpl
+        def packbed_element_frozen_(self, run, index, record):  # the trailing _ makes it unknown
+            pass
+
+    with pytest.raises(PluginError, match="unknown hook 'packbed_element_frozen_'"):
+        load_plugins(extra=(Typo(),), entry_points=False)
+
+
+def test_name_clash_is_refused():
+    from packbed_shapes.cylinder import Cylinder
+
+    class Impostor(Cylinder):
+        name = "cylinder"
+
+    class Plugin:
+        @hookimpl
+        def packbed_register_shapes(self, registry):
+            registry.add(Impostor)
+
+    with pytest.raises(PluginError, match="shape 'cylinder' .* clashes with the one from packbed_shapes.cylinder"):
+        load_plugins(extra=(Plugin(),), entry_points=False)
+
+
+def test_exporter_registration():
+    class Exporter:
+        name = "fixture_format"
+        suffix = ".fix"
+
+    class Plugin:
+        __name__ = "fixture_exporter_plugin"
+
+        @hookimpl
+        def packbed_register_exporters(self, registry):
+            registry.add(Exporter)
+
+    plugins = load_plugins(extra=(Plugin(),), entry_points=False)
+    assert plugins.exporters.get("fixture_format") is Exporter
+    assert plugins.exporters.source("fixture_format") == "fixture_exporter_plugin"
+
+
+class Recorder:
+    """Records every run event in order."""
+
+    __name__ = "recorder"
+
+    def __init__(self):
+        self.calls = []
+
+    @hookimpl
+    def packbed_run_started(self, run):
+        self.calls.append(("run_started", run.geometry.n))
+
+    @hookimpl
+    def packbed_element_frozen(self, run, index, record):
+        assert run.geometry.n == index + 1  # fired once the element is in the bed
+        self.calls.append(("element_frozen", index, record["status"]))
+
+    @hookimpl
+    def packbed_run_finished(self, run, report):
+        self.calls.append(("run_finished", report["counts"]["elements"]))
+        report["recorded_by"] = "recorder"  # implementations may add keys to the report
+
+
+def test_run_hooks_fire_in_order(tmp_path, build):
+    import json
+
+    from packbed.runner import execute
+
+    recorder = Recorder()
+    plugins = load_plugins(extra=(recorder,), entry_points=False)
+    pipeline = build(merged(SMALL, stop={"max_elements": 5, "fill_height": None}))
+    execute(pipeline, plugins, tmp_path / "run")
+    assert recorder.calls == [
+        ("run_started", 0),
+        *[("element_frozen", i, 0) for i in range(5)],
+        ("run_finished", 5),
+    ]
+    assert json.loads((tmp_path / "run" / "report.json").read_text())["recorded_by"] == "recorder"
+
+
+def test_trace_switch_prints_hook_calls(monkeypatch, capsys):
+    monkeypatch.setenv("PACKBED_TRACE_HOOKS", "1")
+    plugins = load_plugins(entry_points=False)
+    plugins.hook.packbed_run_started(run=None)
+    assert "packbed_run_started" in capsys.readouterr().err
+
+
+def test_cli_lists_builtins():
+    result = run_cli("plugins")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    for module in BUILTIN_PLUGINS:
+        line = next((line for line in lines if line.split()[0] == module), None)
+        assert line is not None, f"{module} not listed"
+        assert line.split()[1] == "builtin"
+    text = result.stdout
+    for provided in ("shape cylinder", "shape raschig_ring", "shape sphere", "force gravity", "force centrifugal",
+                     "analyser geometric", "analyser montecarlo"):
+        assert provided in text
+
+
+def test_cli_lists_entry_point_plugin_with_its_distribution(tmp_path):
+    root = install(tmp_path, "fixture_cube", "my_shape")
+    result = run_cli("plugins", env={"PYTHONPATH": str(root)})
+    assert result.returncode == 0, result.stderr
+    line = next(line for line in result.stdout.splitlines() if line.startswith("my_shape"))
+    assert "fixture-dist 0.1" in line and "shape fixture_cube" in line
+
+
+def test_every_hookspec_has_a_test():
+    """Meta-test: a hook nobody tests is a hook nobody knows works."""
+    specs = sorted(name for name in dir(hookspecs) if name.startswith("packbed_"))
+    assert len(specs) >= 7
+    here = Path(__file__).parent
+    text = "\n".join(path.read_text() for path in here.glob("test_*.py"))
+    # named as a word (a misspelt variant must not count) in some test
+    untested = [name for name in specs if not re.search(rf"\b{name}\b", text)]
+    assert not untested, f"hookspecs named in no test: {untested}"
+
+
+def test_force_and_analyser_plugins_take_part_in_a_run(tmp_path, build):
+    """``packbed_register_forces`` and ``packbed_register_analysers`` from one plugin, used by a pipeline."""
+    import json
+
+    from packbed.analyser import Analyser
+    from packbed.force import Force
+    from packbed.runner import execute
+    from packbed.schema import Param
+
+    class Sideways(Force):
+        name = "fixture_sideways"
+        params = {"magnitude": Param(float, 0.2, ge=0)}
+
+        def total(self):
+            return np.array([self.values["magnitude"], 0.0, 0.0])
+
+    class Count(Analyser):
+        name = "fixture_count"
+        params = {"above": Param(float, 0.0)}
+
+        def analyse(self, context):
+            return {"elements": int((context.bed.centres[:, 2] > self.values["above"]).sum())}
+
+    class Plugin:
+        __name__ = "fixture_force_analyser"
+
+        @hookimpl
+        def packbed_register_forces(self, registry):
+            registry.add(Sideways)
+
+        @hookimpl
+        def packbed_register_analysers(self, registry):
+            registry.add(Count)
+
+    plugins = load_plugins(extra=(Plugin(),), entry_points=False)
+    assert plugins.forces.source("fixture_sideways") == plugins.analysers.source("fixture_count") == "fixture_force_analyser"
+    data = merged(
+        SMALL,
+        stages=[{"name": "push", "forces": ["gravity", {"force": "fixture_sideways", "magnitude": 0.3}]}],
+        analysers=[{"analyser": "fixture_count", "above": 0.0}],
+        stop={"max_elements": 4, "fill_height": None},
+    )
+    from packbed.pipeline import build_pipeline
+
+    pipeline = build_pipeline(data, "plug.yaml", lambda key: None, plugins)
+    execute(pipeline, plugins, tmp_path / "run")
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert report["analysers"]["fixture_count"]["elements"] == 4
+    assert report["analysers"]["fixture_count"]["params"] == {"above": 0.0}
+    # pushed to +x against the wall, with no friction every element ends at the +x side
+    from packbed.bed import Bed
+
+    bed = Bed.load(tmp_path / "run" / "bed.npz")
+    assert np.all(bed.centres[:, 0] > 0.5)
