@@ -42,11 +42,9 @@ class Param:
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         words = {float: "a finite number", int: "an integer", bool: "true or false", str: "a string"}
-        parts = [words.get(self.type, self.type.__name__)]
-        for op, value in (("> ", self.gt), (">= ", self.ge), ("< ", self.lt), ("<= ", self.le)):
-            if value is not None:
-                parts.append(f"{op}{value:g}")
-        text = " ".join(parts)
+        bounds = [f"{op} {value:g}" for op, value in ((">", self.gt), (">=", self.ge), ("<", self.lt), ("<=", self.le))
+                  if value is not None]
+        text = words.get(self.type, self.type.__name__) + (" " + " and ".join(bounds) if bounds else "")
         return text + (" or null" if self.optional else "")
 
     def check(self, value: Any) -> Any:

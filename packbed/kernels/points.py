@@ -2,7 +2,10 @@
 
 Serves the Monte Carlo porosity analysers (a point is void when its depth is
 0) and the overlap analyser (depth of an element's surface points in the
-others). The 27 cells around a point hold every element that can contain it.
+others). Queries use their own grid, finer than the settle grid and stored
+cell by cell (CSR), so a point visits few elements and reads them from
+contiguous memory: cells one largest bounding radius wide, so the 3x3x3
+cells nearest a point hold every element that can contain it.
 """
 
 from __future__ import annotations
@@ -16,39 +19,81 @@ from packbed.kernels._jit import JIT_OPTIONS
 
 
 @njit(parallel=True, **JIT_OPTIONS)
-def point_depths(points, exclude, kernels, kinds, params, centres, rots, brad, head, nxt, origin, size, out):
-    """``out[i]`` = deepest penetration of ``points[i]`` into any element but ``exclude`` (0 if in none)."""
-    nx, ny, nz = head.shape[0], head.shape[1], head.shape[2]
+def point_depths(points, exclude, kernels, kinds, params, centres, rots, brad, index, cell_start, shape, origin, size, out):
+    """``out[i]`` = deepest penetration of ``points[i]`` into any element but ``exclude`` (0 if in none).
+
+    Elements are sorted by cell: those of cell ``c`` are ``cell_start[c]:cell_start[c + 1]``,
+    ``index`` maps them back to bed indices (for ``exclude``).
+    """
+    nx, ny, nz = shape[0], shape[1], shape[2]
+    reach = size  # no bounding radius exceeds a cell
     for i in prange(points.shape[0]):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        cx = int(math.floor((px - origin[0]) / size))
-        cy = int(math.floor((py - origin[1]) / size))
-        cz = int(math.floor((pz - origin[2]) / size))
+        x0 = int(math.floor((px - reach - origin[0]) / size))
+        y0 = int(math.floor((py - reach - origin[1]) / size))
+        z0 = int(math.floor((pz - reach - origin[2]) / size))
         best = 0.0
-        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for iz in range(max(cz - 1, 0), min(cz + 2, nz)):
-                    j = head[ix, iy, iz]
-                    while j >= 0:
-                        if j != exclude:
-                            wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
-                            if wx * wx + wy * wy + wz * wz < brad[j] * brad[j]:
-                                lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
-                                ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
-                                lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-                                depth, a, b, c = kernels[kinds[j]](lx, ly, lz, params[j])
-                                if depth > best:
-                                    best = depth
-                        j = nxt[j]
+        for ix in range(max(x0, 0), min(x0 + 3, nx)):
+            for iy in range(max(y0, 0), min(y0 + 3, ny)):
+                base = (ix * ny + iy) * nz
+                lo = cell_start[base + max(z0, 0)]
+                hi = cell_start[base + min(z0 + 3, nz)]
+                for j in range(lo, hi):  # the z-run of cells is contiguous
+                    wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
+                    if wx * wx + wy * wy + wz * wz < brad[j] * brad[j] and index[j] != exclude:
+                        lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
+                        ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
+                        lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
+                        depth, a, b, c = kernels[kinds[j]](lx, ly, lz, params[j])
+                        if depth > best:
+                            best = depth
         out[i] = best
+
+
+class PointIndex:
+    """The frozen elements sorted into a fine CSR cell grid, for point queries."""
+
+    def __init__(self, geometry):
+        g = geometry
+        n = g.n
+        self.n = n
+        self.size = float(g.kind_brad.max()) * 1.0000001
+        centres = g.centres[:n]
+        low = centres.min(axis=0) - self.size if n else np.zeros(3)
+        high = centres.max(axis=0) + self.size if n else np.ones(3)
+        self.origin = low
+        self.shape = np.maximum(np.ceil((high - low) / self.size).astype(np.int64), 1)
+        cell = np.floor((centres - low) / self.size).astype(np.int64)
+        flat = (cell[:, 0] * self.shape[1] + cell[:, 1]) * self.shape[2] + cell[:, 2]
+        order = np.argsort(flat, kind="stable")
+        counts = np.bincount(flat, minlength=int(np.prod(self.shape)))
+        self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.index = order.astype(np.int64)
+        self.centres = np.ascontiguousarray(centres[order])
+        self.rots = np.ascontiguousarray(g.rots[:n][order])
+        self.brad = np.ascontiguousarray(g.brad[:n][order])
+        self.kinds = np.ascontiguousarray(g.kinds[:n][order])
+        self.params = np.ascontiguousarray(g.params[:n][order])
+
+
+def point_index(geometry) -> PointIndex:
+    """The geometry's point index, rebuilt only when elements were added since."""
+    cached = getattr(geometry, "_point_index", None)
+    if cached is None or cached.n != geometry.n:
+        cached = PointIndex(geometry)
+        geometry._point_index = cached
+    return cached
 
 
 def depths(geometry, points: np.ndarray, exclude: int = -1) -> np.ndarray:
     """Depth of each point inside the bed of ``geometry`` (a :class:`packbed.geometry.BedGeometry`)."""
-    g = geometry
     points = np.ascontiguousarray(points, dtype=np.float64)
-    out = np.empty(len(points))
+    out = np.zeros(len(points))
+    if geometry.n == 0 or len(points) == 0:
+        return out
+    p = point_index(geometry)
     point_depths(
-        points, exclude, g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell, out
+        points, exclude, geometry.kernels, p.kinds, p.params, p.centres, p.rots, p.brad, p.index, p.cell_start,
+        p.shape, p.origin, p.size, out,
     )
     return out
