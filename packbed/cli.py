@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import re
+import shlex
 import sys
 from pathlib import Path
 
@@ -11,19 +13,43 @@ import click
 from packbed.errors import PackbedError
 
 
+def one_line(message: str) -> str:
+    """Newlines folded, other control characters (a key named "\\r", an escape sequence) shown escaped."""
+    message = re.sub(r"\s*\n\s*", " ", message.strip())
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode() for ch in message)
+
+
 def fail(message: str, code: int = 2) -> None:
-    click.echo(f"packbed: error: {message}", err=True)
+    click.echo(f"packbed: error: {one_line(message)}", err=True)
     sys.exit(code)
 
 
+def usage_fail(exc: click.UsageError) -> None:
+    """A command-line mistake as one line too, pointing at the command's help."""
+    command = exc.ctx.command_path if exc.ctx else "packbed"
+    fail(f"{exc.format_message()} (see '{command} --help')", exc.exit_code)
+
+
 class PackbedGroup(click.Group):
-    """Turns every packbed error into one line and exit code 2, never a traceback."""
+    """Turns every packbed error and command-line mistake into one line and exit code 2, never a traceback."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except click.exceptions.NoArgsIsHelpError:
+            raise
+        except click.UsageError as exc:
+            usage_fail(exc)
 
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
         except PackbedError as exc:
-            fail(str(exc))
+            fail(str(exc), getattr(exc, "exit_code", 2))
+        except click.exceptions.NoArgsIsHelpError:
+            raise
+        except click.UsageError as exc:
+            usage_fail(exc)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException, SystemExit):
             raise
         except KeyboardInterrupt:
@@ -53,11 +79,14 @@ class Progress:
 
     def __call__(self, run) -> None:
         n = run.geometry.n
+        if not hasattr(self, "_first"):  # a resumed run starts at its checkpoint: rate counts this session only
+            self._first = n - 1
         height = float(run.geometry.centres[n - 1, 2]) if self.fill_height else n
         height = max(height, getattr(self, "_best", 0.0))
         self._best = height
         self.bar.n = min(height, self.bar.total)
-        rate = n / self.bar.format_dict["elapsed"] if self.bar.format_dict["elapsed"] else 0.0
+        elapsed = self.bar.format_dict["elapsed"]
+        rate = (n - self._first) / elapsed if elapsed else 0.0
         self.bar.set_postfix_str(f"{n} elements, {rate:.1f} el/s, capped {run.counts()['step_capped']}", refresh=False)
         self.bar.refresh()
 
@@ -66,27 +95,65 @@ class Progress:
 
 
 @main.command()
-@click.argument("pipeline_file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.argument("pipeline_file", required=False, type=click.Path(path_type=Path))
+@click.option("--out", "out", type=click.Path(path_type=Path), default=None,
               help="run directory (default: runs/<pipeline name>)")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="override the pipeline's seed")
-@click.option("--force", is_flag=True, help="overwrite an existing run directory")
+@click.option("--force", is_flag=True, help="replace an existing run directory")
+@click.option("--resume", "resume_dir", type=click.Path(path_type=Path), default=None, metavar="RUN_DIR",
+              help="continue an interrupted run from its checkpoint (its pipeline and seed come from RUN_DIR)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
-def run(pipeline_file: Path, out: Path | None, seed: int | None, force: bool, quiet: bool) -> None:
-    """Fill a column as PIPELINE_FILE describes and write a run directory."""
-    from packbed.manager import get_plugins
-    from packbed.pipeline import load_pipeline
-    from packbed.report import format_table
-    from packbed.runner import execute
+def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: bool, resume_dir: Path | None,
+        quiet: bool) -> None:
+    """Fill a column as PIPELINE_FILE describes and write a run directory.
 
+    The run checkpoints into its directory every run.checkpoint_every
+    elements and run.checkpoint_seconds seconds. Ctrl-C (or SIGTERM) writes a
+    last checkpoint and exits with 130 (143); 'packbed run --resume RUN_DIR'
+    then finishes the run with the bed an uninterrupted run would have given.
+    Resuming a finished run says so and exits 0.
+    """
+    from packbed.manager import get_plugins
+    from packbed.report import format_table
+    from packbed.runner import AlreadyFinished, Interrupted, execute, load_resumable, resume
+
+    if resume_dir is not None and (pipeline_file is not None or seed is not None or out is not None or force):
+        fail("--resume RUN_DIR takes the pipeline, seed and directory from RUN_DIR; "
+             "give no PIPELINE_FILE, --seed, --out or --force with it")
+    if resume_dir is None and pipeline_file is None:
+        fail("give a PIPELINE_FILE to run, or --resume RUN_DIR (see 'packbed run --help')")
     plugins = get_plugins()
-    pipeline = load_pipeline(pipeline_file, plugins, seed=seed)
-    out = out or Path("runs") / pipeline.name
-    progress = Progress(pipeline, enabled=not quiet and sys.stderr.isatty() or os.environ.get("PACKBED_PROGRESS") == "1")
+    enabled = not quiet and sys.stderr.isatty() or os.environ.get("PACKBED_PROGRESS") == "1"
+    if resume_dir is not None:
+        out = resume_dir
+        try:
+            loaded = load_resumable(resume_dir, plugins)
+        except AlreadyFinished as done:
+            from packbed.report import load_report
+
+            click.echo(f"packbed: {done}", err=True)
+            click.echo(format_table(load_report(resume_dir), plugins))
+            return
+    else:
+        from packbed.pipeline import load_pipeline
+
+        pipeline = load_pipeline(pipeline_file, plugins, seed=seed)
+        out = out or Path("runs") / pipeline.name
+        loaded = None
+    progress = Progress(loaded[0] if loaded else pipeline, enabled=enabled)
     try:
-        report = execute(pipeline, plugins, out, force=force, progress=progress)
+        if resume_dir is not None:
+            report, restored = resume(resume_dir, plugins, progress=progress, loaded=loaded)
+        else:
+            report = execute(pipeline, plugins, out, force=force, progress=progress)
+    except Interrupted as stop:
+        progress.close()
+        click.echo(f"packbed: {stop}", err=True)
+        sys.exit(stop.exit_code)
     finally:
         progress.close()
+    if resume_dir is not None:
+        click.echo(f"packbed: resumed {shlex.quote(str(resume_dir))} from {restored} elements", err=True)
     click.echo(format_table(report, plugins))
     click.echo(f"  run directory: {out}")
 

@@ -280,3 +280,47 @@ class Run:
                     "mean_free_fall_steps": float(jumps.mean()),
                 }
         return out
+
+    # ---- checkpoint support (used by packbed.checkpoint; no part of the settle logic) --------
+    def snapshot(self) -> dict[str, Any]:
+        """The run's state between two elements: cheap enough to take after every element.
+
+        It holds no arrays: frozen elements ``0 .. elements-1`` never change once
+        added, so the geometry arrays and ``state.records`` cut at ``elements``
+        complete it, even after a later element has been partly placed. ``rng``
+        is the generator's ``bit_generator.state`` (a JSON-ready dict of ints).
+        """
+        return {
+            "elements": self.geometry.n,
+            "rng": self.state.rng.bit_generator.state,
+            "bed_top": self.state.bed_top,
+            "finished": self.state.finished,
+            "stop_reason": self.state.stop_reason,
+            "timings": dict(self.timings),
+        }
+
+    def restore(self, snapshot: dict[str, Any], kinds: np.ndarray, centres: np.ndarray, quats: np.ndarray,
+                records: list[dict[str, Any]]) -> None:
+        """Put a fresh run where :meth:`snapshot` was taken.
+
+        The frozen elements are re-added in their order, so the cell grid is the
+        one the original run had; with the generator state restored the run goes
+        on exactly as it would have. Raises ``ValueError`` if the pieces disagree.
+        """
+        if self.geometry.n or self.state.records:
+            raise ValueError("restore() needs a run with no elements yet")
+        n = int(snapshot["elements"])
+        if not len(kinds) == len(centres) == len(quats) == len(records) == n:
+            raise ValueError(f"{n} elements, but {len(kinds)} kinds, {len(centres)} centres, {len(quats)} quaternions "
+                             f"and {len(records)} records")
+        if n and not (0 <= int(np.min(kinds)) and int(np.max(kinds)) < len(self.shapes)):
+            raise ValueError(f"element kinds outside 0..{len(self.shapes) - 1}")
+        for kind, centre, quat in zip(kinds, centres, quats):
+            self.geometry.add(int(kind), np.array(centre, dtype=np.float64), np.array(quat, dtype=np.float64))
+        self.state.rng.bit_generator.state = snapshot["rng"]
+        self.state.bed_top = float(snapshot["bed_top"])
+        self.state.records = list(records)
+        self.state.finished = bool(snapshot["finished"])
+        self.state.stop_reason = str(snapshot["stop_reason"])
+        self._n_capped = sum(1 for r in self.state.records if r["status"] == K.STATUS_CAPPED)
+        self.timings.update(snapshot["timings"])

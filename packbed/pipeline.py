@@ -13,6 +13,7 @@ import numpy as np
 from packbed.errors import PipelineError
 from packbed.kernels._jit import MAX_FIELD_FORCES, MAX_SHAPE_KINDS
 from packbed.kernels.rotation import matrices, random_quaternion
+from packbed.limits import check_limits
 from packbed.manager import Plugins, get_plugins
 from packbed.registry import UnknownName
 from packbed.schema import Param, check_params, shown
@@ -268,6 +269,8 @@ def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | 
     plugins = plugins or get_plugins()
     file = str(path)
     data, locate = load_yaml(path)
+    if data is None:  # an empty or comments-only file is more likely a mistake than a wish for every default
+        raise PipelineError("empty: no pipeline in this file (write '{}' to run with every default)", file=file)
     return build_pipeline(data, file, locate, plugins, seed)
 
 
@@ -382,6 +385,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         cls, given = load.plugin_entry(entry, key, "analyser", plugins.analysers)
         analysers.append(load.instantiate(cls, given, key))
 
+    check_limits(load, particles, stages, settle, settle_raw)  # docs/stability.md
     return Pipeline(
         file=file,
         name=name,

@@ -1,22 +1,40 @@
-"""From a pipeline file to a finished run directory: fill, save, analyse, report."""
+"""From a pipeline file to a finished run directory: fill, checkpoint, save, analyse, report.
+
+A run directory holds ``pipeline.yaml`` (the pipeline text the run used),
+``checkpoint.pbk`` while the run is going (see :mod:`packbed.checkpoint`),
+then ``bed.npz``, ``bed.csv`` and last ``report.json``, whose presence marks a
+finished run. :func:`resume` continues a run from its checkpoint; the
+finished bed is the one an uninterrupted run with the same seed gives.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import os
 import platform
+import shlex
 import shutil
+import signal
 import sys
+import threading
 import time
+import traceback
+import types
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
+
+import yaml
 
 from packbed import __version__
 from packbed.analyser import AnalysisContext
 from packbed.analysis import run_analysers
 from packbed.bed import atomic_write_text
+from packbed.checkpoint import CHECKPOINT_NAME, Checkpointer, read, remove_stale_temporaries
 from packbed.engine import Run
-from packbed.errors import PackbedError
-from packbed.pipeline import Pipeline
+from packbed.errors import PackbedError, PluginError
+from packbed.pipeline import Pipeline, build_pipeline, one_line
 from packbed.report import REPORT_NAME
 
 BED_NAME = "bed.npz"
@@ -24,17 +42,154 @@ CSV_NAME = "bed.csv"
 PIPELINE_NAME = "pipeline.yaml"
 
 
+class Interrupted(PackbedError):
+    """SIGINT or SIGTERM stopped the run after a final checkpoint; ``elements`` are saved in it."""
+
+    def __init__(self, run_dir: Path, elements: int, signum: int, during: str = ""):
+        self.run_dir, self.elements, self.signum = run_dir, elements, signum
+        self.exit_code = 128 + signum
+        what = f"interrupted {during}" if during else f"interrupted after {elements} elements"
+        super().__init__(f"{what}; resume with: packbed run --resume {shlex.quote(str(run_dir))}")
+
+
+class AlreadyFinished(PackbedError):
+    """``--resume`` of a run whose ``report.json`` is complete: nothing to do."""
+
+
+class _Signal(BaseException):
+    """Raised by the signal handlers; a BaseException so no ``except Exception`` in a plugin swallows it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _signals_raise() -> Iterator[None]:
+    """While inside, SIGINT and SIGTERM raise :class:`_Signal` (in the main thread only; elsewhere no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise _Signal(signum)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
+@contextlib.contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """The final checkpoint write (milliseconds) is not itself cut short by a second Ctrl-C."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
+def is_run_dir(path: Path) -> bool:
+    """A directory packbed wrote: the pipeline copy and a checkpoint or a report, or the copy alone
+    (a run stopped before its first checkpoint)."""
+    if not (path / PIPELINE_NAME).is_file():
+        return False
+    return (path / CHECKPOINT_NAME).is_file() or (path / REPORT_NAME).is_file() or \
+        all(entry.name == PIPELINE_NAME or entry.name.startswith(f".{CHECKPOINT_NAME}.") for entry in path.iterdir())
+
+
 def prepare_run_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise PackbedError(f"{out}: exists and is not a directory")
-    if out.exists() and any(out.iterdir()):
+    try:
+        occupied = out.exists() and any(out.iterdir())
+    except OSError as exc:
+        raise PackbedError(f"{out}: cannot be read ({exc.strerror})") from None
+    if occupied:
         if not force:
             raise PackbedError(f"{out}: run directory exists; pass --force to overwrite it or --resume to continue it")
-        shutil.rmtree(out)
+        if not is_run_dir(out):  # --force --out . must never empty a working directory
+            raise PackbedError(f"{out}: not empty and not a packbed run directory; --force only replaces run directories")
+        try:
+            shutil.rmtree(out)
+        except OSError as exc:
+            raise PackbedError(f"{out}: cannot remove the old run ({exc.strerror})") from None
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise PackbedError(f"{out}: cannot create the run directory ({exc.strerror})") from None
+
+
+def pipeline_text(pipeline: Pipeline) -> str:
+    """The text the pipeline was read from (checked unchanged since), or its data as YAML."""
+    from packbed.yamlio import parse_yaml, read_text
+
+    if Path(pipeline.file).is_file():
+        text = read_text(pipeline.file)
+        data, _ = parse_yaml(text, pipeline.file)
+        if (data or {}) == pipeline.raw:
+            return text
+        raise PackbedError(f"{pipeline.file}: changed while the run was being set up; run it again")
+    return yaml.safe_dump(pipeline.raw, sort_keys=False)
+
+
+def _plugin_sources(plugins: Any) -> tuple[dict[Any, str], dict[str, str]]:
+    """Code objects and source files → plugin name, for the plugin objects and every class they registered."""
+    codes: dict[Any, str] = {}
+    files: dict[str, str] = {}
+
+    def note_code(value: Any, name: str) -> None:
+        function = getattr(value, "__func__", value)
+        code = getattr(function, "__code__", None)
+        if code is not None:
+            codes.setdefault(code, name)
+
+    def note(obj: Any, name: str) -> None:
+        module = obj if isinstance(obj, types.ModuleType) else sys.modules.get(getattr(obj, "__module__", None) or "")
+        path = getattr(module, "__file__", None)
+        if path:
+            files.setdefault(os.path.realpath(path), name)
+        if isinstance(obj, type):
+            for klass in obj.__mro__:
+                if klass.__module__.split(".")[0] not in ("packbed", "builtins"):
+                    for value in vars(klass).values():
+                        note_code(value, name)
+        else:  # a module or instance: its own functions, not those it imported
+            own = getattr(obj, "__name__", None) if isinstance(obj, types.ModuleType) else None
+            for value in vars(obj).values() if hasattr(obj, "__dict__") else ():
+                if own is None or getattr(value, "__module__", None) == own:
+                    note_code(value, name)
+
+    for caller in vars(plugins.manager.hook).values():  # hook implementations, wherever they were defined
+        for impl in getattr(caller, "get_hookimpls", lambda: [])():
+            note_code(impl.function, impl.plugin_name)
+    for name, obj in plugins.manager.list_name_plugin():
+        note(obj, name)
+    for registry in (plugins.shapes, plugins.forces, plugins.analysers, plugins.exporters):
+        for item in registry:
+            note(registry.get(item), registry.source(item))
+    return codes, files
+
+
+def blame(exc: BaseException, plugins: Any) -> str | None:
+    """The loaded plugin whose code raised ``exc`` (the innermost plugin frame), if one did."""
+    codes, files = _plugin_sources(plugins)
+    frames = [frame for frame, _ in traceback.walk_tb(exc.__traceback__)][::-1]
+    for frame in frames:
+        if frame.f_code in codes:
+            return codes[frame.f_code]
+    for frame in frames:
+        name = files.get(os.path.realpath(frame.f_code.co_filename))
+        if name:
+            return name
+    return None
 
 
 def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
@@ -67,6 +222,55 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
     return report
 
 
+def _save_what_is_whole(keeper: Checkpointer) -> None:
+    """Write the last between-elements state if it is newer than the checkpoint on disk; never raise."""
+    if keeper.written_elements == keeper.mark["elements"]:
+        return
+    try:
+        with _signals_ignored():
+            keeper.write()
+    except (Exception, _Signal):
+        pass  # the previous checkpoint is still whole
+
+
+def _complete(run: Run, keeper: Checkpointer, out: Path, progress: Callable[[Run], None] | None) -> dict[str, Any]:
+    """Fill to the stop rule with checkpoints, then finish; SIGINT/SIGTERM end in a final checkpoint."""
+    plugins = run.plugins
+    try:
+        with _signals_raise():
+            try:
+                run.fill(progress=progress, checkpoint=keeper)
+                keeper.refresh()
+                with _signals_ignored():
+                    keeper.write()  # finished: a resume from here only analyses
+                report = finish(run, out, keeper.mark["fill_seconds"])
+            except _Signal as stop:
+                filled = keeper.written_elements == keeper.mark["elements"] and keeper.mark["finished"]
+                try:
+                    if not filled:
+                        with _signals_ignored():
+                            keeper.write()
+                except _Signal:
+                    pass  # a second signal cut the final write short: the previous checkpoint is still whole
+                during = "during the analysis" if filled else ""
+                raise Interrupted(out, keeper.written_elements, stop.signum, during) from None
+            except Exception:
+                _save_what_is_whole(keeper)  # resumable once the cause (a plugin, a full disk) is fixed
+                raise
+    except PackbedError:
+        raise
+    except OSError as exc:
+        where = exc.filename or out
+        raise PackbedError(f"{where}: cannot write ({exc.strerror or exc})") from None
+    except Exception as exc:
+        name = blame(exc, plugins)
+        if name is None:
+            raise
+        raise PluginError(f"plugin '{name}' raised {type(exc).__name__}: {one_line(exc)}") from exc
+    (out / CHECKPOINT_NAME).unlink(missing_ok=True)  # report.json now says it all
+    return report
+
+
 def execute(
     pipeline: Pipeline,
     plugins: Any,
@@ -75,9 +279,66 @@ def execute(
     force: bool = False,
     progress: Callable[[Run], None] | None = None,
 ) -> dict[str, Any]:
+    """Run ``pipeline`` into the new run directory ``out``; raises :class:`Interrupted` on SIGINT/SIGTERM."""
+    text = pipeline_text(pipeline)
     prepare_run_dir(out, force)
-    shutil.copyfile(pipeline.file, out / PIPELINE_NAME) if Path(pipeline.file).is_file() else None
+    try:
+        atomic_write_text(out / PIPELINE_NAME, text)
+    except OSError as exc:
+        raise PackbedError(f"{out / PIPELINE_NAME}: cannot write ({exc.strerror or exc})") from None
     run = Run(pipeline, plugins)
-    start = time.perf_counter()
-    run.fill(progress=progress)
-    return finish(run, out, time.perf_counter() - start)
+    meta = {
+        "seed": pipeline.seed,
+        "pipeline_file": pipeline.file,
+        "pipeline_sha256": hashlib.sha256(text.encode()).hexdigest(),
+    }
+    keeper = Checkpointer(run, out / CHECKPOINT_NAME, every=pipeline.run["checkpoint_every"],
+                          seconds=pipeline.run["checkpoint_seconds"], meta=meta)
+    keeper.write()  # the directory is resumable from the first element on
+    return _complete(run, keeper, out, progress)
+
+
+def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
+    """The pipeline and checkpoint of an unfinished run directory, both checked."""
+    from packbed.yamlio import parse_yaml, read_text
+
+    if not run_dir.is_dir():
+        raise PackbedError(f"{run_dir}: no such run directory")
+    report = run_dir / REPORT_NAME
+    if report.is_file():
+        try:
+            complete = json.loads(report.read_text()).get("complete")
+        except (OSError, ValueError, AttributeError):
+            complete = False
+        if complete:
+            raise AlreadyFinished(f"{run_dir}: the run already finished; nothing to resume")
+    checkpoint = read(run_dir / CHECKPOINT_NAME)
+    file = run_dir / PIPELINE_NAME
+    text = read_text(file)
+    if hashlib.sha256(text.encode()).hexdigest() != checkpoint.state.get("pipeline_sha256"):
+        raise PackbedError(f"{file}: changed since the run started; a resumed run must use the pipeline it began with")
+    data, locate = parse_yaml(text, str(file))
+    pipeline = build_pipeline(data, str(file), locate, plugins, seed=checkpoint.state["seed"])
+    pipeline.file = checkpoint.state.get("pipeline_file", str(file))  # the report names the file the run began from
+    return pipeline, checkpoint
+
+
+def resume(run_dir: Path, plugins: Any, *, progress: Callable[[Run], None] | None = None,
+           loaded: tuple[Pipeline, Any] | None = None) -> tuple[dict[str, Any], int]:
+    """Continue the run in ``run_dir`` from its checkpoint; returns the report and the elements restored.
+
+    ``loaded`` is what :func:`load_resumable` returned, if the caller has it already.
+    """
+    pipeline, checkpoint = loaded or load_resumable(run_dir, plugins)
+    run = Run(pipeline, plugins)
+    try:
+        run.restore(checkpoint.state, checkpoint.kinds, checkpoint.centres, checkpoint.quats, checkpoint.records)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise PackbedError(f"{run_dir / CHECKPOINT_NAME}: does not fit the pipeline ({one_line(exc)})") from None
+    remove_stale_temporaries(run_dir)
+    meta = {key: checkpoint.state[key] for key in ("seed", "pipeline_file", "pipeline_sha256")}
+    keeper = Checkpointer(run, run_dir / CHECKPOINT_NAME, every=pipeline.run["checkpoint_every"],
+                          seconds=pipeline.run["checkpoint_seconds"], meta=meta,
+                          fill_seconds=float(checkpoint.state.get("fill_seconds", 0.0)))
+    keeper.written_elements = checkpoint.elements
+    return _complete(run, keeper, run_dir, progress), checkpoint.elements
