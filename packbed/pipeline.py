@@ -304,7 +304,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
 
     settle_raw = data.get("settle")
     preset_name = settle_raw.get("preset", "published") if isinstance(settle_raw, dict) else "published"
-    if preset_name not in PRESETS:
+    if not isinstance(preset_name, str) or preset_name not in PRESETS:  # a list or mapping is unhashable
         raise load.error("settle.preset", f"must be one of {', '.join(PRESETS)}, got {shown(preset_name)}")
     preset = PRESETS[preset_name]
     particle_keys = _with_defaults(PARTICLE_KEYS, preset)

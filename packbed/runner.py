@@ -303,7 +303,8 @@ def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
     from packbed.yamlio import parse_yaml, read_text
 
     if not run_dir.is_dir():
-        raise PackbedError(f"{run_dir}: no such run directory")
+        raise PackbedError(f"{run_dir}: " + ("not a directory; --resume takes a run directory" if run_dir.exists()
+                                              else "no such run directory"))
     report = run_dir / REPORT_NAME
     if report.is_file():
         try:

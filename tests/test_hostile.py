@@ -41,14 +41,14 @@ BASE: dict[str, Any] = {
     "seed": 1,
     "column": {"diameter": 3.0},
     "particles": [
-        {"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 60, "fraction": 2.0},
-        {"shape": "raschig_ring", "diameter": 1.0, "height": 1.0, "inner_diameter": 0.5, "markers": 60},
+        {"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 120, "fraction": 2.0},
+        {"shape": "raschig_ring", "diameter": 1.0, "height": 1.0, "inner_diameter": 0.5, "markers": 120},
     ],
     "stages": [
         {"name": "press", "forces": ["gravity", {"force": "centrifugal", "magnitude": 0.5}]},
         {"name": "relax", "forces": ["gravity"]},
     ],
-    "settle": {"step": "adaptive", "max_steps": 3000},
+    "settle": {"preset": "fast", "step": "adaptive", "max_steps": 3000},
     "stop": {"fill_height": None, "max_elements": 3},
     "analysers": ["geometric", {"analyser": "montecarlo", "points": 1000, "z_min": 0.0}],
     "run": {"checkpoint_every": 2, "checkpoint_seconds": 30.0},
@@ -133,6 +133,8 @@ CASES = [
     ("duplicate-key", dump(BASE) + "seed: 2\n", ["seed", "duplicate key"]),
     ("unknown-section", with_("colum", {"diameter": 3.0}), ["colum", "unknown section", "did you mean 'column'"]),
     ("unknown-settle-key", with_("settle.stifness", 10.0), ["settle.stifness", "did you mean 'stiffness'"]),
+    ("preset-list", with_("settle.preset", [1]), ["settle.preset", "must be one of"]),
+    ("preset-unknown", with_("settle.preset", "fastest"), ["settle.preset", "fast"]),
     ("unknown-shape", with_("particles.0.shape", "cylindr"), ["particles[0].shape", "unknown shape", "cylinder"]),
     ("unknown-force", with_("stages.1.forces", ["gravty"]), ["stages[1].forces[0]", "unknown force", "gravity"]),
     ("unknown-analyser", with_("analysers", ["geometri"]), ["analysers[0]", "unknown analyser", "geometric"]),
@@ -328,7 +330,7 @@ def small(**sections: Any) -> dict[str, Any]:
 
 
 def test_shape_that_raises_is_named(hostile_plugins):
-    data = small(particles=[{"shape": "fragile", "markers": 60}])
+    data = small(particles=[{"shape": "fragile", "markers": 120}])
     with pytest.raises(PipelineError) as info:
         build_pipeline(data, "p.yaml", lambda key: None, hostile_plugins)
     message = str(info.value)
@@ -337,7 +339,7 @@ def test_shape_that_raises_is_named(hostile_plugins):
 
 
 def test_shape_with_nonsense_answers_is_named(hostile_plugins):
-    data = small(particles=[{"shape": "vanishing", "markers": 60}])
+    data = small(particles=[{"shape": "vanishing", "markers": 120}])
     with pytest.raises(PipelineError) as info:
         build_pipeline(data, "p.yaml", lambda key: None, hostile_plugins)
     assert "'vanishing'" in str(info.value) and "volume()" in str(info.value) and "nan" in str(info.value)
@@ -362,7 +364,7 @@ def test_hook_that_raises_is_named(hostile_plugins, tmp_path):
 
 def test_plugin_errors_reach_the_cli_as_one_line(hostile_plugins, tmp_path, monkeypatch):
     monkeypatch.setattr(manager, "_cached", hostile_plugins)
-    result = invoke(tmp_path, dump(small(particles=[{"shape": "fragile", "markers": 60}])))
+    result = invoke(tmp_path, dump(small(particles=[{"shape": "fragile", "markers": 120}])))
     assert_one_line_error(result, "fragile", "marker generator broke")
     result = invoke(tmp_path, dump(small()))
     assert_one_line_error(result, "grumpy_hooks", "hook lost its key")
@@ -375,6 +377,7 @@ def test_plugin_errors_reach_the_cli_as_one_line(hostile_plugins, tmp_path, monk
 # ---------------------------------------------------------------------------
 
 NAMES = ["cylinder", "raschig_ring", "sphere", "gravity", "centrifugal", "geometric", "montecarlo", "fixed", "adaptive",
+         "fast", "accurate", "published", "preset", "rim_density", "edge_check", "markers", "fraction",
          "", "nan", "1e400", "shape", "force", "analyser", "forces", "name", "null", "~", "yes", "<<"]
 SCALARS = st.one_of(
     st.none(), st.booleans(),
