@@ -79,7 +79,7 @@ def _signals_raise() -> Iterator[None]:
         yield
     finally:
         for s, old in previous.items():
-            signal.signal(s, old)
+            signal.signal(s, signal.SIG_DFL if old is None else old)  # None: a handler not set from Python
 
 
 @contextlib.contextmanager
@@ -93,7 +93,7 @@ def _signals_ignored() -> Iterator[None]:
         yield
     finally:
         for s, old in previous.items():
-            signal.signal(s, old)
+            signal.signal(s, signal.SIG_DFL if old is None else old)  # None: a handler not set from Python
 
 
 def is_run_dir(path: Path) -> bool:
