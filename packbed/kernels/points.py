@@ -18,6 +18,19 @@ from numba import njit, prange
 from packbed.kernels._jit import JIT_OPTIONS
 
 
+@njit(inline="always", **JIT_OPTIONS)
+def element_depth(px, py, pz, j, kernels, kinds, params, centres, rots, brad):
+    """Depth of world point (px, py, pz) inside element j (<= 0 outside), its bounding sphere first."""
+    wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
+    if wx * wx + wy * wy + wz * wz >= brad[j] * brad[j]:
+        return -1.0
+    lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
+    ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
+    lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
+    depth, a, b, c = kernels[kinds[j]](lx, ly, lz, params[j])
+    return depth
+
+
 @njit(parallel=True, **JIT_OPTIONS)
 def point_depths(points, exclude, kernels, kinds, params, centres, rots, brad, index, cell_start, shape, origin, size, out):
     """``out[i]`` = deepest penetration of ``points[i]`` into any element but ``exclude`` (0 if in none).
@@ -39,14 +52,8 @@ def point_depths(points, exclude, kernels, kinds, params, centres, rots, brad, i
                 lo = cell_start[base + max(z0, 0)]
                 hi = cell_start[base + min(z0 + 3, nz)]
                 for j in range(lo, hi):  # the z-run of cells is contiguous
-                    wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
-                    if wx * wx + wy * wy + wz * wz < brad[j] * brad[j] and index[j] != exclude:
-                        lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
-                        ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
-                        lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-                        depth, a, b, c = kernels[kinds[j]](lx, ly, lz, params[j])
-                        if depth > best:
-                            best = depth
+                    if index[j] != exclude:
+                        best = max(best, element_depth(px, py, pz, j, kernels, kinds, params, centres, rots, brad))
         out[i] = best
 
 

@@ -25,6 +25,7 @@ from numba import njit, prange
 
 from packbed.analyser import Analyser, AnalysisContext
 from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels.points import element_depth
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.radial import salt
@@ -45,15 +46,7 @@ def _surface_depths(local, rot, centre, neighbours, kernels, kinds, params, cent
         pz = rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2]
         best = 0.0
         for k in range(neighbours.shape[0]):
-            j = neighbours[k]
-            wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
-            if wx * wx + wy * wy + wz * wz < brad[j] * brad[j]:
-                lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
-                ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
-                lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-                depth, nx, ny, nz = kernels[kinds[j]](lx, ly, lz, params[j])
-                if depth > best:
-                    best = depth
+            best = max(best, element_depth(px, py, pz, neighbours[k], kernels, kinds, params, centres, rots, brad))
         out[i] = best
 
 
