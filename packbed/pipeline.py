@@ -51,6 +51,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "published": {"step": "fixed"},  # the published method, step for step
     "fast": {"step": "adaptive"},  # same rest test, far fewer steps (docs/engine.md)
     "accurate": {"step": "adaptive", "edge_check": True, "rim_density": 2.0},  # overlaps below 1 % Dp
+    # overlaps near 0.1 % Dp: stiffer contacts, four times the markers, rims four times as dense
+    "precise": {"step": "adaptive", "edge_check": True, "rim_density": 4.0, "stiffness": 1000.0, "markers": 3000},
 }
 
 
