@@ -11,6 +11,7 @@ from pathlib import Path
 import click
 
 from packbed.errors import PackbedError
+from packbed.presets import PRESETS
 
 
 def one_line(message: str) -> str:
@@ -242,7 +243,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool) 
               help="where the run directories go (overwritten)")
 @click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("docs"), show_default=True,
               help="where validation.md and its figures go")
-@click.option("--preset", type=click.Choice(["published", "fast", "accurate", "precise"]), default=None,
+@click.option("--preset", type=click.Choice(list(PRESETS)), default=None,
               help="override every case's settle preset (default: as the pipelines say: published, fixed step)")
 @click.option("--cases", default=",".join(("c1", "c2", "c3", "c4", "c5", "c6")), show_default=True,
               help="comma-separated cases to run")

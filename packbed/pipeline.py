@@ -15,6 +15,7 @@ from packbed.kernels._jit import MAX_FIELD_FORCES, MAX_SHAPE_KINDS
 from packbed.kernels.rotation import matrices, random_quaternion
 from packbed.limits import check_limits
 from packbed.manager import Plugins, get_plugins
+from packbed.presets import PRESETS
 from packbed.registry import UnknownName
 from packbed.schema import Param, check_params, shown
 
@@ -44,17 +45,6 @@ SETTLE = {
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
     "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
 }
-
-#: Named settle presets: defaults that a pipeline's explicit keys override.
-#: ``rim_density`` is the default of every particle kind under the preset.
-PRESETS: dict[str, dict[str, Any]] = {
-    "published": {"step": "fixed"},  # the published method, step for step
-    "fast": {"step": "adaptive"},  # same rest test, far fewer steps (docs/engine.md)
-    "accurate": {"step": "adaptive", "edge_check": True, "rim_density": 2.0},  # overlaps below 1 % Dp
-    # overlaps near 0.1 % Dp: stiffer contacts, four times the markers, rims four times as dense
-    "precise": {"step": "adaptive", "edge_check": True, "rim_density": 4.0, "stiffness": 1000.0, "markers": 3000},
-}
-
 
 def _with_defaults(schema: dict[str, Param], defaults: dict[str, Any]) -> dict[str, Param]:
     return {name: replace(param, default=defaults.get(name, param.default)) for name, param in schema.items()}

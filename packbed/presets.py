@@ -1,0 +1,15 @@
+"""Named settle presets; a module of its own so the CLI can list them without loading numba."""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: Named settle presets: defaults that a pipeline's explicit keys override.
+#: ``rim_density`` is the default of every particle kind under the preset.
+PRESETS: dict[str, dict[str, Any]] = {
+    "published": {"step": "fixed"},  # the published method, step for step
+    "fast": {"step": "adaptive"},  # same rest test, far fewer steps (docs/engine.md)
+    "accurate": {"step": "adaptive", "edge_check": True, "rim_density": 2.0},  # overlaps below 1 % Dp
+    # overlaps near 0.1 % Dp: stiffer contacts, four times the markers, rims four times as dense
+    "precise": {"step": "adaptive", "edge_check": True, "rim_density": 4.0, "stiffness": 1000.0, "markers": 3000},
+}
