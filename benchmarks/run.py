@@ -62,9 +62,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     "published": {"settle": {"preset": "published"}, "about": "fixed dt = 1e-3, the published method step for step"},
     "fast": {"settle": {"preset": "fast"}, "about": "adaptive step, same rest test (docs/engine.md)"},
     "accurate": {"settle": {"preset": "accurate"}, "about": "adaptive + edge check + rim markers x2 (accuracy tier 1)"},
+    "precise": {"settle": {"preset": "precise"}, "about": "adaptive, k = 1000, 3,000 markers, rims x4, edge check"},
     "exact": {"settle": {"preset": "exact"}, "about": "exact contact model plugin (accuracy tier 2)"},
 }
-REFERENCE, FAST, TIER1, TIER2 = "published", "fast", "accurate", "exact"
+REFERENCE, FAST, TIER1 = "published", "fast", "accurate"
+#: Candidates for accuracy tier 2, each judged on its own row; the issue asks for an exact contact model.
+TIER2 = ("exact", "precise")
 
 #: Marker counts of the trade table (the issue's list).
 MARKERS = (100, 250, 750, 1500, 3000, 6000)
@@ -90,6 +93,7 @@ class Scale:
     trade_elements: int | None
     porosity_h: float | None  # plane of the geometric porosity for element-count stops (inside the bed)
     trade_sweep: tuple[str, ...]  # presets whose marker count is swept; the others run at 750 only
+    trade_repeats: int  # timed repeats of each trade row (median), the published rows excepted
     growth_elements: int
     growth_seeds: int
     pybullet_fill: float
@@ -105,19 +109,20 @@ class Scale:
 SCALES = {
     "smoke": Scale("smoke", case_fill=0.6, case_reference_elements=3, equivalence_case="c1", equivalence_fill=None,
                    equivalence_elements=15, seeds=3, radial_window=(0.1, 0.5), trade_case="c1", trade_fill=None,
-                   trade_elements=15, porosity_h=0.7, trade_sweep=(),
+                   trade_elements=15, porosity_h=0.7, trade_sweep=(), trade_repeats=2,
                    growth_elements=120, growth_seeds=1, pybullet_fill=0.6, startup_repeats=1,
                    throughput_elements=100, throughput_points=100_000, throughput_repeats=1,
                    overlap_points=5_000, montecarlo_points=20_000, radial_stderr=0.05),
     "quick": Scale("quick", case_fill=2.0, case_reference_elements=30, equivalence_case="c4", equivalence_fill=None,
                    equivalence_elements=100, seeds=3, radial_window=(0.25, 1.0), trade_case="c4", trade_fill=None,
-                   trade_elements=100, porosity_h=1.0, trade_sweep=(FAST,),
+                   trade_elements=100, porosity_h=1.0, trade_sweep=(FAST,), trade_repeats=3,
                    growth_elements=5000, growth_seeds=1, pybullet_fill=2.0, startup_repeats=3,
                    throughput_elements=4800, throughput_points=3_000_000, throughput_repeats=3,
                    overlap_points=200_000, montecarlo_points=1_000_000, radial_stderr=0.01),
     "full": Scale("full", case_fill=None, case_reference_elements=None, equivalence_case="c6", equivalence_fill=None,
                   equivalence_elements=None, seeds=3, radial_window=None, trade_case="c4", trade_fill=10.0,
                   trade_elements=None, porosity_h=None, trade_sweep=(FAST, REFERENCE),
+                  trade_repeats=3,
                   growth_elements=5000, growth_seeds=3, pybullet_fill=20.0, startup_repeats=5,
                   throughput_elements=4800, throughput_points=10_000_000, throughput_repeats=5,
                   overlap_points=750_000, montecarlo_points=2_000_000, radial_stderr=0.005),
@@ -149,11 +154,18 @@ def load_case(case: str) -> dict[str, Any]:
     return data
 
 
+def packbed_presets() -> dict[str, dict[str, Any]]:
+    try:
+        from packbed.presets import PRESETS as known
+    except ImportError:  # the layout before packbed/presets.py
+        from packbed.pipeline import PRESETS as known
+    return known
+
+
 def case_data(case: str, preset: str, *, fill_height: float | None = None, max_elements: int | None = None,
               seed: int | None = None, markers: int | None = None) -> dict[str, Any]:
     """A case file with one benchmark preset applied and its stop replaced (``fill_height=None`` keeps the file's)."""
-    from packbed.pipeline import PRESETS as PACKBED_PRESETS
-
+    PACKBED_PRESETS = packbed_presets()
     data = copy.deepcopy(load_case(case))
     spec = PRESETS[preset]
     decided = {key for values in PACKBED_PRESETS.values() for key in values}
@@ -351,7 +363,12 @@ def case_analysers(data: dict[str, Any], scale: Scale) -> list[Any]:
 def available_presets(plugins: Any) -> dict[str, str | None]:
     """Preset name -> None when this packbed builds it, else the reason it cannot."""
     out: dict[str, str | None] = {}
+    known = packbed_presets()
     for name in PRESETS:
+        wanted = PRESETS[name].get("settle", {}).get("preset")
+        if wanted is not None and wanted not in known:
+            out[name] = f"this packbed has no settle.preset '{wanted}' (it has: {', '.join(known)})"
+            continue
         try:
             build(case_data("c1", name, max_elements=1), plugins)
             out[name] = None
@@ -453,24 +470,57 @@ def section_equivalence(ctx: "Context") -> dict[str, Any]:
     }
 
 
+def timed_repeats(ctx: "Context", datas: list[dict[str, Any]], repeats: list[int], fresh: bool = False) -> list[list[Fill]]:
+    """Fill each of ``datas`` ``repeats[i]`` times, interleaved (round r runs every row once), so that a
+    change in the machine's load hits all rows alike. A fill is deterministic: a repeat that gives a
+    different bed is an error, not noise. ``fresh``: time every repeat here, reuse no earlier fill."""
+    fills: list[list[Fill]] = [[] for _ in datas]
+    for r in range(max(repeats)):
+        for i, data in enumerate(datas):
+            if r < repeats[i]:
+                fill = ctx.filler.fill(data, reuse=r == 0 and not fresh)
+                if fills[i] and not np.array_equal(fill.z, fills[i][0].z):
+                    raise RuntimeError(f"{data['name']}: a repeat of the same fill gave a different bed")
+                fills[i].append(fill)
+    return fills
+
+
+def median_summary(fills: list[Fill]) -> dict[str, Any]:
+    """The first fill's summary with the per-element times replaced by their medians over the repeats."""
+    out = fills[0].summary()
+    summaries = [f.summary() for f in fills]
+    for key in ("wall", "cpu", "per_element", "cpu_per_element", "spawn", "free_fall", "contact", "freeze"):
+        out[key] = float(np.median([x[key] for x in summaries]))
+    out["repeats"] = len(fills)
+    return out
+
+
 def section_trade(ctx: "Context") -> dict[str, Any]:
     s = ctx.scale
-    rows = []
+    rows, datas, repeats = [], [], []
     for preset in PRESETS:
         if ctx.unavailable.get(preset):
             rows.append({"preset": preset, "unavailable": ctx.unavailable[preset]})
             continue
-        for markers in (MARKERS if preset in s.trade_sweep else (750,)):
-            data = case_data(s.trade_case, preset, fill_height=s.trade_fill, max_elements=s.trade_elements,
-                             markers=markers)
-            fill = ctx.filler.fill(data)
-            results, _ = analyse(ctx.filler, fill, [geometric_entry(s.trade_elements, s), overlap_entry(s)])
-            ov = results["overlap"]
-            rows.append({"preset": preset, "markers": markers, **fill.summary(), "porosity": results["geometric"]["porosity"],
-                         "overlap_mean": ov["mean"], "overlap_max": ov["max"],
-                         "grid_spacing": next(iter(ov.get("grid_spacing", {}).values()), None)})
-            ctx.log(f"  {preset} {markers} markers: {1e3 * rows[-1]['per_element']:.2f} ms/el, overlap mean "
-                    f"{ov['mean']:.5f} max {ov['max']:.4f}")
+        # a preset not swept runs with the markers it chooses itself (None: the preset's or the default 750)
+        for markers in (MARKERS if preset in s.trade_sweep else (None,)):
+            datas.append(case_data(s.trade_case, preset, fill_height=s.trade_fill, max_elements=s.trade_elements,
+                                   markers=markers))
+            # the published sweep is the costly one; its rows enter no target's ratio
+            repeats.append(1 if preset == REFERENCE else s.trade_repeats)
+            rows.append({"preset": preset, "markers": markers})
+    fills = iter(timed_repeats(ctx, datas, repeats))
+    for row in rows:
+        if "unavailable" in row:
+            continue
+        group = next(fills)
+        results, _ = analyse(ctx.filler, group[0], [geometric_entry(s.trade_elements, s), overlap_entry(s)])
+        ov = results["overlap"]
+        row["markers"] = int(group[0].run.pipeline.particles[0].markers)
+        row.update(median_summary(group), porosity=results["geometric"]["porosity"], overlap_mean=ov["mean"],
+                   overlap_max=ov["max"], grid_spacing=next(iter(ov.get("grid_spacing", {}).values()), None))
+        ctx.log(f"  {row['preset']} {row['markers']} markers: {1e3 * row['per_element']:.2f} ms/el (median of "
+                f"{row['repeats']}), overlap mean {ov['mean']:.5f} max {ov['max']:.4f}")
     ref = next((r for r in rows if r.get("preset") == FAST and r.get("markers") == 750), None)
     for r in rows:
         if ref and "per_element" in r:
@@ -555,15 +605,17 @@ def section_pybullet(ctx: "Context") -> dict[str, Any]:
     # packbed's own overlap analyser on PyBullet's bed: the same measure for both engines
     bed = _bullet_bed(bullet, diameter, ctx)
     rows[0].update(_overlap_of_bed(ctx, bed))
+    presets = [p for p in PRESETS if not ctx.unavailable.get(p)]
+    datas = [case_data("c1", p, fill_height=None, max_elements=bullet.elements, seed=1) for p in presets]
+    # timed right after PyBullet, under the same machine load
+    groups = dict(zip(presets, timed_repeats(ctx, datas, [s.trade_repeats] * len(datas), fresh=True)))
     for preset in PRESETS:
-        if ctx.unavailable.get(preset):
+        if preset not in groups:
             rows.append({"engine": f"packbed {preset}", "unavailable": ctx.unavailable[preset]})
             continue
-        data = case_data("c1", preset, fill_height=None, max_elements=bullet.elements, seed=1)
-        fill = ctx.filler.fill(data, reuse=False)  # timed right after PyBullet, under the same machine load
-        summary = fill.summary()
+        fill = groups[preset][0]
         results, _ = analyse(ctx.filler, fill, [overlap_entry(s)])
-        rows.append({"engine": f"packbed {preset}", **summary,
+        rows.append({"engine": f"packbed {preset}", **median_summary(groups[preset]),
                      "porosity": pb.geometric_porosity(fill.bed().centres, diameter, volume, h),
                      "overlap_mean": results["overlap"]["mean"], "overlap_max": results["overlap"]["max"]})
     for r in rows[1:]:
@@ -813,19 +865,23 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
                          _status(accurate and tier1["cpu_ratio"] <= 1.5, reduced)))
         elif tier1:
             rows.append((f"tier 1 ('{TIER1}')", tier1["unavailable"], "**not met** (not available)", "–"))
-        tier2 = next((r for r in tr["rows"] if r["preset"] == TIER2), None)
         pb_rows = {r["engine"]: r for r in pb["rows"]} if pb and "skipped" not in pb else {}
-        if tier2 and "per_element" in tier2:
-            exact = pb_rows.get(f"packbed {TIER2}", {})
+        for name in TIER2:
+            tier2 = next((r for r in tr["rows"] if r["preset"] == name), None)
+            if tier2 is None:
+                continue
+            kind = "the issue's exact contact model" if name == "exact" else "a marker preset, not an exact contact model"
+            if "per_element" not in tier2:
+                rows.append((f"tier 2 ('{name}', {kind}): mean overlap ≤ 0.1 %, max ≤ 1 %, ≥ 5× faster than PyBullet",
+                             tier2["unavailable"], "**not met** (not available)", "–"))
+                continue
+            versus = pb_rows.get(f"packbed {name}", {})
             accurate = tier2["overlap_mean"] <= 0.001 and tier2["overlap_max"] <= 0.01
-            rows.append((f"tier 2 ('{TIER2}'): mean overlap ≤ 0.1 %, max ≤ 1 %, ≥ 5× faster than PyBullet",
+            rows.append((f"tier 2 ('{name}', {kind}): mean overlap ≤ 0.1 %, max ≤ 1 %, ≥ 5× faster than PyBullet",
                          f"mean {_fmt(100 * tier2['overlap_mean'])} %, max {_fmt(100 * tier2['overlap_max'])} %, "
-                         f"{_fmt(exact.get('speedup'))}× PyBullet (CPU {_fmt(exact.get('cpu_speedup'))}×)",
-                         _status(accurate and exact.get("speedup", 0) >= 5.0, reduced),
-                         _status(accurate and exact.get("cpu_speedup", 0) >= 5.0, reduced)))
-        elif tier2:
-            rows.append((f"tier 2 ('{TIER2}'): exact contact model plugin", tier2["unavailable"],
-                         "**not met** (not available)", "–"))
+                         f"{_fmt(versus.get('speedup'))}× PyBullet (CPU {_fmt(versus.get('cpu_speedup'))}×)",
+                         _status(accurate and versus.get("speedup", 0) >= 5.0, reduced),
+                         _status(accurate and versus.get("cpu_speedup", 0) >= 5.0, reduced)))
     return rows
 
 
@@ -902,11 +958,11 @@ def plot_growth(res: dict[str, Any], path: Path) -> bool:
         for dense, style in ((False, "o-"), (True, "s--")):
             rows = [r for r in (c or {}).get("rows", []) if r["preset"] == preset and (r["stages"] > 1) == dense]
             if rows:
-                ax_d.plot([r["diameter"] for r in rows], [1e3 * r["per_element"] for r in rows], style,
+                ax_d.plot([r["diameter"] for r in rows], [1e3 * r["cpu_per_element"] for r in rows], style,
                           label=f"{preset}, {'dense' if dense else 'loose'}")
     ax_d.set_yscale("log")
     ax_d.set_xlabel("column diameter Dc / Dp")
-    ax_d.set_ylabel("wall ms per element")
+    ax_d.set_ylabel("CPU ms per element")
     ax_d.set_title("cost against column diameter (C1-C6 table)", fontsize=9)
     ax_d.grid(True, which="both", alpha=0.3)
     ax_d.legend(fontsize=8)
@@ -986,19 +1042,20 @@ def write_page(res: dict[str, Any], scale: Scale, out: Path, command: str) -> No
         parts.append(text)
     tr = res.get("trade")
     if tr:
-        head = ["preset", "markers", "ms/el", "× time", "CPU ms/el", "× CPU", "steps/el", "mean overlap % Dp",
+        head = ["preset", "markers", "repeats", "ms/el", "× time", "CPU ms/el", "× CPU", "steps/el", "mean overlap % Dp",
                 "max overlap % Dp", "ε geom.", "capped"]
         rows = []
         for r in tr["rows"]:
             if "per_element" not in r:
-                rows.append([r["preset"], "–", "not available", "", "", "", "", "", "", "", ""])
+                rows.append([r["preset"], "–", "not available", "", "", "", "", "", "", "", "", ""])
                 continue
-            rows.append([r["preset"], r["markers"], 1e3 * r["per_element"], r.get("time_ratio"), 1e3 * r["cpu_per_element"],
+            rows.append([r["preset"], r["markers"], r["repeats"], 1e3 * r["per_element"], r.get("time_ratio"), 1e3 * r["cpu_per_element"],
                          r.get("cpu_ratio"), r["steps_per_element"], 100 * r["overlap_mean"], 100 * r["overlap_max"],
                          r["porosity"], r["step_capped"]])
         parts.append(f"## The trade: markers and presets against time and accuracy\n\n{tr['case'].upper()} (seed "
                      f"{tr['seed']}) filled to {tr['stop']} for every row; × time and × CPU are against "
-                     f"the fast preset at 750 markers.\n\n" + _table(head, rows)
+                     f"the fast preset at 750 markers. Times are medians over the repeats, run interleaved (round r fills every "
+                     f"row once); a repeat must give the same bed, bit for bit.\n\n" + _table(head, rows)
                      + "\n\n![speed-accuracy front](performance_front.png)")
     g = res.get("growth")
     if g:
@@ -1031,7 +1088,9 @@ def write_page(res: dict[str, Any], scale: Scale, out: Path, command: str) -> No
                      f"restitution {st['restitution']}, step {st['time_step']:.4g} s, a batch at rest when all its "
                      f"bodies move slower than {st['rest_speed']} Dp/s and {st['rest_spin']} rad/s; {b['batches']} "
                      f"batches, {b['capped_batches']} hit the {st['batch_time_cap']:g} s cap, {b['steps']:,} steps. "
-                     f"packbed: case C1 (loose, gravity), seed 1, stopped at the same number of elements. ε from the "
+                     f"One PyBullet fill (it takes far longer than packbed's, so one fill averages over the machine's load); "
+                     f"packbed: case C1 (loose, gravity), seed 1, stopped at the same number of elements, each preset "
+                     f"filled {pb['rows'][1].get('repeats', 1)} times interleaved right after PyBullet, medians. ε from the "
                      f"centres with the geometric formula at h = {pb['h']:g} Dp for both; overlap by packbed's overlap analyser "
                      f"on both beds (Bullet's own contact depths: mean {100 * b['bullet_penetration_mean']:.3f} %, "
                      f"max {100 * b['bullet_penetration_max']:.3f} % Dp).\n\n" + _table(head, rows))
