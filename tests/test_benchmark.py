@@ -25,6 +25,8 @@ def test_benchmark_smoke_writes_targets(tmp_path):
     rows = [line for line in table.splitlines() if line.startswith("| ") and not line.startswith("| target")
             and not line.startswith("| ---")]
     assert len(rows) >= 6  # C6, three equivalence rows, published speed, cost growth, tiers
-    assert all(("met" in row.rsplit("|", 2)[-2]) or ("not measured" in row) for row in rows)
+    cells = [[c.strip() for c in row.strip().strip("|").split("|")] for row in rows]
+    assert all(len(c) == 4 for c in cells)  # target, measured, status (wall), on CPU time
+    assert all(c[2].replace("*", "").split(" (")[0] in ("met", "not met", "not measured") for c in cells)
     assert (tmp_path / "performance_front.png").stat().st_size > 0
     assert (tmp_path / "performance_growth.png").stat().st_size > 0
