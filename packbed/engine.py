@@ -21,6 +21,11 @@ from packbed.pipeline import Pipeline
 
 MAX_SPAWN_TRIES = 100_000
 
+#: An adaptive step may push a marker at most this many "load depths" (stage load / k) into a
+#: new contact. Ten keeps k <= 1000 at the full max_displacement and stops the chatter that
+#: stiffer contacts showed (elements at the step cap at k = 1e5 and 1e6 with the fast preset).
+LOAD_TRAVEL_FACTOR = 10.0
+
 
 def travel_cap(shape: Any, n_markers: int) -> float:
     """Longest marker travel allowed in one step: a quarter of the thinnest wall or of the marker spacing.
@@ -43,6 +48,7 @@ class CompiledStage:
     fields: tuple
     field_params: np.ndarray
     n_fields: int
+    load: float  # the stage's largest total force on an element, in weights
 
 
 @dataclass
@@ -99,7 +105,8 @@ class Run:
         for index, vector in enumerate(params):
             field_params[index, : vector.size] = vector
         fields = tuple(kernels + [no_field] * (MAX_FIELD_FORCES - n_fields))
-        return CompiledStage(stage.name, uniform, fields, field_params, n_fields)
+        load = float(np.linalg.norm(uniform)) + sum(float(np.abs(p).max()) for p in params)
+        return CompiledStage(stage.name, uniform, fields, field_params, n_fields, max(load, 1e-12))
 
     def _settings_for(self, kind: int) -> np.ndarray:
         s = self.pipeline.settle
@@ -167,6 +174,7 @@ class Run:
         for index, stage in enumerate(self.stages):
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
             settings[K.S_N_FIELDS] = stage.n_fields
+            settings[K.S_LOAD_TRAVEL] = LOAD_TRAVEL_FACTOR * stage.load / settings[K.S_STIFFNESS]
             dropped = 0.0
             if index == 0 and settings[K.S_FREEFALL] != 0.0:
                 # the fall from the spawn point, timed on its own; the kernel resumes the same motion

@@ -51,7 +51,8 @@ S_LOOKAHEAD = 16
 S_FREE_FALL_ONLY = 17  # return once free fall ends (lets the caller time the fall apart)
 S_EDGE_CHECK = 18  # also test frozen neighbours' edge markers against the mover
 S_MAX_TRAVEL = 19  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
-N_SETTINGS = 20
+S_LOAD_TRAVEL = 20  # stage load / k: the depth at which a new contact carries the whole load
+N_SETTINGS = 21
 
 # stats vector layout
 T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
@@ -242,6 +243,9 @@ def settle(
     free_fall_only = settings[S_FREE_FALL_ONLY] != 0.0
     edge_check = settings[S_EDGE_CHECK] != 0.0
     max_travel = settings[S_MAX_TRAVEL]
+    # an adaptive step may carry a marker this far into a new contact: no deeper than the depth at
+    # which that contact alone carries the stage load, or stiff contacts chatter (k = 1e5 and up)
+    adaptive_travel = min(max_disp, settings[S_LOAD_TRAVEL])
     self_kernel = kernels[self_kind]
     n_markers = markers.shape[0]
     brad_max = 0.5 * size
@@ -459,7 +463,7 @@ def settle(
         if adaptive:
             explicit = cf * f_norm + cm * m_norm * radius
             if explicit > 0.0:
-                h = min(max(dt, max_disp / explicit), max_factor * dt)
+                h = min(max(dt, adaptive_travel / explicit), max_factor * dt)
         for a in range(6):
             for b in range(a, 6):
                 K[a, b] *= h
