@@ -248,11 +248,16 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool) 
 @click.option("--cases", default=",".join(("c1", "c2", "c3", "c4", "c5", "c6")), show_default=True,
               help="comma-separated cases to run")
 @click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True, help="cases run at once")
-def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str, jobs: int) -> None:
+@click.option("--report-only", is_flag=True, help="run nothing: rewrite validation.md from the runs already in --runs")
+def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str, jobs: int, report_only: bool) -> None:
     """Run the published study (C1-C6) and write docs/validation.md from it."""
-    from packbed.study import main_command, run_study
+    from packbed.study import main_command, rewrite_validation, run_study
 
     names = tuple(name.strip() for name in cases.split(",") if name.strip())
+    if report_only:
+        note = f"(This page was rewritten from those runs by `{main_command(sys.argv[1:])}`.)"
+        click.echo(f"wrote {rewrite_validation(runs, docs, cases=names, note=note)}")
+        return
     missing = [name for name in names if not (configs / f"{name}.yaml").is_file()]
     if missing:
         fail(f"{configs}: no pipeline for case(s) {', '.join(missing)}")

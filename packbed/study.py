@@ -52,8 +52,22 @@ def run_study(
         for future in [pool.submit(_run_case, *item) for item in todo]:
             future.result()
     wall = time.perf_counter() - start
+    record = {"command": command, "wall_seconds": wall, "preset": preset, "revision": _revision()}
+    (runs / "study.json").write_text(json.dumps(record, indent=1))
+    return rewrite_validation(runs, docs, cases=cases)
+
+
+def rewrite_validation(runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES, note: str = "") -> Path:
+    """Write ``docs/validation.md`` from finished study runs (what ``packbed study --report-only`` does)."""
+    try:
+        study = json.loads((runs / "study.json").read_text())
+    except (OSError, ValueError):
+        from packbed.errors import PackbedError
+
+        raise PackbedError(f"{runs}: no study.json; run 'packbed study' first") from None
     reports = {case: load_report(runs / case) for case in cases}
-    return write_validation(reports, runs, docs, command=command, wall=wall, preset=preset)
+    return write_validation(reports, runs, docs, command=study["command"], wall=study["wall_seconds"],
+                            preset=study["preset"], revision=study.get("revision", ""), note=note)
 
 
 def _revision() -> str:
@@ -81,19 +95,21 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return f"{value:.{digits}f}"
 
 
-def oscillation(radial: dict[str, Any] | None, xi_max: float = 3.0) -> tuple[int, float]:
-    """Swings of the radial profile between the wall layer and ``xi_max``: how many successive
-    extrema differ by more than twice their combined standard error, and the largest such swing."""
+def oscillation(radial: dict[str, Any] | None, lo: float = 1.5, hi: float = 4.0) -> tuple[float, float]:
+    """Peak-to-trough swing of the radial profile between ``lo`` and ``hi`` (past the first wall
+    layer, where a loose bed has gone flat), and that swing over the largest standard error there."""
     if not radial or not radial.get("xi"):
-        return 0, float("nan")
-    points = [(p, e) for x, p, e in zip(radial["xi"], radial["porosity"], radial["stderr"]) if 0.3 <= x <= xi_max]
-    extrema = [(p1, e1) for (p0, _), (p1, e1), (p2, _) in zip(points, points[1:], points[2:]) if (p1 - p0) * (p2 - p1) < 0]
-    swings = [abs(a - b) for (a, ea), (b, eb) in zip(extrema, extrema[1:]) if abs(a - b) > 2.0 * (ea + eb)]
-    return len(swings), max(swings, default=0.0)
+        return float("nan"), float("nan")
+    values = [(p, e) for x, p, e in zip(radial["xi"], radial["porosity"], radial["stderr"]) if lo <= x <= hi]
+    if not values:
+        return float("nan"), float("nan")
+    swing = max(p for p, _ in values) - min(p for p, _ in values)
+    return swing, swing / max(max(e for _, e in values), 1e-12)
 
 
 def write_validation(
-    reports: dict[str, dict[str, Any]], runs: Path, docs: Path, *, command: str, wall: float, preset: str | None
+    reports: dict[str, dict[str, Any]], runs: Path, docs: Path, *, command: str, wall: float, preset: str | None,
+    revision: str = "", note: str = "",
 ) -> Path:
     from packbed.plots import write_outputs
 
@@ -106,7 +122,8 @@ def write_validation(
         "",
         f"    {command}",
         "",
-        f"packbed {__version__}{_revision()}. "
+        *([note, ""] if note else []),
+        f"packbed {__version__}{revision}. "
         f"Settle preset: **{preset or 'as in each pipeline (published values, fixed step)'}**. "
         f"Study wall time {wall / 60:.1f} min. Every number and figure below comes from these runs "
         f"(run directories under `{runs}`); packbed's values are not tuned to any published figure.",
@@ -130,19 +147,26 @@ def write_validation(
             f"{_fmt(mc.get('porosity'))} ± {_fmt(mc.get('stderr'), 4)} | {report['timings']['fill'] / 60:.1f} min |"
         )
     lines += ["", "## Loose against dense", ""]
-    lines.append("| Dc/Dp | loose | ε (MC) | dense | ε (MC) | dense − loose | radial extrema beyond the wall (dense / loose) |")
-    lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+    lines.append("| Dc/Dp | loose | ε (MC) | dense | ε (MC) | dense − loose | radial swing, 1.5 ≤ ξ ≤ 4: loose | dense |")
+    lines.append("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for loose, dense in LOOSE_DENSE:
         if loose in reports and dense in reports:
             pl = (_result(reports[loose], "montecarlo") or {}).get("porosity")
             pd = (_result(reports[dense], "montecarlo") or {}).get("porosity")
-            ed, _ = oscillation(_result(reports[dense], "radial"))
-            el, _ = oscillation(_result(reports[loose], "radial"))
+            swing_dense, z_dense = oscillation(_result(reports[dense], "radial"))
+            swing_loose, z_loose = oscillation(_result(reports[loose], "radial"))
             diff = pd - pl if pd is not None and pl is not None else None
             lines.append(
                 f"| {reports[loose]['pipeline']['column']['diameter']:g} | {loose.upper()} | {_fmt(pl)} | {dense.upper()} | "
-                f"{_fmt(pd)} | {_fmt(diff)} | {ed} / {el} |"
+                f"{_fmt(pd)} | {_fmt(diff)} | {_fmt(swing_loose, 3)} ({z_loose:.0f} s.e.) | "
+                f"{_fmt(swing_dense, 3)} ({z_dense:.0f} s.e.) |"
             )
+    lines += [
+        "",
+        "The swing is the peak-to-trough range of the radial profile past the first wall layer; in",
+        "units of the largest ring standard error there, it says how far above the Monte Carlo noise",
+        "the oscillation stands.",
+    ]
     lines += ["", "## Overlap", "", "Per element: the deepest point of its surface inside any other element, in Dp.", ""]
     lines.append("| case | elements analysed | points per element | mean | max |")
     lines.append("| --- | --- | --- | --- | --- |")
@@ -153,6 +177,13 @@ def write_validation(
                 f"| {case.upper()} | {len(overlap.get('elements', []))} | {overlap.get('params', {}).get('points', '?')} | "
                 f"{_fmt(overlap.get('mean'))} | {_fmt(overlap.get('max'))} |"
             )
+    lines += ["", "## Centre maps, case by case", "",
+              "Top view of every element centre; rings of centres along the wall are the wall ordering.", ""]
+    for case, report in reports.items():
+        written = write_outputs([(f"{case.upper()} (seed {report['seed']})", report)], figures / case)
+        for png in written:
+            if png.stem == "centres_top":
+                lines.append(f"![{case} centres]({png.relative_to(docs).as_posix()})")
     lines += ["", "## Figures", ""]
     groups = [("all", list(reports))] + [(f"dc{int(reports[a]['pipeline']['column']['diameter'])}", [a, b])
                                          for a, b in LOOSE_DENSE if a in reports and b in reports]
@@ -178,8 +209,7 @@ def write_validation(
     path = docs / "validation.md"
     from packbed.bed import atomic_write_text
 
-    atomic_write_text(path, "\n".join(lines))
-    (runs / "study.json").write_text(json.dumps({"command": command, "wall_seconds": wall, "preset": preset}, indent=1))
+    atomic_write_text(path, "\n".join(lines) + "\n")
     return path
 
 
