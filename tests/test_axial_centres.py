@@ -8,26 +8,15 @@ import numpy as np
 import pytest
 
 from packbed.analyser import AnalysisContext
-from packbed.bed import Bed
-from packbed.geometry import BedGeometry
 from packbed_plugins.axial import Axial
 from packbed_plugins.centres import Centres
+from beds import hand_context
 
 SIGMAS = 4.5
 
 
 def context_for(plugins, diameter, kind_table, centres, kinds=None, seed: int = 9) -> AnalysisContext:
-    centres = np.asarray(centres, dtype=float)
-    n = len(centres)
-    bed = Bed(
-        column_diameter=diameter,
-        kind_table=kind_table,
-        kinds=np.zeros(n, np.int64) if kinds is None else np.asarray(kinds, np.int64),
-        centres=centres,
-        quats=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
-        status=np.zeros(n, np.int8),
-    )
-    return AnalysisContext(bed, BedGeometry.from_bed(bed, bed.shapes(plugins)), 0.0, seed)
+    return hand_context(plugins, diameter, kind_table, centres, kinds=kinds, seed=seed)
 
 
 def make(cls, **values):

@@ -5,12 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from packbed.analyser import AnalysisContext
-from packbed.bed import Bed
-from packbed.geometry import BedGeometry
 from packbed.kernels.points import depths
 from packbed.kernels.rotation import matrices, random_quaternion
 from packbed_plugins.overlap import Overlap, SurfaceGrid, element_overlap
+from beds import hand_context
 
 POINTS = 50_000  # grid spacing about 0.01 Dp on an equilateral cylinder
 
@@ -27,17 +25,7 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def context_for(plugins, kind_table, centres, quats=None, kinds=None, diameter: float = 6.0, seed: int = 5):
-    centres = np.asarray(centres, dtype=float)
-    n = len(centres)
-    bed = Bed(
-        column_diameter=diameter,
-        kind_table=kind_table,
-        kinds=np.zeros(n, np.int64) if kinds is None else np.asarray(kinds, np.int64),
-        centres=centres,
-        quats=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)) if quats is None else np.asarray(quats, dtype=float),
-        status=np.zeros(n, np.int8),
-    )
-    return AnalysisContext(bed, BedGeometry.from_bed(bed, bed.shapes(plugins)), 0.0, seed)
+    return hand_context(plugins, diameter, kind_table, centres, quats, kinds, seed)
 
 
 def overlap(**values) -> Overlap:

@@ -7,30 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from packbed.analyser import AnalysisContext
-from packbed.bed import Bed
 from packbed.errors import PipelineError
-from packbed.geometry import BedGeometry
 from packbed_plugins.montecarlo import cylinder_sampler
 from packbed_plugins.radial import Radial, adaptive_void_fractions, sample_window, void_counts
+from beds import hand_context
 
 #: A ring's Monte Carlo estimate must lie this many standard errors from the exact value at most.
 SIGMAS = 4.5
 
 
 def context_for(plugins, diameter: float, kind_table: list[dict], centres, kinds=None, seed: int = 3):
-    centres = np.asarray(centres, dtype=float)
-    n = len(centres)
-    bed = Bed(
-        column_diameter=diameter,
-        kind_table=kind_table,
-        kinds=np.zeros(n, np.int64) if kinds is None else np.asarray(kinds, np.int64),
-        centres=centres,
-        quats=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
-        status=np.zeros(n, np.int8),
-    )
-    shapes = bed.shapes(plugins)
-    return AnalysisContext(bed, BedGeometry.from_bed(bed, shapes), 0.0, seed)
+    return hand_context(plugins, diameter, kind_table, centres, kinds=kinds, seed=seed)
 
 
 def radial(**values) -> Radial:

@@ -248,10 +248,8 @@ def settle(
     adaptive_travel = min(max_disp, settings[S_LOAD_TRAVEL])
     self_kernel = kernels[self_kind]
     n_markers = markers.shape[0]
-    brad_max = 0.5 * size
 
     R = np.empty((3, 3))
-    Rj = np.empty((3, 3))
     K = np.zeros((6, 6))
     rhs = np.zeros(6)
     dq = np.zeros(6)
