@@ -17,7 +17,7 @@ from packbed.limits import check_limits
 from packbed.manager import Plugins, get_plugins
 from packbed.presets import PRESETS
 from packbed.registry import UnknownName
-from packbed.schema import Param, check_params, shown
+from packbed.schema import Param, ParamError, check_params, shown
 
 TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run")
 
@@ -165,6 +165,8 @@ class _Loader:
         values = self.params(cls.params, given, key, reserved=reserved)
         try:
             return cls(**values)
+        except ParamError as exc:
+            raise self.error(f"{key}.{exc.param}", str(exc)) from None
         except ValueError as exc:
             raise self.error(key, str(exc)) from None
         except Exception as exc:  # a plugin's own fault: name it

@@ -24,6 +24,14 @@ def shown(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 4] + " ..."
 
 
+class ParamError(ValueError):
+    """A plugin's values that do not fit together; ``param`` names the one to change."""
+
+    def __init__(self, param: str, message: str):
+        super().__init__(message)
+        self.param = param
+
+
 @dataclass(frozen=True)
 class Param:
     """One parameter: its type, default, bounds and a line of help."""

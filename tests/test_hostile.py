@@ -156,7 +156,7 @@ CASES = [
     ("int-past-digit-limit", "seed: " + "9" * 5000 + "\n", ["seed", "unreadable value"]),
     ("negative-size", with_("particles.0.diameter", -1.0), ["particles[0].diameter", "> 0", "-1.0"]),
     ("zero-size", with_("particles.1.height", 0), ["particles[1].height", "> 0"]),
-    ("ring-hole-too-big", with_("particles.1.inner_diameter", 1.0), ["particles[1]", "inner_diameter must be < diameter"]),
+    ("ring-hole-too-big", with_("particles.1.inner_diameter", 1.0), ["particles[1].inner_diameter", "must be < diameter"]),
     ("markers-zero", with_("particles.0.markers", 0), ["particles[0].markers", ">= 8"]),
     ("fraction-negative", with_("particles.0.fraction", -2.0), ["particles[0].fraction", "> 0"]),
     ("unreachable-stop", with_("stop", {"fill_height": None, "max_elements": None}), ["stop", "unreachable"]),

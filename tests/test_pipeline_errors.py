@@ -28,7 +28,7 @@ CASES = {
     "negative_stiffness": (HEAD + "settle:\n  stiffness: -5\n", 5, "settle.stiffness", ["a finite number > 0", "got -5"]),
     "too_few_markers": (HEAD + "particles:\n  - shape: cylinder\n    markers: 7\n", 6, "particles[0].markers", [">= 8", "got 7"]),
     "ring_hole_too_wide": (
-        HEAD + "particles:\n  - shape: raschig_ring\n    inner_diameter: 1.5\n", 5, "particles[0]", ["inner_diameter must be < diameter"],
+        HEAD + "particles:\n  - shape: raschig_ring\n    inner_diameter: 1.5\n", 6, "particles[0].inner_diameter", ["must be < diameter (1), got 1.5"],
     ),
     "unknown_shape": (HEAD + "particles:\n  - shape: cylindre\n", 5, "particles[0].shape", ["unknown shape 'cylindre'", "known: cylinder, raschig_ring, sphere", "did you mean 'cylinder'"]),
     "unknown_force": (HEAD + "stages:\n  - name: g\n    forces: [gravty]\n", 6, "stages[0].forces[0]", ["unknown force 'gravty'", "gravity", "did you mean 'gravity'"]),

@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
-from packbed.schema import Param
+from packbed.schema import Param, ParamError
 from packbed.shape import Shape
 from packbed_shapes._surface import cylinder_markers
 
@@ -42,8 +42,9 @@ class RaschigRing(Shape):
 
     def validate(self) -> None:
         if not self.values["inner_diameter"] < self.values["diameter"]:
-            raise ValueError(
-                f"inner_diameter must be < diameter ({self.values['diameter']:g}), got {self.values['inner_diameter']:g}"
+            raise ParamError(
+                "inner_diameter",
+                f"must be < diameter ({self.values['diameter']:g}), got {self.values['inner_diameter']:g}",
             )
 
     @property
