@@ -65,10 +65,9 @@ class RunState:
 class Run:
     """One filling of a column as a pipeline describes it."""
 
-    def __init__(self, pipeline: Pipeline, plugins: Any, *, on_frozen: Callable[["Run", int, dict], None] | None = None):
+    def __init__(self, pipeline: Pipeline, plugins: Any):
         self.pipeline = pipeline
         self.plugins = plugins
-        self.on_frozen = on_frozen
         self.shapes = [p.shape for p in pipeline.particles]
         fractions = np.array([p.fraction for p in pipeline.particles], dtype=float)
         self.fractions = fractions / fractions.sum()
@@ -199,6 +198,8 @@ class Run:
                     "force": float(st[K.T_FORCE]),
                     "moment": float(st[K.T_MOMENT]),
                     "travel_capped_steps": int(st[K.T_TRAVEL_CAPPED]),
+                    "model_time": float(st[K.T_SIM_TIME]),  # the sum of the step sizes taken (and jumped)
+                    "neighbour_rebuilds": int(st[K.T_REBUILDS]),
                 }
             )
             status = max(status, int(st[K.T_STATUS]))
