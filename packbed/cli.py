@@ -75,8 +75,9 @@ class Progress:
 
         self.fill_height = pipeline.stop["fill_height"]
         total = self.fill_height if self.fill_height else pipeline.stop["max_elements"]
-        self.bar = tqdm(total=total, unit="Dp" if self.fill_height else "el", disable=not enabled, file=sys.stderr,
-                        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} [{elapsed}<{remaining}] {postfix}")
+        desc = "bed height / Dp" if self.fill_height else "elements"
+        self.bar = tqdm(total=total, desc=desc, disable=not enabled, file=sys.stderr,
+                        bar_format="{desc} {n:.2f} of {total:.2f} {bar} [{elapsed}<{remaining}]{postfix}")
 
     def __call__(self, run) -> None:
         n = run.geometry.n
