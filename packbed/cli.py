@@ -78,13 +78,15 @@ class Progress:
         desc = "bed height / Dp" if self.fill_height else "elements"
         self.bar = tqdm(total=total, desc=desc, disable=not enabled, file=sys.stderr,
                         bar_format="{desc} {n:.2f} of {total:.2f} {bar} [{elapsed}<{remaining}]{postfix}")
+        self._first: int | None = None  # elements already placed when this session began (a resumed run)
+        self._best = 0.0  # highest centre so far: the bar never moves back
 
     def __call__(self, run) -> None:
         n = run.geometry.n
-        if not hasattr(self, "_first"):  # a resumed run starts at its checkpoint: rate counts this session only
+        if self._first is None:  # a resumed run starts at its checkpoint: rate counts this session only
             self._first = n - 1
         height = float(run.geometry.centres[n - 1, 2]) if self.fill_height else n
-        height = max(height, getattr(self, "_best", 0.0))
+        height = max(height, self._best)
         self._best = height
         self.bar.n = min(height, self.bar.total)
         elapsed = self.bar.format_dict["elapsed"]
