@@ -14,14 +14,14 @@ from packbed.errors import PackbedError
 from packbed.presets import PRESETS
 
 
-def one_line(message: str) -> str:
+def terminal_safe(message: str) -> str:
     """Newlines folded, other control characters (a key named "\\r", an escape sequence) shown escaped."""
     message = re.sub(r"\s*\n\s*", " ", message.strip())
     return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode() for ch in message)
 
 
 def fail(message: str, code: int = 2) -> None:
-    click.echo(f"packbed: error: {one_line(message)}", err=True)
+    click.echo(f"packbed: error: {terminal_safe(message)}", err=True)
     sys.exit(code)
 
 
