@@ -88,6 +88,7 @@ class Scale:
     equivalence_elements: int | None  # stop after this many elements instead (then eps at porosity_h)
     seeds: int
     radial_window: tuple[float, float] | None  # (z_min, z_max) of the radial profile; None: analyser default
+    global_window: tuple[float, float]  # (z_min, z_max) of the Monte Carlo global porosity (SPEC section 5)
     trade_case: str
     trade_fill: float | None
     trade_elements: int | None
@@ -108,19 +109,19 @@ class Scale:
 
 SCALES = {
     "smoke": Scale("smoke", case_fill=0.6, case_reference_elements=3, equivalence_case="c1", equivalence_fill=None,
-                   equivalence_elements=15, seeds=3, radial_window=(0.1, 0.5), trade_case="c1", trade_fill=None,
+                   equivalence_elements=15, seeds=3, radial_window=(0.1, 0.5), global_window=(0.1, 0.5), trade_case="c1", trade_fill=None,
                    trade_elements=15, porosity_h=0.7, trade_sweep=(), trade_repeats=2,
                    growth_elements=120, growth_seeds=1, pybullet_fill=0.6, startup_repeats=1,
                    throughput_elements=100, throughput_points=100_000, throughput_repeats=1,
                    overlap_points=5_000, montecarlo_points=20_000, radial_stderr=0.05),
     "quick": Scale("quick", case_fill=2.0, case_reference_elements=30, equivalence_case="c4", equivalence_fill=None,
-                   equivalence_elements=100, seeds=3, radial_window=(0.25, 1.0), trade_case="c4", trade_fill=None,
+                   equivalence_elements=100, seeds=3, radial_window=(0.25, 1.0), global_window=(0.25, 1.0), trade_case="c4", trade_fill=None,
                    trade_elements=100, porosity_h=1.0, trade_sweep=(FAST,), trade_repeats=3,
                    growth_elements=5000, growth_seeds=1, pybullet_fill=2.0, startup_repeats=3,
                    throughput_elements=4800, throughput_points=3_000_000, throughput_repeats=3,
                    overlap_points=200_000, montecarlo_points=1_000_000, radial_stderr=0.01),
     "full": Scale("full", case_fill=None, case_reference_elements=None, equivalence_case="c6", equivalence_fill=None,
-                  equivalence_elements=None, seeds=3, radial_window=None, trade_case="c4", trade_fill=10.0,
+                  equivalence_elements=None, seeds=3, radial_window=None, global_window=(2.0, 18.0), trade_case="c4", trade_fill=10.0,
                   trade_elements=None, porosity_h=None, trade_sweep=(FAST, REFERENCE),
                   trade_repeats=3,
                   growth_elements=5000, growth_seeds=3, pybullet_fill=20.0, startup_repeats=5,
@@ -335,6 +336,16 @@ def geometric_entry(elements: int | None, scale: Scale) -> Any:
     return {"analyser": "geometric", "h_report": scale.porosity_h} if elements is not None and scale.porosity_h else "geometric"
 
 
+def global_entry(scale: Scale) -> dict[str, Any]:
+    """SPEC section 5's global value: Monte Carlo over the full cross-section, a fixed height range inside the bed.
+
+    Fixed, not the analyser's default (bed height minus 2 Dp), so that every bed of the
+    comparison is sampled over the same volume.
+    """
+    z_min, z_max = scale.global_window
+    return {"analyser": "montecarlo", "points": scale.montecarlo_points, "z_min": z_min, "z_max": z_max}
+
+
 def stop_label(fill_height: float | None, elements: int | None) -> str:
     return f"{elements:,} elements" if elements is not None else f"{fill_height or 20.0:g} Dp"
 
@@ -443,17 +454,22 @@ def section_equivalence(ctx: "Context") -> dict[str, Any]:
                              max_elements=s.equivalence_elements, seed=seed)
             fill = ctx.filler.fill(data)
             results, seconds = analyse(ctx.filler, fill, [geometric_entry(s.equivalence_elements, s), radial_entry(s),
-                                                          overlap_entry(s)])
+                                                          overlap_entry(s), global_entry(s)])
             per[preset].append({
                 "seed": seed, **fill.summary(), "porosity": results["geometric"]["porosity"],
-                "h": results["geometric"]["h"], "overlap_mean": results["overlap"]["mean"],
+                "h": results["geometric"]["h"], "mc_porosity": results["montecarlo"]["porosity"],
+                "mc_stderr": results["montecarlo"]["stderr"], "mc_window": s.global_window,
+                "overlap_mean": results["overlap"]["mean"],
                 "overlap_max": results["overlap"]["max"], "radial": results["radial"],
             })
             ctx.log(f"  {preset} seed {seed}: eps {results['geometric']['porosity']:.4f}, "
+                    f"MC eps {results['montecarlo']['porosity']:.4f}, "
                     f"overlap mean {results['overlap']['mean']:.5f}")
     fast, ref = per[FAST], per[REFERENCE]
     eps_f = np.array([r["porosity"] for r in fast])
     eps_r = np.array([r["porosity"] for r in ref])
+    mc_f = np.array([r["mc_porosity"] for r in fast])
+    mc_r = np.array([r["mc_porosity"] for r in ref])
     ov_f = np.array([r["overlap_mean"] for r in fast])
     ov_r = np.array([r["overlap_mean"] for r in ref])
     radial_ok = all(r["radial"].get("porosity") is not None for r in fast + ref)
@@ -464,6 +480,9 @@ def section_equivalence(ctx: "Context") -> dict[str, Any]:
         "runs": {k: [{x: y for x, y in r.items() if x != "radial"} for r in v] for k, v in per.items()},
         "porosity": {"fast": eps_f.mean(), "published": eps_r.mean(), "diff": float(abs(eps_f.mean() - eps_r.mean())),
                      "sd_fast": float(eps_f.std(ddof=1)), "sd_published": float(eps_r.std(ddof=1))},
+        "global": {"fast": mc_f.mean(), "published": mc_r.mean(), "diff": float(abs(mc_f.mean() - mc_r.mean())),
+                   "sd_fast": float(mc_f.std(ddof=1)), "sd_published": float(mc_r.std(ddof=1)),
+                   "window": list(s.global_window)},
         "overlap": {"fast": ov_f.mean(), "published": ov_r.mean(),
                     "relative_diff": float(abs(ov_f.mean() - ov_r.mean()) / ov_r.mean()) if ov_r.mean() > 0 else None},
         "profile": profile, "speedup": float(speed),
@@ -798,10 +817,14 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     e = res.get("equivalence")
     if e and "skipped" not in e:
         label = f"{e['case'].upper()}, {e['stop']}, seeds {', '.join(map(str, e['seeds']))}"
+        gl, ge = e["global"], e["porosity"]
         rows.append((f"fast = published beds: global porosity within 0.005 ({label})",
-                     f"∣Δε∣ = {_fmt(e['porosity']['diff'])} (ε {_fmt(e['porosity']['fast'], 4)} vs "
-                     f"{_fmt(e['porosity']['published'], 4)}; seed sd {_fmt(e['porosity']['sd_fast'], 2)} / "
-                     f"{_fmt(e['porosity']['sd_published'], 2)})", *both(e["porosity"]["diff"] <= 0.005, reduced)))
+                     f"Monte Carlo (SPEC §5: full cross-section, z {gl['window'][0]:g}–{gl['window'][1]:g} Dp): "
+                     f"∣Δε∣ = {_fmt(gl['diff'])} (ε {_fmt(gl['fast'], 4)} vs {_fmt(gl['published'], 4)}; seed sd "
+                     f"{_fmt(gl['sd_fast'], 2)} / {_fmt(gl['sd_published'], 2)}). Geometric ε at {e['runs'][FAST][0]['h']:g} Dp, "
+                     f"the rough top included: ∣Δε∣ = {_fmt(ge['diff'])} ({_fmt(ge['fast'], 4)} vs "
+                     f"{_fmt(ge['published'], 4)}; seed sd {_fmt(ge['sd_fast'], 2)} / {_fmt(ge['sd_published'], 2)})",
+                     *both(gl["diff"] <= 0.005, reduced)))
         rel = e["overlap"]["relative_diff"]
         rows.append(("fast = published beds: mean overlap within 10 %",
                      f"{_fmt(100 * rel if rel is not None else None)} % apart ({_fmt(100 * e['overlap']['fast'])} vs "
@@ -1025,15 +1048,18 @@ def write_page(res: dict[str, Any], scale: Scale, out: Path, command: str) -> No
                      "stages; jumped/el: free-fall steps replaced by one jump.\n\n" + _table(head, rows))
     e = res.get("equivalence")
     if e and "skipped" not in e:
-        head = ["preset", "seed", "elements", "ms/el", "CPU ms/el", "ε geom.", "mean overlap % Dp", "max overlap % Dp",
-                "steps/el", "capped"]
+        head = ["preset", "seed", "elements", "ms/el", "CPU ms/el", "ε geom.", "ε MC", "± MC", "mean overlap % Dp",
+                "max overlap % Dp", "steps/el", "capped"]
         rows = [[k, r["seed"], r["elements"], 1e3 * r["per_element"], 1e3 * r["cpu_per_element"], r["porosity"],
-                 100 * r["overlap_mean"], 100 * r["overlap_max"],
+                 r["mc_porosity"], r["mc_stderr"], 100 * r["overlap_mean"], 100 * r["overlap_max"],
                  r["steps_per_element"], r["step_capped"]] for k, v in e["runs"].items() for r in v]
         text = (f"## Fast against published: the same beds?\n\n{e['case'].upper()} filled to {e['stop']} "
                 f"with seeds {', '.join(map(str, e['seeds']))}, both presets. The published preset is "
                 f"{e['speedup']:.1f}× slower per element here. ε geom.: the geometric analyser at h = "
-                f"{e['runs'][FAST][0]['h']:g} Dp.\n\n" + _table(head, rows))
+                f"{e['runs'][FAST][0]['h']:g} Dp. ε MC: the global value of SPEC section 5, Monte Carlo over the full "
+                f"cross-section for z {e['global']['window'][0]:g}–{e['global']['window'][1]:g} Dp, with its standard "
+                "error; it leaves out the base layer and the rough top, which make ε at the fill height swing from "
+                "seed to seed (the first centre to reach the fill height ends the run).\n\n" + _table(head, rows))
         p = e["profile"]
         if p:
             text += (f"\n\nRadial profile: {p['rings_inside']} of {p['rings']} rings agree within the 95 % interval of "
