@@ -129,6 +129,10 @@ class Run:
         v[K.S_FREE_FALL_ONLY] = 0.0
         v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
         v[K.S_MAX_TRAVEL] = travel_cap(self.shapes[kind], len(self.markers[kind]))
+        v[K.S_EXACT] = 1.0 if s["contact"] == "exact" else 0.0
+        # a climb starts a marker spacing long and from markers no further than that outside
+        v[K.S_EXACT_BAND] = 4.0 * travel_cap(self.shapes[kind], len(self.markers[kind]))
+        v[K.S_EXACT_TOL] = s["exact_tolerance"]
         return v
 
     # ---- one element -----------------------------------------------------
@@ -162,7 +166,7 @@ class Run:
             g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
             self.edges, self.edge_start, kind, g.kind_params[kind],
             self.patches[kind].start, self.patches[kind].centre, self.patches[kind].radius,
-            settings, self._stats,
+            g.surfaces, settings, self._stats,
         )
 
     def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray) -> dict[str, Any]:

@@ -9,6 +9,7 @@ import numpy as np
 
 from packbed.kernels._jit import MAX_SHAPE_KINDS
 from packbed.kernels.rotation import quat_to_matrix
+from packbed.kernels.surface import no_surface
 
 PARAM_WIDTH = 8  # longest shape parameter vector a kernel may take
 
@@ -28,6 +29,9 @@ class BedGeometry:
         # class access: a numba dispatcher read off an instance becomes a bound method
         kernels = [type(shape).kernel for shape in self.shapes]
         self.kernels = tuple(kernels + [kernels[0]] * (MAX_SHAPE_KINDS - len(kernels)))
+        # shapes without a surface kernel cannot use the exact contact model (the pipeline refuses it)
+        surfaces = [type(shape).surface_kernel or no_surface for shape in self.shapes]
+        self.surfaces = tuple(surfaces + [surfaces[0]] * (MAX_SHAPE_KINDS - len(surfaces)))
         self.kind_params = np.zeros((len(shapes), PARAM_WIDTH))
         for index, shape in enumerate(self.shapes):
             vector = np.asarray(shape.kernel_params(), dtype=np.float64)

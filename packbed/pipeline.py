@@ -44,6 +44,10 @@ SETTLE = {
     "skin": Param(float, 0.1, gt=0, le=10, help="neighbour-list margin"),
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
     "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
+    "contact": Param(str, "markers", choices=("markers", "exact"),
+                     help="markers: the published marker contacts; exact: add each pair's deepest surface points"),
+    "exact_tolerance": Param(float, 1e-4, gt=0, le=0.01,
+                             help="exact contact: the depth markers may miss before the deepest point becomes a marker, in Dp"),
 }
 
 def _with_defaults(schema: dict[str, Param], defaults: dict[str, Any]) -> dict[str, Param]:
@@ -379,6 +383,11 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         cls, given = load.plugin_entry(entry, key, "analyser", plugins.analysers)
         analysers.append(load.instantiate(cls, given, key))
 
+    if settle["contact"] == "exact":
+        for index, particle in enumerate(particles):
+            if type(particle.shape).surface_kernel is None:
+                raise load.error("settle.contact", f"exact needs a surface kernel, which particles[{index}] "
+                                 f"({particle.shape.name}) lacks; use contact: markers")
     check_limits(load, particles, stages, settle, settle_raw)  # docs/stability.md
     return Pipeline(
         file=file,

@@ -30,7 +30,10 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 #: Penetration kernel of a shape: ``(x, y, z, params) -> (depth, nx, ny, nz)``.
 #: The point is in the shape's local frame (centroid at the origin, axis along z).
 #: ``depth > 0`` means inside; then ``(nx, ny, nz)`` is the unit outward normal of
-#: the face nearest the point, in the local frame. Outside, ``depth <= 0``.
+#: the face nearest the point, in the local frame. Outside, ``depth <= 0``; a kernel
+#: that returns minus the distance to the solid there, with the unit gradient of
+#: that distance as the normal, lets the exact contact model find overlaps that
+#: lie between markers (the built-in shapes do; ``-1`` and a zero normal are allowed).
 PENETRATION_SIGNATURE = types.UniTuple(types.float64, 4)(
     types.float64, types.float64, types.float64, types.float64[::1]
 )
@@ -39,5 +42,11 @@ PENETRATION_SIGNATURE = types.UniTuple(types.float64, 4)(
 #: force on the whole element were every marker at world point (x, y, z); the
 #: engine gives each of the M markers 1/M of it.
 FIELD_FORCE_SIGNATURE = types.UniTuple(types.float64, 3)(
+    types.float64, types.float64, types.float64, types.float64[::1]
+)
+
+#: Surface kernel of a shape (for the exact contact model): ``(x, y, z, params) ->
+#: (sx, sy, sz)``, the point of the solid's surface nearest (x, y, z), local frame.
+SURFACE_SIGNATURE = types.UniTuple(types.float64, 3)(
     types.float64, types.float64, types.float64, types.float64[::1]
 )

@@ -12,4 +12,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "accurate": {"step": "adaptive", "edge_check": True, "rim_density": 2.0},  # overlaps below 1 % Dp
     # overlaps near 0.1 % Dp: stiffer contacts, four times the markers, rims four times as dense
     "precise": {"step": "adaptive", "edge_check": True, "rim_density": 4.0, "stiffness": 1000.0, "markers": 3000},
+    # accuracy tier 2: the 750 markers keep the contact patch (stable rest on flat faces), the exact
+    # model adds each pair's deepest surface points, so no overlap hides between markers
+    "exact": {"step": "adaptive", "edge_check": True, "contact": "exact", "stiffness": 1000.0},
 }

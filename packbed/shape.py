@@ -13,13 +13,18 @@ class Shape:
     """A rigid particle shape, in its local frame: centroid at the origin, axis along z.
 
     Subclasses set ``name``, ``params`` (a :class:`~packbed.schema.Param` schema),
-    ``kernel`` (a numba function with :data:`packbed.plugin.PENETRATION_SIGNATURE`)
-    and implement the geometric methods below. Lengths are in units of Dp.
+    ``kernel`` (a numba function with :data:`packbed.plugin.PENETRATION_SIGNATURE`),
+    optionally ``surface_kernel``, and implement the geometric methods below.
+    Lengths are in units of Dp.
     """
 
     name: ClassVar[str]
     params: ClassVar[Mapping[str, Param]] = {}
     kernel: ClassVar[Any]
+    #: Optional: a numba function with :data:`packbed.plugin.SURFACE_SIGNATURE`
+    #: (nearest surface point). Shapes that have one can settle with the exact
+    #: contact model (``settle.contact: exact``).
+    surface_kernel: ClassVar[Any] = None
     #: False for shapes whose spin about their axis matters to the bed.
     axisymmetric: ClassVar[bool] = True
 

@@ -52,7 +52,10 @@ S_FREE_FALL_ONLY = 17  # return once free fall ends (lets the caller time the fa
 S_EDGE_CHECK = 18  # also test frozen neighbours' edge markers against the mover
 S_MAX_TRAVEL = 19  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
 S_LOAD_TRAVEL = 20  # stage load / k: the depth at which a new contact carries the whole load
-N_SETTINGS = 21
+S_EXACT = 21  # exact contact model: add each neighbour pair's deepest surface points to the markers
+S_EXACT_BAND = 22  # exact model: climb from the best marker if it lies no further than this outside
+S_EXACT_TOL = 23  # exact model: stop a climb once its step is below this length
+N_SETTINGS = 24
 
 # stats vector layout
 T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
@@ -65,7 +68,14 @@ T_FORCE = 6  # |F| at the end
 T_MOMENT = 7  # |M| at the end
 T_SIM_TIME = 8  # model time elapsed (sum of step sizes)
 T_TRAVEL_CAPPED = 9  # steps shortened to the travel cap
-N_STATS = 10
+T_EXACT_CONTACTS = 10  # exact-model contacts in the last step
+N_STATS = 11
+
+#: Most points the exact contact model adds to an element's markers (and to its neighbours') per stage.
+MAX_EXTRA = 64
+
+#: Half-width of the central differences that give an exact contact's normal (Dp).
+NORMAL_PROBE = 1e-4
 
 STATUS_REST = 0
 STATUS_CAPPED = 1
@@ -204,12 +214,81 @@ def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centr
 
 
 @jit
+def _depth_in(kernels, kind, params, centre, rot, px, py, pz):
+    """Signed depth of world point p in a solid placed at (centre, rot), and its outward normal, world frame."""
+    wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
+    lx = rot[0, 0] * wx + rot[1, 0] * wy + rot[2, 0] * wz
+    ly = rot[0, 1] * wx + rot[1, 1] * wy + rot[2, 1] * wz
+    lz = rot[0, 2] * wx + rot[1, 2] * wy + rot[2, 2] * wz
+    depth, nx, ny, nz = kernels[kind](lx, ly, lz, params)
+    return (
+        depth,
+        rot[0, 0] * nx + rot[0, 1] * ny + rot[0, 2] * nz,
+        rot[1, 0] * nx + rot[1, 1] * ny + rot[1, 2] * nz,
+        rot[2, 0] * nx + rot[2, 1] * ny + rot[2, 2] * nz,
+    )
+
+
+@jit
+def _climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params, t_centre, t_rot,
+           lx, ly, lz, step, tol, out):
+    """The deepest point of solid S's surface inside solid T, climbing from S's surface point l (S's frame).
+
+    Each trial moves the point a step into T (against T's outward normal) and back
+    onto S's surface (S's nearest-surface kernel); a trial that gets deeper is kept,
+    one that does not halves the step, until the step is below ``tol``. This is a
+    local search: it finds the overlap's deepest point near the seed, to within
+    ``tol``, wherever that lies between markers (on a rim, a face or a crossing
+    of two rims). Returns the depth; ``out`` gets the point and T's outward
+    normal there, both world frame.
+    """
+    px = s_centre[0] + s_rot[0, 0] * lx + s_rot[0, 1] * ly + s_rot[0, 2] * lz
+    py = s_centre[1] + s_rot[1, 0] * lx + s_rot[1, 1] * ly + s_rot[1, 2] * lz
+    pz = s_centre[2] + s_rot[2, 0] * lx + s_rot[2, 1] * ly + s_rot[2, 2] * lz
+    depth, nx, ny, nz = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz)
+    for _ in range(200):
+        if step < tol:
+            break
+        # T's inward direction in S's frame
+        ux = -(s_rot[0, 0] * nx + s_rot[1, 0] * ny + s_rot[2, 0] * nz)
+        uy = -(s_rot[0, 1] * nx + s_rot[1, 1] * ny + s_rot[2, 1] * nz)
+        uz = -(s_rot[0, 2] * nx + s_rot[1, 2] * ny + s_rot[2, 2] * nz)
+        if ux == 0.0 and uy == 0.0 and uz == 0.0:
+            break  # a kernel that gives no direction outside: nothing to climb
+        sx, sy, sz = surfaces[s_kind](lx + step * ux, ly + step * uy, lz + step * uz, s_params)
+        qx = s_centre[0] + s_rot[0, 0] * sx + s_rot[0, 1] * sy + s_rot[0, 2] * sz
+        qy = s_centre[1] + s_rot[1, 0] * sx + s_rot[1, 1] * sy + s_rot[1, 2] * sz
+        qz = s_centre[2] + s_rot[2, 0] * sx + s_rot[2, 1] * sy + s_rot[2, 2] * sz
+        d2, mx, my, mz = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, qx, qy, qz)
+        if d2 > depth:
+            lx, ly, lz, px, py, pz = sx, sy, sz, qx, qy, qz
+            depth, nx, ny, nz = d2, mx, my, mz
+        else:
+            step *= 0.5
+    # The normal by central differences of T's depth: where the deepest point sits on an edge of T
+    # (two faces meet, and the kernel's face normal flips with the last digits of the search) this
+    # gives their blend, which turns smoothly with the pose; on a face it is the face normal.
+    gx = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px + NORMAL_PROBE, py, pz)[0] - _depth_in(
+        kernels, t_kind, t_params, t_centre, t_rot, px - NORMAL_PROBE, py, pz)[0]
+    gy = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py + NORMAL_PROBE, pz)[0] - _depth_in(
+        kernels, t_kind, t_params, t_centre, t_rot, px, py - NORMAL_PROBE, pz)[0]
+    gz = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz + NORMAL_PROBE)[0] - _depth_in(
+        kernels, t_kind, t_params, t_centre, t_rot, px, py, pz - NORMAL_PROBE)[0]
+    g = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if g > 0.0:
+        nx, ny, nz = -gx / g, -gy / g, -gz / g
+    out[0], out[1], out[2] = px, py, pz
+    out[3], out[4], out[5] = nx, ny, nz
+    return depth
+
+
+@jit
 def settle(
     c, q, markers, uniform, fields, field_params,
     kernels, kinds, params, centres, rots, brad, head, nxt, origin, size,
     edges, edge_start, self_kind, self_params,
     patch_start, patch_centre, patch_radius,
-    settings, stats,
+    surfaces, settings, stats,
 ):
     """Move one element (centre ``c``, quaternion ``q``, both updated in place) until rest or the step cap.
 
@@ -221,6 +300,13 @@ def settle(
     The markers are grouped in patches (``markers[patch_start[p]:patch_start[p + 1]]``
     lie within ``patch_radius[p]`` of ``patch_centre[p]``, local frame), so a step
     tests only the markers of patches that reach a neighbour or the container.
+    ``surfaces[kind]`` is a kind's nearest-surface kernel, used by the exact
+    contact model (S_EXACT): for every neighbour it climbs from the mover's
+    deepest marker to the deepest point of the mover's surface in the neighbour,
+    and from there (or from the neighbour's deepest edge marker) to the deepest
+    point of the neighbour's surface in the mover, and adds both as contacts
+    with the depth the markers do not feel (the found depth less the pair's
+    deepest marker depth).
     ``settings`` and ``stats`` follow the S_* and T_* layouts.
     """
     k = settings[S_STIFFNESS]
@@ -248,6 +334,24 @@ def settle(
     adaptive_travel = min(max_disp, settings[S_LOAD_TRAVEL])
     self_kernel = kernels[self_kind]
     n_markers = markers.shape[0]
+    exact = settings[S_EXACT] != 0.0
+    exact_band = settings[S_EXACT_BAND]
+    exact_tol = settings[S_EXACT_TOL]
+    seed_depth = np.empty(256)
+    seed_marker = np.empty(256, dtype=np.int64)
+    edge_depth = np.empty(256)
+    edge_marker = np.empty(256, dtype=np.int64)
+    reached_slot = np.empty(256, dtype=np.int64)
+    found = np.empty(6)
+    n_exact = 0
+    climb_tol = 1e-3 * exact_tol
+    extra = np.empty((MAX_EXTRA, 3))
+    extra_frozen = np.empty((MAX_EXTRA, 3))
+    extra_owner = np.empty(MAX_EXTRA, dtype=np.int64)
+    n_extra = 0
+    n_extra_frozen = 0
+    added = 0
+    added_frozen = 0
 
     R = np.empty((3, 3))
     K = np.zeros((6, 6))
@@ -286,6 +390,11 @@ def settle(
                 near = np.empty(-2 * n_near, dtype=np.int64)
                 active = np.empty(-2 * n_near, dtype=np.int64)
                 reached = np.empty(-2 * n_near, dtype=np.int64)
+                reached_slot = np.empty(-2 * n_near, dtype=np.int64)
+                seed_depth = np.empty(-2 * n_near)
+                seed_marker = np.empty(-2 * n_near, dtype=np.int64)
+                edge_depth = np.empty(-2 * n_near)
+                edge_marker = np.empty(-2 * n_near, dtype=np.int64)
             list_centre[0], list_centre[1], list_centre[2] = c[0], c[1], c[2]
             rebuilds += 1
         n_active = 0
@@ -340,7 +449,13 @@ def settle(
             for b in range(6):
                 K[a, b] = 0.0
         n_contacts = 0
+        n_exact = 0
         max_depth = 0.0
+        if exact:
+            for m in range(n_active):
+                seed_depth[m] = -np.inf
+                edge_depth[m] = -np.inf
+                edge_marker[m] = -1
         if n_active > 0 or near_base or near_wall or n_fields > 0:
             for patch in range(patch_start.shape[0] - 1):
                 # which neighbours, and which container faces, this patch of markers can reach
@@ -356,6 +471,7 @@ def settle(
                     limit = brad[j] + pr
                     if dx * dx + dy * dy + dz * dz < limit * limit:
                         reached[n_reached] = j
+                        reached_slot[n_reached] = m
                         n_reached += 1
                 patch_base = near_base and pcz - pr < 0.0
                 patch_wall = near_wall and math.sqrt(pcx * pcx + pcy * pcy) + pr > column_radius
@@ -399,6 +515,9 @@ def settle(
                         qy = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
                         qz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
                         depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, params[j])
+                        if exact and depth > seed_depth[reached_slot[m]]:
+                            seed_depth[reached_slot[m]] = depth
+                            seed_marker[reached_slot[m]] = i
                         if depth > 0.0:
                             nwx = rots[j, 0, 0] * nlx + rots[j, 0, 1] * nly + rots[j, 0, 2] * nlz
                             nwy = rots[j, 1, 0] * nlx + rots[j, 1, 1] * nly + rots[j, 1, 2] * nlz
@@ -430,6 +549,9 @@ def settle(
                         ly = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
                         lz = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
                         depth, nlx, nly, nlz = self_kernel(lx, ly, lz, self_params)
+                        if exact and depth > edge_depth[m]:
+                            edge_depth[m] = depth
+                            edge_marker[m] = e
                         if depth > 0.0:
                             nwx = -(R[0, 0] * nlx + R[0, 1] * nly + R[0, 2] * nlz)
                             nwy = -(R[1, 0] * nlx + R[1, 1] * nly + R[1, 2] * nlz)
@@ -442,6 +564,109 @@ def settle(
                             my += az * gx - ax * gz
                             mz += ax * gy - ay * gx
                             n_contacts += 1
+                            max_depth = max(max_depth, depth)
+            if exact:
+                # points the climbs found earlier are markers from then on: the mover's, tested in every
+                # neighbour, and the neighbours', tested in the mover (as the edge check tests edges)
+                for x in range(n_extra):
+                    lx, ly, lz = extra[x, 0], extra[x, 1], extra[x, 2]
+                    ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
+                    ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
+                    az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+                    for m in range(n_active):
+                        j = active[m]
+                        depth, nwx, nwy, nwz = _depth_in(kernels, kinds[j], params[j], centres[j], rots[j],
+                                                         c[0] + ax, c[1] + ay, c[2] + az)
+                        if depth > seed_depth[m]:
+                            seed_depth[m] = depth
+                        if depth > 0.0:
+                            gx, gy, gz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
+                            fx += gx
+                            fy += gy
+                            fz += gz
+                            mx += ay * gz - az * gy
+                            my += az * gx - ax * gz
+                            mz += ax * gy - ay * gx
+                            n_exact += 1
+                            max_depth = max(max_depth, depth)
+                for m in range(n_active):
+                    j = active[m]
+                    for x in range(n_extra_frozen):
+                        if extra_owner[x] != j:
+                            continue
+                        ex, ey, ez = extra_frozen[x, 0], extra_frozen[x, 1], extra_frozen[x, 2]
+                        px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
+                        py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
+                        pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
+                        depth, nwx, nwy, nwz = _depth_in(kernels, self_kind, self_params, c, R, px, py, pz)
+                        if depth > edge_depth[m]:
+                            edge_depth[m] = depth
+                        if depth > 0.0:
+                            ax, ay, az = px - c[0], py - c[1], pz - c[2]
+                            gx, gy, gz = _add_contact(k, depth, -nwx, -nwy, -nwz, ax, ay, az, K)
+                            fx += gx
+                            fy += gy
+                            fz += gz
+                            mx += ay * gz - az * gy
+                            my += az * gx - ax * gz
+                            mz += ax * gy - ay * gx
+                            n_exact += 1
+                            max_depth = max(max_depth, depth)
+                # discovery: each pair's deepest surface points; one that the markers miss by more than
+                # the tolerance becomes a marker. Its force is then a marker's, linear in the pose, which
+                # keeps the step's linearisation exact (a contact that slides with the search does not).
+                for m in range(n_active):
+                    j = active[m]
+                    kj = kinds[j]
+                    felt = max(seed_depth[m], edge_depth[m], 0.0)
+                    seeded = False
+                    if seed_depth[m] > -exact_band:
+                        i = seed_marker[m]
+                        depth = _climb(surfaces, self_kind, self_params, c, R, kernels, kj, params[j], centres[j],
+                                       rots[j], markers[i, 0], markers[i, 1], markers[i, 2], exact_band, climb_tol, found)
+                        if depth > felt + exact_tol:
+                            # a ring buffer: points left behind by a sliding contact make room for new ones
+                            slot = added % MAX_EXTRA
+                            wx, wy, wz = found[0] - c[0], found[1] - c[1], found[2] - c[2]
+                            extra[slot, 0] = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
+                            extra[slot, 1] = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
+                            extra[slot, 2] = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
+                            added += 1
+                            n_extra = min(added, MAX_EXTRA)
+                            max_depth = max(max_depth, depth)
+                        # j's surface nearest the point found: where j's surface runs through the mover
+                        wx, wy, wz = found[0] - centres[j, 0], found[1] - centres[j, 1], found[2] - centres[j, 2]
+                        ex, ey, ez = surfaces[kj](
+                            rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz,
+                            rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz,
+                            rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz,
+                            params[j],
+                        )
+                        seeded = True
+                    if edge_depth[m] > -exact_band and edge_marker[m] >= 0:
+                        e = edge_marker[m]
+                        if not seeded:
+                            ex, ey, ez = edges[e, 0], edges[e, 1], edges[e, 2]
+                            seeded = True
+                        else:
+                            # of the two seeds, climb from the deeper
+                            px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
+                            py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
+                            pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
+                            if _depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0] < edge_depth[m]:
+                                ex, ey, ez = edges[e, 0], edges[e, 1], edges[e, 2]
+                    if seeded:
+                        depth = _climb(surfaces, kj, params[j], centres[j], rots[j], kernels, self_kind, self_params,
+                                       c, R, ex, ey, ez, exact_band, climb_tol, found)
+                        if depth > felt + exact_tol:
+                            slot = added_frozen % MAX_EXTRA
+                            wx, wy, wz = found[0] - centres[j, 0], found[1] - centres[j, 1], found[2] - centres[j, 2]
+                            extra_frozen[slot, 0] = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
+                            extra_frozen[slot, 1] = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
+                            extra_frozen[slot, 2] = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
+                            extra_owner[slot] = j
+                            added_frozen += 1
+                            n_extra_frozen = min(added_frozen, MAX_EXTRA)
                             max_depth = max(max_depth, depth)
 
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
@@ -500,3 +725,4 @@ def settle(
     stats[T_FORCE] = f_norm
     stats[T_MOMENT] = m_norm
     stats[T_SIM_TIME] = sim_time
+    stats[T_EXACT_CONTACTS] = n_exact

@@ -7,9 +7,10 @@ import math
 import numpy as np
 from numba import njit
 
-from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param
 from packbed.shape import Shape
+from packbed_shapes._distance import annulus_surface, outside_distance
 from packbed_shapes._surface import cylinder_markers
 
 
@@ -21,12 +22,17 @@ def cylinder_penetration(x, y, z, params):
     radial = radius - d
     axial = half_height - abs(z)
     if radial <= 0.0 or axial <= 0.0:
-        return -1.0, 0.0, 0.0, 0.0
+        return outside_distance(x, y, z, d, -radial, 0.0, -axial)
     if radial < axial:
         if d > 0.0:
             return radial, x / d, y / d, 0.0
         return radial, 1.0, 0.0, 0.0
     return axial, 0.0, 0.0, 1.0 if z >= 0.0 else -1.0
+
+
+@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+def cylinder_surface(x, y, z, params):
+    return annulus_surface(x, y, z, params[0], params[1], 0.0)
 
 
 class Cylinder(Shape):
@@ -36,6 +42,7 @@ class Cylinder(Shape):
         "height": Param(float, 1.0, gt=0, help="height along the axis"),
     }
     kernel = cylinder_penetration
+    surface_kernel = cylinder_surface
 
     @property
     def radius(self) -> float:

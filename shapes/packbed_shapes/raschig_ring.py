@@ -7,9 +7,10 @@ import math
 import numpy as np
 from numba import njit
 
-from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param, ParamError
 from packbed.shape import Shape
+from packbed_shapes._distance import annulus_surface, outside_distance
 from packbed_shapes._surface import cylinder_markers
 
 
@@ -23,12 +24,17 @@ def ring_penetration(x, y, z, params):
     inner_depth = d - inner
     axial = half_height - abs(z)
     if outer_depth <= 0.0 or inner_depth <= 0.0 or axial <= 0.0:
-        return -1.0, 0.0, 0.0, 0.0
+        return outside_distance(x, y, z, d, -outer_depth, -inner_depth, -axial)
     if axial <= outer_depth and axial <= inner_depth:
         return axial, 0.0, 0.0, 1.0 if z >= 0.0 else -1.0
     if outer_depth <= inner_depth:
         return outer_depth, x / d, y / d, 0.0
     return inner_depth, -x / d, -y / d, 0.0
+
+
+@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+def ring_surface(x, y, z, params):
+    return annulus_surface(x, y, z, params[0], params[1], params[2])
 
 
 class RaschigRing(Shape):
@@ -39,6 +45,7 @@ class RaschigRing(Shape):
         "inner_diameter": Param(float, 0.5, gt=0, help="diameter of the through-hole"),
     }
     kernel = ring_penetration
+    surface_kernel = ring_surface
 
     def validate(self) -> None:
         if not self.values["inner_diameter"] < self.values["diameter"]:

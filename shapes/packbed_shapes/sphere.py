@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param
 from packbed.shape import Shape
 from packbed_shapes._surface import GOLDEN_ANGLE
@@ -18,17 +18,25 @@ def sphere_penetration(x, y, z, params):
     radius = params[0]
     d = math.sqrt(x * x + y * y + z * z)
     depth = radius - d
-    if depth <= 0.0:
-        return -1.0, 0.0, 0.0, 0.0
     if d > 0.0:
-        return depth, x / d, y / d, z / d
+        return depth, x / d, y / d, z / d  # outside too: minus the distance, and its gradient
     return depth, 0.0, 0.0, 1.0
+
+
+@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+def sphere_surface(x, y, z, params):
+    radius = params[0]
+    d = math.sqrt(x * x + y * y + z * z)
+    if d > 0.0:
+        return radius * x / d, radius * y / d, radius * z / d
+    return 0.0, 0.0, radius
 
 
 class Sphere(Shape):
     name = "sphere"
     params = {"diameter": Param(float, 1.0, gt=0, help="diameter")}
     kernel = sphere_penetration
+    surface_kernel = sphere_surface
 
     @property
     def radius(self) -> float:
