@@ -203,7 +203,7 @@ def plugins() -> None:
     loaded = get_plugins()
     provided: dict[str, list[str]] = {}
     for kind, registry in (("shape", loaded.shapes), ("force", loaded.forces), ("analyser", loaded.analysers),
-                           ("export", loaded.exporters)):
+                           ("export", loaded.exporters), ("contact", loaded.contact_models)):
         for name in registry:
             provided.setdefault(registry.source(name), []).append(f"{kind} {name}")
     for info in loaded.loaded:

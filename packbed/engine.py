@@ -129,10 +129,11 @@ class Run:
         v[K.S_FREE_FALL_ONLY] = 0.0
         v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
         v[K.S_MAX_TRAVEL] = travel_cap(self.shapes[kind], len(self.markers[kind]))
-        v[K.S_EXACT] = 1.0 if s["contact"] == "exact" else 0.0
+        contact = self.pipeline.contact.kernel_settings() if self.pipeline.contact else {"climb": 0.0, "tolerance": 0.0}
+        v[K.S_EXACT] = contact["climb"]
+        v[K.S_EXACT_TOL] = contact["tolerance"]
         # a climb starts a marker spacing long and from markers no further than that outside
         v[K.S_EXACT_BAND] = 4.0 * travel_cap(self.shapes[kind], len(self.markers[kind]))
-        v[K.S_EXACT_TOL] = s["exact_tolerance"]
         return v
 
     # ---- one element -----------------------------------------------------

@@ -40,6 +40,11 @@ def packbed_register_analysers(registry: Any) -> None:
 
 
 @hookspec
+def packbed_register_contact_models(registry: Any) -> None:
+    """Add :class:`packbed.contact.ContactModel` subclasses (named in ``settle.contact``) with ``registry.add(cls)``."""
+
+
+@hookspec
 def packbed_register_exporters(registry: Any) -> None:
     """Add bed exporters (callables with a ``name`` and ``suffix``) with ``registry.add``.
 

@@ -39,6 +39,7 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_plugins.centres",
     "packbed_plugins.overlap",
     "packbed_plugins.exporters",
+    "packbed_plugins.contact",
 )
 
 
@@ -58,6 +59,7 @@ class Plugins:
     forces: Registry = field(default_factory=lambda: Registry("force"))
     analysers: Registry = field(default_factory=lambda: Registry("analyser"))
     exporters: Registry = field(default_factory=lambda: Registry("export format"))
+    contact_models: Registry = field(default_factory=lambda: Registry("contact model"))
     loaded: list[PluginInfo] = field(default_factory=list)
 
     @property
@@ -121,6 +123,7 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
         (plugins.forces, pm.hook.packbed_register_forces),
         (plugins.analysers, pm.hook.packbed_register_analysers),
         (plugins.exporters, pm.hook.packbed_register_exporters),
+        (plugins.contact_models, pm.hook.packbed_register_contact_models),
     ):
         for impl in hook.get_hookimpls():
             registry.current_source = impl.plugin_name

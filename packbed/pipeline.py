@@ -44,10 +44,6 @@ SETTLE = {
     "skin": Param(float, 0.1, gt=0, le=10, help="neighbour-list margin"),
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
     "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
-    "contact": Param(str, "markers", choices=("markers", "exact"),
-                     help="markers: the published marker contacts; exact: add each pair's deepest surface points"),
-    "exact_tolerance": Param(float, 1e-4, gt=0, le=0.01,
-                             help="exact contact: the depth markers may miss before the deepest point becomes a marker, in Dp"),
 }
 
 def _with_defaults(schema: dict[str, Param], defaults: dict[str, Any]) -> dict[str, Param]:
@@ -100,6 +96,7 @@ class Pipeline:
     analysers: list[Any]
     run: dict[str, Any]
     raw: dict[str, Any] = field(default_factory=dict)
+    contact: Any = None  # a packbed.contact.ContactModel; None: the markers alone
 
     @property
     def column_radius(self) -> float:
@@ -358,7 +355,11 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         stages.append(Stage(stage_name, forces))
 
     settle_schema = {"preset": Param(str, "published", choices=tuple(PRESETS)), **_with_defaults(SETTLE, preset)}
-    settle = load.params(settle_schema, settle_raw, "settle")
+    contact_raw = settle_raw.get("contact", preset.get("contact", "markers")) if isinstance(settle_raw, dict) else "markers"
+    settle = load.params(settle_schema, settle_raw, "settle", reserved=("contact",))
+    cls, given = load.plugin_entry(contact_raw, "settle.contact", "model", plugins.contact_models)
+    contact = load.instantiate(cls, given, "settle.contact")
+    settle["contact"] = contact.describe()
     stop = load.params(STOP, data.get("stop"), "stop")
     if stop["fill_height"] is None and stop["max_elements"] is None:
         raise load.error("stop", "unreachable: give fill_height, max_elements or both")
@@ -383,10 +384,10 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         cls, given = load.plugin_entry(entry, key, "analyser", plugins.analysers)
         analysers.append(load.instantiate(cls, given, key))
 
-    if settle["contact"] == "exact":
+    if contact.requires_surface_kernel:
         for index, particle in enumerate(particles):
             if type(particle.shape).surface_kernel is None:
-                raise load.error("settle.contact", f"exact needs a surface kernel, which particles[{index}] "
+                raise load.error("settle.contact", f"{contact.name} needs a surface kernel, which particles[{index}] "
                                  f"({particle.shape.name}) lacks; use contact: markers")
     check_limits(load, particles, stages, settle, settle_raw)  # docs/stability.md
     return Pipeline(
@@ -401,4 +402,5 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         analysers=analysers,
         run=run,
         raw=data,
+        contact=contact,
     )

@@ -173,10 +173,24 @@ def test_exact_rings_fill(small_run, plugins):
 def test_exact_refuses_a_shape_without_a_surface_kernel(build, monkeypatch):
     monkeypatch.setattr(Cylinder, "surface_kernel", None)
     with pytest.raises(PipelineError, match=r"settle\.contact.*surface kernel.*particles\[0\] \(cylinder\)"):
-        build(merged(SMALL, settle={"contact": "exact"}))
+        build(merged(SMALL, settle={"contact": "exact", "step": "adaptive"}))
 
 
 def test_exact_preset_is_the_marker_run_plus_the_climb(build):
     pipeline = build(merged(SMALL, settle={"preset": "exact"}))
-    assert pipeline.settle["contact"] == "exact" and pipeline.settle["edge_check"]
-    assert build(merged(SMALL, settle={"preset": "fast"})).settle["contact"] == "markers"
+    assert pipeline.settle["contact"] == {"model": "exact", "tolerance": 1e-4} and pipeline.settle["edge_check"]
+    assert pipeline.contact.kernel_settings()["climb"] == 1.0
+    assert build(merged(SMALL, settle={"preset": "fast"})).settle["contact"] == {"model": "markers"}
+    custom = build(merged(SMALL, settle={"step": "adaptive", "contact": {"model": "exact", "tolerance": 1e-3}}))
+    assert custom.contact.kernel_settings() == {"climb": 1.0, "tolerance": 1e-3}
+
+
+@pytest.mark.parametrize("contact, key, says", [
+    ("exakt", "settle.contact", "unknown contact model 'exakt'; known: exact, markers (did you mean 'exact'?)"),
+    ({"model": "exact", "tolerance": 0.5}, "settle.contact.tolerance", "0.01"),
+    ({"tolerance": 1e-3}, "settle.contact", "needs a 'model' key"),
+])
+def test_bad_contact_is_named(build, contact, key, says):
+    with pytest.raises(PipelineError) as info:
+        build(merged(SMALL, settle={"contact": contact}))
+    assert key in str(info.value) and says in str(info.value)

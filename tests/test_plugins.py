@@ -318,3 +318,37 @@ def test_force_and_analyser_plugins_take_part_in_a_run(tmp_path, build):
 
     bed = Bed.load(tmp_path / "run" / "bed.npz")
     assert np.all(bed.centres[:, 0] > 0.5)
+
+
+def test_contact_model_plugin_selects_the_kernel(small_run, build):
+    """``packbed_register_contact_models``: a third-party model is named in settle.contact and its
+    parameters reach the kernel; a model that needs surface kernels is refused for shapes without one."""
+    from packbed.contact import ContactModel
+    from packbed.engine import Run
+    from packbed.kernels import settle as K
+    from packbed.pipeline import build_pipeline
+    from packbed.schema import Param
+
+    class Coarse(ContactModel):
+        name = "fixture_coarse"
+        requires_surface_kernel = True
+        params = {"miss": Param(float, 5e-3, gt=0)}
+
+        def kernel_settings(self):
+            return {"climb": 1.0, "tolerance": self.values["miss"]}
+
+    class Plugin:
+        __name__ = "fixture_contact"
+
+        @hookimpl
+        def packbed_register_contact_models(self, registry):
+            registry.add(Coarse)
+
+    plugins = load_plugins(extra=(Plugin(),), entry_points=False)
+    assert plugins.contact_models.source("fixture_coarse") == "fixture_contact"
+    data = merged(SMALL, settle={"step": "adaptive", "contact": {"model": "fixture_coarse", "miss": 2e-3}},
+                  stop={"max_elements": 3, "fill_height": None})
+    run = Run(build_pipeline(data, "contact.yaml", lambda key: None, plugins), plugins)
+    settings = run._settings_for(0)
+    assert settings[K.S_EXACT] == 1.0 and settings[K.S_EXACT_TOL] == 2e-3
+    assert len(run.fill()) == 3
