@@ -197,6 +197,7 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
     worst_overlap = worst_container = worst_force = worst_residual = 0.0
     crossings = moving = sliding = unsupported = over_bound = outside = 0
     weight = float(np.linalg.norm(last.uniform))
+    climbs = bool(pipeline.contact and pipeline.contact.kernel_settings()["climb"])
     for i in range(n):
         kind = int(bed.kinds[i])
         bound = bounds[kind]
@@ -211,6 +212,16 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
         if status[i] != K.STATUS_REST:
             continue
         if last.n_fields:  # the twin has no field forces; the sweep's last stages never have one
+            continue
+        if climbs:
+            # the twin has the markers only, not the points the exact model found and kept as markers:
+            # hold the element to the kernel's own final forces instead
+            final = run.state.records[i]["stages"][-1]
+            worst_force = max(worst_force, final["force"] / rest_band_f)
+            worst_residual = max(worst_residual, final["force"] / weight) if weight > 0.0 else worst_residual
+            sliding += weight > 0.0 and final["force"] > REST_BAND_FRACTION * weight
+            moving += final["force"] > rest_band_f or final["moment"] > rest_band_m
+            unsupported += final["contacts"] + final["exact_contacts"] == 0
             continue
         before = [naive.Element(solids[int(bed.kinds[j])], bed.centres[j], bed.quats[j])
                   for j in range(i) if np.linalg.norm(bed.centres[j] - bed.centres[i]) < g.brad[j] + g.brad[i]]

@@ -199,6 +199,7 @@ class Run:
                     "steps": int(st[K.T_STEPS]),
                     "free_fall_steps": float(st[K.T_SKIPPED]) + dropped,
                     "contacts": int(st[K.T_CONTACTS]),
+                    "exact_contacts": int(st[K.T_EXACT_CONTACTS]),  # contacts at points the exact model found
                     "max_depth": float(st[K.T_MAX_DEPTH]),
                     "force": float(st[K.T_FORCE]),
                     "moment": float(st[K.T_MOMENT]),

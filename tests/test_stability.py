@@ -60,6 +60,13 @@ RUNS = {
     # 1e-9 asks |F| < 1e-6 of the weight: some elements take more than a short cap, and must be reported
     "eps_s=1e-9": ({"settle": {"eps_translation": 1e-9, "max_steps": 20000}}, 6),
     "eps_s=1e-4": ({"settle": {"eps_translation": 1e-4}}, 12),
+    # the exact contact model at the extremes (its rest is judged on the kernel's own forces: the
+    # twin has no copy of the points the model finds)
+    "exact k=1": ({"settle": {"contact": "exact", "stiffness": 1.0}}, 8),
+    "exact k=1e6": ({"settle": {"contact": "exact", "stiffness": 1e6}}, 8),
+    "exact dt=1e-1": ({"settle": {"contact": "exact", "time_step": 0.1}}, 8),
+    "exact markers=20": ({"settle": {"contact": "exact"}, "particle": {"markers": 20}}, 8),
+    "exact F_CF=100": ({"settle": {"contact": "exact"}, "f_cf": 100.0}, 8),
 }
 
 
