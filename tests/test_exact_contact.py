@@ -15,7 +15,7 @@ import pytest
 
 from conftest import SMALL, merged
 from packbed.errors import PipelineError
-from packbed.kernels import settle as K
+from packbed.kernels.exact import climb
 from packbed.kernels.rotation import quat_to_matrix
 from packbed_shapes.cylinder import Cylinder
 from packbed_shapes.raschig_ring import RaschigRing
@@ -93,7 +93,7 @@ def _climb(shape_s, centre_s, rot_s, shape_t, centre_t, rot_t, seed_local):
     out = np.empty(6)
     surfaces = (type(shape_s).surface_kernel, type(shape_t).surface_kernel)
     kernels = (type(shape_s).kernel, type(shape_t).kernel)
-    depth = K._climb(surfaces, 0, shape_s.kernel_params(), centre_s, rot_s, kernels, 1, shape_t.kernel_params(),
+    depth = climb(surfaces, 0, shape_s.kernel_params(), centre_s, rot_s, kernels, 1, shape_t.kernel_params(),
                      centre_t, rot_t, *seed_local, 0.1, 1e-8, out)
     return depth, out
 

@@ -27,6 +27,9 @@ import math
 import numpy as np
 
 from packbed.kernels._jit import jit
+from packbed.kernels.contact import add_contact as _add_contact
+from packbed.kernels.contact import push
+from packbed.kernels.exact import MAX_KEPT, discover, kept_contacts
 from packbed.kernels.grid import gather_box, gather_near
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
 
@@ -71,47 +74,11 @@ T_TRAVEL_CAPPED = 9  # steps shortened to the travel cap
 T_EXACT_CONTACTS = 10  # exact-model contacts in the last step
 N_STATS = 11
 
-#: Most points the exact contact model adds to an element's markers (and to its neighbours') per stage.
-MAX_EXTRA = 64
-
-#: Half-width of the central differences that give an exact contact's normal (Dp).
-NORMAL_PROBE = 1e-4
 
 STATUS_REST = 0
 STATUS_CAPPED = 1
 STATUS_NONFINITE = 2
 STATUS_FALL_ENDED = 3  # only with S_FREE_FALL_ONLY
-
-
-@jit
-def _add_contact(k, depth, nx, ny, nz, ax, ay, az, K):
-    """Accumulate k * J J^T, J = [n, a x n], into the upper triangle of K; return the reaction."""
-    mx = ay * nz - az * ny
-    my = az * nx - ax * nz
-    mz = ax * ny - ay * nx
-    j0, j1, j2, j3, j4, j5 = nx, ny, nz, mx, my, mz
-    K[0, 0] += k * j0 * j0
-    K[0, 1] += k * j0 * j1
-    K[0, 2] += k * j0 * j2
-    K[0, 3] += k * j0 * j3
-    K[0, 4] += k * j0 * j4
-    K[0, 5] += k * j0 * j5
-    K[1, 1] += k * j1 * j1
-    K[1, 2] += k * j1 * j2
-    K[1, 3] += k * j1 * j3
-    K[1, 4] += k * j1 * j4
-    K[1, 5] += k * j1 * j5
-    K[2, 2] += k * j2 * j2
-    K[2, 3] += k * j2 * j3
-    K[2, 4] += k * j2 * j4
-    K[2, 5] += k * j2 * j5
-    K[3, 3] += k * j3 * j3
-    K[3, 4] += k * j3 * j4
-    K[3, 5] += k * j3 * j5
-    K[4, 4] += k * j4 * j4
-    K[4, 5] += k * j4 * j5
-    K[5, 5] += k * j5 * j5
-    return k * depth * nx, k * depth * ny, k * depth * nz
 
 
 @jit
@@ -214,75 +181,6 @@ def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centr
 
 
 @jit
-def _depth_in(kernels, kind, params, centre, rot, px, py, pz):
-    """Signed depth of world point p in a solid placed at (centre, rot), and its outward normal, world frame."""
-    wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
-    lx = rot[0, 0] * wx + rot[1, 0] * wy + rot[2, 0] * wz
-    ly = rot[0, 1] * wx + rot[1, 1] * wy + rot[2, 1] * wz
-    lz = rot[0, 2] * wx + rot[1, 2] * wy + rot[2, 2] * wz
-    depth, nx, ny, nz = kernels[kind](lx, ly, lz, params)
-    return (
-        depth,
-        rot[0, 0] * nx + rot[0, 1] * ny + rot[0, 2] * nz,
-        rot[1, 0] * nx + rot[1, 1] * ny + rot[1, 2] * nz,
-        rot[2, 0] * nx + rot[2, 1] * ny + rot[2, 2] * nz,
-    )
-
-
-@jit
-def _climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params, t_centre, t_rot,
-           lx, ly, lz, step, tol, out):
-    """The deepest point of solid S's surface inside solid T, climbing from S's surface point l (S's frame).
-
-    Each trial moves the point a step into T (against T's outward normal) and back
-    onto S's surface (S's nearest-surface kernel); a trial that gets deeper is kept,
-    one that does not halves the step, until the step is below ``tol``. This is a
-    local search: it finds the overlap's deepest point near the seed, to within
-    ``tol``, wherever that lies between markers (on a rim, a face or a crossing
-    of two rims). Returns the depth; ``out`` gets the point and T's outward
-    normal there, both world frame.
-    """
-    px = s_centre[0] + s_rot[0, 0] * lx + s_rot[0, 1] * ly + s_rot[0, 2] * lz
-    py = s_centre[1] + s_rot[1, 0] * lx + s_rot[1, 1] * ly + s_rot[1, 2] * lz
-    pz = s_centre[2] + s_rot[2, 0] * lx + s_rot[2, 1] * ly + s_rot[2, 2] * lz
-    depth, nx, ny, nz = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz)
-    for _ in range(200):
-        if step < tol:
-            break
-        # T's inward direction in S's frame
-        ux = -(s_rot[0, 0] * nx + s_rot[1, 0] * ny + s_rot[2, 0] * nz)
-        uy = -(s_rot[0, 1] * nx + s_rot[1, 1] * ny + s_rot[2, 1] * nz)
-        uz = -(s_rot[0, 2] * nx + s_rot[1, 2] * ny + s_rot[2, 2] * nz)
-        if ux == 0.0 and uy == 0.0 and uz == 0.0:
-            break  # a kernel that gives no direction outside: nothing to climb
-        sx, sy, sz = surfaces[s_kind](lx + step * ux, ly + step * uy, lz + step * uz, s_params)
-        qx = s_centre[0] + s_rot[0, 0] * sx + s_rot[0, 1] * sy + s_rot[0, 2] * sz
-        qy = s_centre[1] + s_rot[1, 0] * sx + s_rot[1, 1] * sy + s_rot[1, 2] * sz
-        qz = s_centre[2] + s_rot[2, 0] * sx + s_rot[2, 1] * sy + s_rot[2, 2] * sz
-        d2, mx, my, mz = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, qx, qy, qz)
-        if d2 > depth:
-            lx, ly, lz, px, py, pz = sx, sy, sz, qx, qy, qz
-            depth, nx, ny, nz = d2, mx, my, mz
-        else:
-            step *= 0.5
-    # The normal by central differences of T's depth: where the deepest point sits on an edge of T
-    # (two faces meet, and the kernel's face normal flips with the last digits of the search) this
-    # gives their blend, which turns smoothly with the pose; on a face it is the face normal.
-    gx = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px + NORMAL_PROBE, py, pz)[0] - _depth_in(
-        kernels, t_kind, t_params, t_centre, t_rot, px - NORMAL_PROBE, py, pz)[0]
-    gy = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py + NORMAL_PROBE, pz)[0] - _depth_in(
-        kernels, t_kind, t_params, t_centre, t_rot, px, py - NORMAL_PROBE, pz)[0]
-    gz = _depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz + NORMAL_PROBE)[0] - _depth_in(
-        kernels, t_kind, t_params, t_centre, t_rot, px, py, pz - NORMAL_PROBE)[0]
-    g = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if g > 0.0:
-        nx, ny, nz = -gx / g, -gy / g, -gz / g
-    out[0], out[1], out[2] = px, py, pz
-    out[3], out[4], out[5] = nx, ny, nz
-    return depth
-
-
-@jit
 def settle(
     c, q, markers, uniform, fields, field_params,
     kernels, kinds, params, centres, rots, brad, head, nxt, origin, size,
@@ -338,20 +236,20 @@ def settle(
     exact_band = settings[S_EXACT_BAND]
     exact_tol = settings[S_EXACT_TOL]
     seed_depth = np.empty(256)
-    seed_marker = np.empty(256, dtype=np.int64)
+    seed_point = np.empty((256, 3))
     edge_depth = np.empty(256)
-    edge_marker = np.empty(256, dtype=np.int64)
+    edge_point = np.empty((256, 3))
     reached_slot = np.empty(256, dtype=np.int64)
     found = np.empty(6)
     n_exact = 0
-    climb_tol = 1e-3 * exact_tol
-    extra = np.empty((MAX_EXTRA, 3))
-    extra_frozen = np.empty((MAX_EXTRA, 3))
-    extra_owner = np.empty(MAX_EXTRA, dtype=np.int64)
-    n_extra = 0
-    n_extra_frozen = 0
-    added = 0
-    added_frozen = 0
+    # the exact model's found points, kept as markers of the mover and of its neighbours (ring buffers)
+    kept = np.empty((MAX_KEPT, 3))
+    kept_frozen = np.empty((MAX_KEPT, 3))
+    kept_owner = np.empty(MAX_KEPT, dtype=np.int64)
+    kept_count = np.zeros(2, dtype=np.int64)  # points found so far: the mover's, the neighbours'
+    n_kept = 0
+    n_kept_frozen = 0
+    gen = np.zeros(6)
 
     R = np.empty((3, 3))
     K = np.zeros((6, 6))
@@ -392,9 +290,9 @@ def settle(
                 reached = np.empty(-2 * n_near, dtype=np.int64)
                 reached_slot = np.empty(-2 * n_near, dtype=np.int64)
                 seed_depth = np.empty(-2 * n_near)
-                seed_marker = np.empty(-2 * n_near, dtype=np.int64)
+                seed_point = np.empty((-2 * n_near, 3))
                 edge_depth = np.empty(-2 * n_near)
-                edge_marker = np.empty(-2 * n_near, dtype=np.int64)
+                edge_point = np.empty((-2 * n_near, 3))
             list_centre[0], list_centre[1], list_centre[2] = c[0], c[1], c[2]
             rebuilds += 1
         n_active = 0
@@ -455,7 +353,6 @@ def settle(
             for m in range(n_active):
                 seed_depth[m] = -np.inf
                 edge_depth[m] = -np.inf
-                edge_marker[m] = -1
         if n_active > 0 or near_base or near_wall or n_fields > 0:
             for patch in range(patch_start.shape[0] - 1):
                 # which neighbours, and which container faces, this patch of markers can reach
@@ -517,7 +414,9 @@ def settle(
                         depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, params[j])
                         if exact and depth > seed_depth[reached_slot[m]]:
                             seed_depth[reached_slot[m]] = depth
-                            seed_marker[reached_slot[m]] = i
+                            seed_point[reached_slot[m], 0] = lx
+                            seed_point[reached_slot[m], 1] = ly
+                            seed_point[reached_slot[m], 2] = lz
                         if depth > 0.0:
                             nwx = rots[j, 0, 0] * nlx + rots[j, 0, 1] * nly + rots[j, 0, 2] * nlz
                             nwy = rots[j, 1, 0] * nlx + rots[j, 1, 1] * nly + rots[j, 1, 2] * nlz
@@ -534,6 +433,7 @@ def settle(
                     mx += ay * gz - az * gy
                     my += az * gx - ax * gz
                     mz += ax * gy - ay * gx
+            gen[0], gen[1], gen[2], gen[3], gen[4], gen[5] = fx, fy, fz, mx, my, mz
             if edge_check:
                 # a frozen edge inside the mover pushes the mover away along its own face normal
                 for m in range(n_active):
@@ -551,123 +451,33 @@ def settle(
                         depth, nlx, nly, nlz = self_kernel(lx, ly, lz, self_params)
                         if exact and depth > edge_depth[m]:
                             edge_depth[m] = depth
-                            edge_marker[m] = e
+                            edge_point[m, 0] = ex
+                            edge_point[m, 1] = ey
+                            edge_point[m, 2] = ez
                         if depth > 0.0:
                             nwx = -(R[0, 0] * nlx + R[0, 1] * nly + R[0, 2] * nlz)
                             nwy = -(R[1, 0] * nlx + R[1, 1] * nly + R[1, 2] * nlz)
                             nwz = -(R[2, 0] * nlx + R[2, 1] * nly + R[2, 2] * nlz)
-                            gx, gy, gz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
-                            fx += gx
-                            fy += gy
-                            fz += gz
-                            mx += ay * gz - az * gy
-                            my += az * gx - ax * gz
-                            mz += ax * gy - ay * gx
+                            push(k, depth, nwx, nwy, nwz, ax, ay, az, K, gen)
                             n_contacts += 1
                             max_depth = max(max_depth, depth)
             if exact:
-                # points the climbs found earlier are markers from then on: the mover's, tested in every
-                # neighbour, and the neighbours', tested in the mover (as the edge check tests edges)
-                for x in range(n_extra):
-                    lx, ly, lz = extra[x, 0], extra[x, 1], extra[x, 2]
-                    ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
-                    ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
-                    az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
-                    for m in range(n_active):
-                        j = active[m]
-                        depth, nwx, nwy, nwz = _depth_in(kernels, kinds[j], params[j], centres[j], rots[j],
-                                                         c[0] + ax, c[1] + ay, c[2] + az)
-                        if depth > seed_depth[m]:
-                            seed_depth[m] = depth
-                        if depth > 0.0:
-                            gx, gy, gz = _add_contact(k, depth, nwx, nwy, nwz, ax, ay, az, K)
-                            fx += gx
-                            fy += gy
-                            fz += gz
-                            mx += ay * gz - az * gy
-                            my += az * gx - ax * gz
-                            mz += ax * gy - ay * gx
-                            n_exact += 1
-                            max_depth = max(max_depth, depth)
-                for m in range(n_active):
-                    j = active[m]
-                    for x in range(n_extra_frozen):
-                        if extra_owner[x] != j:
-                            continue
-                        ex, ey, ez = extra_frozen[x, 0], extra_frozen[x, 1], extra_frozen[x, 2]
-                        px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
-                        py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
-                        pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
-                        depth, nwx, nwy, nwz = _depth_in(kernels, self_kind, self_params, c, R, px, py, pz)
-                        if depth > edge_depth[m]:
-                            edge_depth[m] = depth
-                        if depth > 0.0:
-                            ax, ay, az = px - c[0], py - c[1], pz - c[2]
-                            gx, gy, gz = _add_contact(k, depth, -nwx, -nwy, -nwz, ax, ay, az, K)
-                            fx += gx
-                            fy += gy
-                            fz += gz
-                            mx += ay * gz - az * gy
-                            my += az * gx - ax * gz
-                            mz += ax * gy - ay * gx
-                            n_exact += 1
-                            max_depth = max(max_depth, depth)
-                # discovery: each pair's deepest surface points; one that the markers miss by more than
-                # the tolerance becomes a marker. Its force is then a marker's, linear in the pose, which
-                # keeps the step's linearisation exact (a contact that slides with the search does not).
-                for m in range(n_active):
-                    j = active[m]
-                    kj = kinds[j]
-                    felt = max(seed_depth[m], edge_depth[m], 0.0)
-                    seeded = False
-                    if seed_depth[m] > -exact_band:
-                        i = seed_marker[m]
-                        depth = _climb(surfaces, self_kind, self_params, c, R, kernels, kj, params[j], centres[j],
-                                       rots[j], markers[i, 0], markers[i, 1], markers[i, 2], exact_band, climb_tol, found)
-                        if depth > felt + exact_tol:
-                            # a ring buffer: points left behind by a sliding contact make room for new ones
-                            slot = added % MAX_EXTRA
-                            wx, wy, wz = found[0] - c[0], found[1] - c[1], found[2] - c[2]
-                            extra[slot, 0] = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
-                            extra[slot, 1] = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
-                            extra[slot, 2] = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
-                            added += 1
-                            n_extra = min(added, MAX_EXTRA)
-                            max_depth = max(max_depth, depth)
-                        # j's surface nearest the point found: where j's surface runs through the mover
-                        wx, wy, wz = found[0] - centres[j, 0], found[1] - centres[j, 1], found[2] - centres[j, 2]
-                        ex, ey, ez = surfaces[kj](
-                            rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz,
-                            rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz,
-                            rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz,
-                            params[j],
-                        )
-                        seeded = True
-                    if edge_depth[m] > -exact_band and edge_marker[m] >= 0:
-                        e = edge_marker[m]
-                        if not seeded:
-                            ex, ey, ez = edges[e, 0], edges[e, 1], edges[e, 2]
-                            seeded = True
-                        else:
-                            # of the two seeds, climb from the deeper
-                            px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
-                            py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
-                            pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
-                            if _depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0] < edge_depth[m]:
-                                ex, ey, ez = edges[e, 0], edges[e, 1], edges[e, 2]
-                    if seeded:
-                        depth = _climb(surfaces, kj, params[j], centres[j], rots[j], kernels, self_kind, self_params,
-                                       c, R, ex, ey, ez, exact_band, climb_tol, found)
-                        if depth > felt + exact_tol:
-                            slot = added_frozen % MAX_EXTRA
-                            wx, wy, wz = found[0] - centres[j, 0], found[1] - centres[j, 1], found[2] - centres[j, 2]
-                            extra_frozen[slot, 0] = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
-                            extra_frozen[slot, 1] = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
-                            extra_frozen[slot, 2] = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-                            extra_owner[slot] = j
-                            added_frozen += 1
-                            n_extra_frozen = min(added_frozen, MAX_EXTRA)
-                            max_depth = max(max_depth, depth)
+                found_contacts, deepest = kept_contacts(
+                    k, c, R, kernels, kinds, params, centres, rots, active, n_active, self_kind, self_params,
+                    kept, n_kept, kept_frozen, kept_owner, n_kept_frozen, seed_depth, seed_point, edge_depth,
+                    edge_point, K, gen,
+                )
+                n_exact += found_contacts
+                max_depth = max(max_depth, deepest)
+                deepest = discover(
+                    c, R, kernels, kinds, params, centres, rots, surfaces, active, n_active,
+                    self_kind, self_params, seed_depth, seed_point, edge_depth, edge_point,
+                    exact_band, exact_tol, kept, kept_frozen, kept_owner, kept_count, found,
+                )
+                max_depth = max(max_depth, deepest)
+                n_kept = min(kept_count[0], MAX_KEPT)
+                n_kept_frozen = min(kept_count[1], MAX_KEPT)
+            fx, fy, fz, mx, my, mz = gen[0], gen[1], gen[2], gen[3], gen[4], gen[5]
 
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         m_norm = math.sqrt(mx * mx + my * my + mz * mz)

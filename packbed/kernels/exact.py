@@ -1,0 +1,208 @@
+"""The exact contact model's search (settle.contact: exact): each pair's deepest surface points.
+
+The markers feel an overlap only where one lies. For every neighbour of the
+moving element, :func:`discover` climbs from the deepest marker over the
+surface to the deepest point of either body's surface in the other; a point
+the markers miss by more than the tolerance is kept as a marker of its body
+for the rest of the stage, and :func:`kept_contacts` gives the contacts of
+the kept points at every step. Kept as markers, their reactions are linear in
+the pose, as the semi-implicit step assumes (docs/engine.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+from packbed.kernels._jit import jit
+from packbed.kernels.contact import push
+
+#: Most points kept per stage, on the mover and on its neighbours each (ring buffers: the oldest,
+#: left behind by a sliding contact, make room).
+MAX_KEPT = 64
+
+#: Half-width of the central differences that give a found point's normal (Dp).
+NORMAL_PROBE = 1e-4
+
+#: A climb ends when its step is below this share of the tolerance.
+CLIMB_RESOLUTION = 1e-3
+
+
+@jit
+def depth_in(kernels, kind, params, centre, rot, px, py, pz):
+    """Signed depth of world point p in a solid placed at (centre, rot), and its outward normal, world frame."""
+    wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
+    lx = rot[0, 0] * wx + rot[1, 0] * wy + rot[2, 0] * wz
+    ly = rot[0, 1] * wx + rot[1, 1] * wy + rot[2, 1] * wz
+    lz = rot[0, 2] * wx + rot[1, 2] * wy + rot[2, 2] * wz
+    depth, nx, ny, nz = kernels[kind](lx, ly, lz, params)
+    return (
+        depth,
+        rot[0, 0] * nx + rot[0, 1] * ny + rot[0, 2] * nz,
+        rot[1, 0] * nx + rot[1, 1] * ny + rot[1, 2] * nz,
+        rot[2, 0] * nx + rot[2, 1] * ny + rot[2, 2] * nz,
+    )
+
+
+@jit
+def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params, t_centre, t_rot,
+           lx, ly, lz, step, tol, out):
+    """The deepest point of solid S's surface inside solid T, climbing from S's surface point l (S's frame).
+
+    Each trial moves the point a step into T (against T's outward normal) and back
+    onto S's surface (S's nearest-surface kernel); a trial that gets deeper is kept,
+    one that does not halves the step, until the step is below ``tol``. This is a
+    local search: it finds the overlap's deepest point near the seed, to within
+    ``tol``, wherever that lies between markers (on a rim, a face or a crossing
+    of two rims). Returns the depth; ``out`` gets the point and T's outward
+    normal there, both world frame.
+    """
+    px = s_centre[0] + s_rot[0, 0] * lx + s_rot[0, 1] * ly + s_rot[0, 2] * lz
+    py = s_centre[1] + s_rot[1, 0] * lx + s_rot[1, 1] * ly + s_rot[1, 2] * lz
+    pz = s_centre[2] + s_rot[2, 0] * lx + s_rot[2, 1] * ly + s_rot[2, 2] * lz
+    depth, nx, ny, nz = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz)
+    for _ in range(200):
+        if step < tol:
+            break
+        # T's inward direction in S's frame
+        ux = -(s_rot[0, 0] * nx + s_rot[1, 0] * ny + s_rot[2, 0] * nz)
+        uy = -(s_rot[0, 1] * nx + s_rot[1, 1] * ny + s_rot[2, 1] * nz)
+        uz = -(s_rot[0, 2] * nx + s_rot[1, 2] * ny + s_rot[2, 2] * nz)
+        if ux == 0.0 and uy == 0.0 and uz == 0.0:
+            break  # a kernel that gives no direction outside: nothing to climb
+        sx, sy, sz = surfaces[s_kind](lx + step * ux, ly + step * uy, lz + step * uz, s_params)
+        qx = s_centre[0] + s_rot[0, 0] * sx + s_rot[0, 1] * sy + s_rot[0, 2] * sz
+        qy = s_centre[1] + s_rot[1, 0] * sx + s_rot[1, 1] * sy + s_rot[1, 2] * sz
+        qz = s_centre[2] + s_rot[2, 0] * sx + s_rot[2, 1] * sy + s_rot[2, 2] * sz
+        d2, mx, my, mz = depth_in(kernels, t_kind, t_params, t_centre, t_rot, qx, qy, qz)
+        if d2 > depth:
+            lx, ly, lz, px, py, pz = sx, sy, sz, qx, qy, qz
+            depth, nx, ny, nz = d2, mx, my, mz
+        else:
+            step *= 0.5
+    # The normal by central differences of T's depth: where the deepest point sits on an edge of T
+    # (two faces meet, and the kernel's face normal flips with the last digits of the search) this
+    # gives their blend, which turns smoothly with the pose; on a face it is the face normal.
+    gx = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px + NORMAL_PROBE, py, pz)[0] - depth_in(
+        kernels, t_kind, t_params, t_centre, t_rot, px - NORMAL_PROBE, py, pz)[0]
+    gy = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py + NORMAL_PROBE, pz)[0] - depth_in(
+        kernels, t_kind, t_params, t_centre, t_rot, px, py - NORMAL_PROBE, pz)[0]
+    gz = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz + NORMAL_PROBE)[0] - depth_in(
+        kernels, t_kind, t_params, t_centre, t_rot, px, py, pz - NORMAL_PROBE)[0]
+    g = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if g > 0.0:
+        nx, ny, nz = -gx / g, -gy / g, -gz / g
+    out[0], out[1], out[2] = px, py, pz
+    out[3], out[4], out[5] = nx, ny, nz
+    return depth
+
+
+@jit
+def kept_contacts(k, c, R, kernels, kinds, params, centres, rots, active, n_active, self_kind, self_params,
+                  kept, n_kept, kept_frozen, kept_owner, n_kept_frozen, seed_depth, seed_point, edge_depth,
+                  edge_point, K, gen):
+    """Contacts at the points kept so far; returns (contacts, deepest). A kept point deeper than a
+    pair's seed becomes the seed.
+
+    The mover's kept points are tested in every neighbour, the neighbours' in the
+    mover (as the edge check tests edge markers).
+    """
+    contacts = 0
+    deepest = 0.0
+    for x in range(n_kept):
+        lx, ly, lz = kept[x, 0], kept[x, 1], kept[x, 2]
+        ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
+        ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
+        az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+        for m in range(n_active):
+            j = active[m]
+            depth, nwx, nwy, nwz = depth_in(kernels, kinds[j], params[j], centres[j], rots[j],
+                                            c[0] + ax, c[1] + ay, c[2] + az)
+            if depth > seed_depth[m]:
+                seed_depth[m] = depth
+                seed_point[m, 0], seed_point[m, 1], seed_point[m, 2] = lx, ly, lz
+            if depth > 0.0:
+                push(k, depth, nwx, nwy, nwz, ax, ay, az, K, gen)
+                contacts += 1
+                deepest = max(deepest, depth)
+    for m in range(n_active):
+        j = active[m]
+        for x in range(n_kept_frozen):
+            if kept_owner[x] != j:
+                continue
+            ex, ey, ez = kept_frozen[x, 0], kept_frozen[x, 1], kept_frozen[x, 2]
+            px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
+            py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
+            pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
+            depth, nwx, nwy, nwz = depth_in(kernels, self_kind, self_params, c, R, px, py, pz)
+            if depth > edge_depth[m]:
+                edge_depth[m] = depth
+                edge_point[m, 0], edge_point[m, 1], edge_point[m, 2] = ex, ey, ez
+            if depth > 0.0:
+                # the mover is pushed out of it along its own outward normal, reversed
+                push(k, depth, -nwx, -nwy, -nwz, px - c[0], py - c[1], pz - c[2], K, gen)
+                contacts += 1
+                deepest = max(deepest, depth)
+    return contacts, deepest
+
+
+@jit
+def _to_local(centre, rot, px, py, pz):
+    wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
+    return (rot[0, 0] * wx + rot[1, 0] * wy + rot[2, 0] * wz,
+            rot[0, 1] * wx + rot[1, 1] * wy + rot[2, 1] * wz,
+            rot[0, 2] * wx + rot[1, 2] * wy + rot[2, 2] * wz)
+
+
+@jit
+def discover(c, R, kernels, kinds, params, centres, rots, surfaces, active, n_active,
+             self_kind, self_params, seed_depth, seed_point, edge_depth, edge_point,
+             band, tolerance, kept, kept_frozen, kept_owner, kept_count, found):
+    """Climb every pair to its deepest points; keep those the markers miss by more than ``tolerance``.
+
+    ``seed_depth[m]``/``seed_point[m]``: the mover's deepest marker or kept point (signed depth; its
+    frame) in neighbour ``active[m]``; ``edge_depth``/``edge_point``: the neighbour's deepest edge
+    marker or kept point in the mover (the neighbour's frame). Depths start at -inf each step.
+    ``kept_count`` counts the points kept so far (mover's, neighbours'). Returns the deepest depth found.
+    """
+    climb_tol = CLIMB_RESOLUTION * tolerance
+    deepest = 0.0
+    for m in range(n_active):
+        j = active[m]
+        kj = kinds[j]
+        felt = max(seed_depth[m], edge_depth[m], 0.0)
+        seeded = False
+        ex, ey, ez = 0.0, 0.0, 0.0
+        if seed_depth[m] > -band:
+            depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, params[j], centres[j],
+                          rots[j], seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band, climb_tol, found)
+            if depth > felt + tolerance:
+                slot = kept_count[0] % MAX_KEPT
+                kept[slot, 0], kept[slot, 1], kept[slot, 2] = _to_local(c, R, found[0], found[1], found[2])
+                kept_count[0] += 1
+                deepest = max(deepest, depth)
+            # j's surface nearest the point found: where j's surface runs through the mover
+            lx, ly, lz = _to_local(centres[j], rots[j], found[0], found[1], found[2])
+            ex, ey, ez = surfaces[kj](lx, ly, lz, params[j])
+            seeded = True
+        if edge_depth[m] > -band:
+            if not seeded:
+                ex, ey, ez = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2]
+                seeded = True
+            else:
+                # of the two seeds, climb from the deeper
+                px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
+                py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
+                pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
+                if depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0] < edge_depth[m]:
+                    ex, ey, ez = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2]
+        if seeded:
+            depth = climb(surfaces, kj, params[j], centres[j], rots[j], kernels, self_kind, self_params,
+                          c, R, ex, ey, ez, band, climb_tol, found)
+            if depth > felt + tolerance:
+                slot = kept_count[1] % MAX_KEPT
+                kept_frozen[slot, 0], kept_frozen[slot, 1], kept_frozen[slot, 2] = _to_local(
+                    centres[j], rots[j], found[0], found[1], found[2])
+                kept_owner[slot] = j
+                kept_count[1] += 1
+                deepest = max(deepest, depth)
+    return deepest
