@@ -342,6 +342,17 @@ def main_points() -> list[tuple[str, str, dict[str, Any]]]:
         out.append(("F_CF", f"{f:g}", {"f_cf": f}))
     for eps in (1e-9, 1e-7, 1e-5, 1e-4, 1e-3, 1e-2):
         out.append(("eps_s", f"{eps:g}", {"settle": {"eps_translation": eps}}))
+    # the exact contact model (settle.contact: exact) at the ends of the ranges it changes most
+    exact = {"contact": "exact"}
+    for k in (1.0, 100.0, 1e3, 1e6):
+        out.append(("k (exact contact)", f"{k:g}", {"settle": {**exact, "stiffness": k}}))
+    for dt in (1e-4, 1e-1):
+        out.append(("dt (exact contact)", f"{dt:g}", {"settle": {**exact, "time_step": dt}, "elements": 6 if dt < 1e-3 else None}))
+    for m in (20, 750):
+        out.append(("markers (exact contact)", f"{m}", {"settle": dict(exact), "particle": {"markers": m}}))
+    out.append(("ring wall (exact contact)", "10% (750 markers)",
+                {"settle": dict(exact), "particle": {**RING, "inner_diameter": 0.8, "markers": 750}}))
+    out.append(("F_CF (exact contact)", "100", {"settle": dict(exact), "f_cf": 100.0}))
     return out
 
 
