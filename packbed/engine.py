@@ -12,6 +12,7 @@ import numpy as np
 from packbed.bed import Bed
 from packbed.errors import PackbedError
 from packbed.geometry import PARAM_WIDTH, BedGeometry
+from packbed.contact import ContactModel
 from packbed.kernels import settle as K
 from packbed.kernels._jit import MAX_FIELD_FORCES
 from packbed.kernels.fields import no_field
@@ -128,12 +129,13 @@ class Run:
         v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
         v[K.S_FREE_FALL_ONLY] = 0.0
         v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
-        v[K.S_MAX_TRAVEL] = travel_cap(self.shapes[kind], len(self.markers[kind]))
-        contact = self.pipeline.contact.kernel_settings() if self.pipeline.contact else {"climb": 0.0, "tolerance": 0.0}
+        cap = travel_cap(self.shapes[kind], len(self.markers[kind]))
+        v[K.S_MAX_TRAVEL] = cap
+        contact = (self.pipeline.contact or ContactModel()).kernel_settings()  # none named: the markers alone
         v[K.S_EXACT] = contact["climb"]
         v[K.S_EXACT_TOL] = contact["tolerance"]
-        # a climb starts a marker spacing long and from markers no further than that outside
-        v[K.S_EXACT_BAND] = 4.0 * travel_cap(self.shapes[kind], len(self.markers[kind]))
+        # a climb starts four travel caps long (about a marker spacing), from seeds no further than that outside
+        v[K.S_EXACT_BAND] = 4.0 * cap
         return v
 
     # ---- one element -----------------------------------------------------

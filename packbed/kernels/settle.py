@@ -57,7 +57,7 @@ S_MAX_TRAVEL = 19  # hard cap on a marker's travel in one step (no tunnelling th
 S_LOAD_TRAVEL = 20  # stage load / k: the depth at which a new contact carries the whole load
 S_EXACT = 21  # exact contact model: add each neighbour pair's deepest surface points to the markers
 S_EXACT_BAND = 22  # exact model: climb from the best marker if it lies no further than this outside
-S_EXACT_TOL = 23  # exact model: stop a climb once its step is below this length
+S_EXACT_TOL = 23  # exact model: depth the markers may miss before a found point is kept as a marker
 N_SETTINGS = 24
 
 # stats vector layout
@@ -73,7 +73,6 @@ T_SIM_TIME = 8  # model time elapsed (sum of step sizes)
 T_TRAVEL_CAPPED = 9  # steps shortened to the travel cap
 T_EXACT_CONTACTS = 10  # exact-model contacts in the last step
 N_STATS = 11
-
 
 STATUS_REST = 0
 STATUS_CAPPED = 1
@@ -202,9 +201,9 @@ def settle(
     contact model (S_EXACT): for every neighbour it climbs from the mover's
     deepest marker to the deepest point of the mover's surface in the neighbour,
     and from there (or from the neighbour's deepest edge marker) to the deepest
-    point of the neighbour's surface in the mover, and adds both as contacts
-    with the depth the markers do not feel (the found depth less the pair's
-    deepest marker depth).
+    point of the neighbour's surface in the mover; a point the markers miss by
+    more than S_EXACT_TOL is kept as a marker of its body for the rest of the
+    call (packbed/kernels/exact.py).
     ``settings`` and ``stats`` follow the S_* and T_* layouts.
     """
     k = settings[S_STIFFNESS]
