@@ -1,6 +1,6 @@
 """Numerical stability at the extremes (issue 5): each parameter to both ends, every bed audited.
 
-    /work/venv/bin/python benchmarks/stability_sweep.py --write    # the tables of docs/stability.md
+    python benchmarks/stability_sweep.py --write    # the tables of docs/stability.md
 
 Each point is the published pipeline (SPEC section 3: k = 100, dt = 1e-3,
 eps_s = eps_phi = 1e-5, C_F = C_M = 1, 750 markers, fixed step, equilateral
@@ -69,7 +69,7 @@ from packbed.pipeline import build_pipeline  # noqa: E402
 
 DOC = ROOT / "docs" / "stability.md"
 BEGIN, END = "<!-- sweep:begin -->", "<!-- sweep:end -->"
-COMMAND = "/work/venv/bin/python benchmarks/stability_sweep.py --write"
+COMMAND = "python benchmarks/stability_sweep.py --write"
 
 #: The published pipeline in a small column; every point changes one thing.
 BASE: dict[str, Any] = {

@@ -32,14 +32,15 @@ def test_benchmark_smoke_writes_targets(tmp_path):
     assert (tmp_path / "performance_growth.png").stat().st_size > 0
 
 
-def _bench_module():
-    import importlib.util
+def _bench_package():
+    """The benchmark package as ``python -m benchmarks`` imports it, from the repository root."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    import benchmarks.results
+    import benchmarks.sections
+    import benchmarks.settings
 
-    spec = importlib.util.spec_from_file_location("packbed_bench_run", ROOT / "benchmarks" / "run.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return benchmarks
 
 
 def _results(command: str, commit: str, **sections):
@@ -49,10 +50,10 @@ def _results(command: str, commit: str, **sections):
 
 
 def test_merge_takes_each_section_from_the_latest_run_and_names_it(tmp_path):
-    bench = _bench_module()
+    bench = _bench_package()
     old = _results("python benchmarks/run.py --full --sections cases,growth", "aaa", cases={"v": 1}, growth={"v": 1})
     new = _results("python benchmarks/run.py --full --sections growth", "bbb", growth={"v": 2})
-    merged = bench.merge_results(new, [old], [Path("/elsewhere/old.json")])
+    merged = bench.results.merge_results(new, [old], [Path("/elsewhere/old.json")])
     assert merged["cases"] == {"v": 1} and merged["growth"] == {"v": 2}
     assert merged["meta"]["sources"]["cases"]["commit"] == "aaa"
     assert merged["meta"]["sources"]["growth"]["commit"] == "bbb"
@@ -64,4 +65,38 @@ def test_merge_takes_each_section_from_the_latest_run_and_names_it(tmp_path):
     path = tmp_path / "quick.json"
     path.write_text('{"meta": {"scale": "quick"}}')
     with pytest.raises(SystemExit):
-        bench.load_results(path, bench.SCALES["full"], parser)
+        bench.results.load_results(path, bench.settings.SCALES["full"], parser)
+
+
+def test_every_section_module_is_listed_once_and_has_the_section_interface():
+    bench = _bench_package()
+    listed = bench.sections.SECTIONS
+    names = [section.NAME for section in listed]
+    assert len(set(names)) == len(names)
+    on_disk = {path.stem for path in (ROOT / "benchmarks" / "sections").glob("*.py") if path.stem != "__init__"}
+    # a module written but not added to SECTIONS would silently never run
+    assert on_disk == {section.__name__.rsplit(".", 1)[1] for section in listed}
+    for section in listed:
+        for hook in ("measure", "targets", "page", "figures"):
+            assert callable(getattr(section, hook, None)), f"{section.__name__} has no {hook}()"
+
+
+@pytest.mark.parametrize("command", [["benchmarks/run.py"], ["-m", "benchmarks"]])
+def test_both_command_lines_list_every_section(command):
+    bench = _bench_package()
+    done = subprocess.run([sys.executable, *command, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for section in bench.sections.SECTIONS:
+        assert section.NAME in done.stdout
+    refused = subprocess.run([sys.executable, *command, "--sections", "nosuch"], cwd=ROOT, capture_output=True,
+                             text=True, timeout=120)
+    assert refused.returncode == 2 and "nosuch" in refused.stderr
+
+
+def test_no_benchmark_file_or_page_names_a_path_of_this_machine():
+    files = [*(ROOT / "benchmarks").rglob("*.py"), ROOT / "benchmarks" / "README.md", ROOT / "docs" / "performance.md",
+             *(ROOT / "docs" / "quick").glob("*.md"), ROOT / "docs" / "stability.md"]
+    for path in files:
+        text = path.read_text()
+        for root in ("/work/", "/root/", "/home/", "/tmp/"):
+            assert root not in text, f"{path.relative_to(ROOT)} names {root}"
