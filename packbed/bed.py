@@ -30,6 +30,11 @@ class Bed:
     ``centres[i]`` and is rotated by the unit quaternion ``quats[i]`` (w, x, y,
     z) that turns the shape's local z axis into its axis. ``status[i]`` is 0
     for an element that came to rest and 1 for one frozen at the step cap.
+
+    Parameters drawn per element (``packbed.distributions``) are the columns
+    of ``drawn``, named by ``drawn_names``: ``drawn[i, c]`` is element i's own
+    value of parameter ``drawn_names[c]``, NaN where it has its kind's value
+    (another kind, or a parameter its kind does not draw).
     """
 
     column_diameter: float
@@ -39,9 +44,33 @@ class Bed:
     quats: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     status: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
     meta: dict[str, Any] = field(default_factory=dict)
+    drawn_names: list[str] = field(default_factory=list)
+    drawn: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __len__(self) -> int:
         return len(self.kinds)
+
+    def element_values(self, index: int) -> dict[str, float]:
+        """Element ``index``'s own parameter values (those drawn for it); empty if it has its kind's."""
+        if not self.drawn_names:
+            return {}
+        row = self.drawn[index]
+        return {name: float(value) for name, value in zip(self.drawn_names, row) if not np.isnan(value)}
+
+    def element_shapes(self, shapes: list[Any]) -> list[Any]:
+        """Each element's own Shape: its kind's (``shapes``), or that kind's variant with its drawn values."""
+        from packbed.distributions import variant
+
+        cache: dict[tuple, Any] = {}
+        out = []
+        for i in range(len(self)):
+            kind = int(self.kinds[i])
+            own = self.element_values(i)
+            key = (kind, *sorted(own.items()))
+            if key not in cache:
+                cache[key] = variant(shapes[kind], own)
+            out.append(cache[key])
+        return out
 
     def shapes(self, plugins: Any) -> list[Any]:
         """Instantiate the kind table with the shape plugins."""
@@ -61,6 +90,10 @@ class Bed:
             "kind_table": self.kind_table,
             "meta": self.meta,
         }
+        arrays = {}
+        if self.drawn_names:  # a bed without drawn parameters is written as before they existed
+            header["drawn_names"] = list(self.drawn_names)
+            arrays["drawn"] = np.asarray(self.drawn, dtype=np.float64).reshape(len(self), len(self.drawn_names))
         buffer = io.BytesIO()
         np.savez(
             buffer,
@@ -69,6 +102,7 @@ class Bed:
             centres=self.centres.astype(np.float64),
             quats=self.quats.astype(np.float64),
             status=self.status.astype(np.int8),
+            **arrays,
         )
         atomic_write_bytes(Path(path), buffer.getvalue())
 
@@ -79,6 +113,11 @@ class Bed:
                 header = json.loads(bytes(data["header"]).decode())
                 if header.get("format") != BED_FORMAT:
                     raise ValueError("not a packbed bed file")
+                names = [str(name) for name in header.get("drawn_names", [])]
+                drawn = data["drawn"] if names else np.zeros((len(data["kinds"]), 0))
+                if drawn.shape != (len(data["kinds"]), len(names)):
+                    raise ValueError(f"drawn parameters of shape {drawn.shape} for {len(data['kinds'])} elements "
+                                     f"and {len(names)} names")
                 return cls(
                     column_diameter=float(header["column_diameter"]),
                     kind_table=header["kind_table"],
@@ -87,6 +126,8 @@ class Bed:
                     quats=data["quats"],
                     status=data["status"],
                     meta=header.get("meta", {}),
+                    drawn_names=names,
+                    drawn=drawn,
                 )
         except FileNotFoundError:
             raise PackbedError(f"{path}: no bed file here") from None
@@ -95,7 +136,7 @@ class Bed:
 
     # ---- exchange format ---------------------------------------------------
     def write_csv(self, path: str | Path) -> None:
-        """``id,shape,x,y,z,qw,qx,qy,qz`` then every shape parameter seen in the kind table."""
+        """``id,shape,x,y,z,qw,qx,qy,qz`` then every shape parameter seen in the kind table, each element's own."""
         param_names: list[str] = []
         for entry in self.kind_table:
             for key in entry:
@@ -107,7 +148,8 @@ class Bed:
         for i in range(len(self)):
             entry = self.kind_table[int(self.kinds[i])]
             row = [i, entry["shape"], *(repr(float(v)) for v in self.centres[i]), *(repr(float(v)) for v in self.quats[i])]
-            row += [repr(entry[name]) if name in entry else "" for name in param_names]
+            own = self.element_values(i)
+            row += [repr(own[name]) if name in own else repr(entry[name]) if name in entry else "" for name in param_names]
             writer.writerow(row)
         atomic_write_bytes(Path(path), text.getvalue().encode())
 

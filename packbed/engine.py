@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
+from packbed import distributions as dist
 from packbed.bed import Bed
 from packbed.errors import PackbedError
 from packbed.geometry import PARAM_WIDTH, BedGeometry
@@ -26,6 +28,10 @@ MAX_SPAWN_TRIES = 100_000
 #: new contact. Ten keeps k <= 1000 at the full max_displacement and stops the chatter that
 #: stiffer contacts showed (elements at the step cap at k = 1e5 and 1e6 with the fast preset).
 LOAD_TRAVEL_FACTOR = 10.0
+
+#: Drawn element shapes kept with their markers and settings, so a histogram of a few values
+#: (or a resume) builds each once; continuous draws make a new one per element.
+VARIANT_CACHE = 256
 
 
 def travel_cap(shape: Any, n_markers: int) -> float:
@@ -53,10 +59,28 @@ class CompiledStage:
 
 
 @dataclass
+class ElementShape:
+    """What the engine needs of one element's shape: its kind's, or a variant with drawn values."""
+
+    shape: Any
+    values: dict[str, Any]  # the drawn values ({} for the kind's own shape)
+    patches: Any  # packbed.patches.MarkerPatches
+    settings: np.ndarray  # the kernel settings vector for this shape (bounding radius, travel cap...)
+    params: np.ndarray  # kernel parameters, PARAM_WIDTH long
+
+    @property
+    def markers(self) -> np.ndarray:
+        return self.patches.markers
+
+
+@dataclass
 class RunState:
     """Everything a run needs to go on from where it stopped (what a checkpoint holds)."""
 
     rng: np.random.Generator
+    #: draws shape parameters (packbed.distributions), apart from ``rng`` so pipelines without
+    #: distributions place exactly the elements they placed before distributions existed
+    draw_rng: np.random.Generator | None = None
     bed_top: float = 0.0
     records: list[dict[str, Any]] = field(default_factory=list)
     finished: bool = False
@@ -79,13 +103,20 @@ class Run:
         self.edges = np.ascontiguousarray(np.vstack(edge_sets)) if edge_sets else np.empty((0, 3))
         self.edge_start = np.concatenate([[0], np.cumsum([len(e) for e in edge_sets])]).astype(np.int64)
         height_hint = pipeline.stop["fill_height"] or 20.0
-        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0)
+        self.laws = [p.distributions for p in pipeline.particles]
+        self.drawing = any(self.laws)
+        largest = max(p.largest_radius for p in pipeline.particles) if self.drawing else None
+        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0, max_radius=largest)
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
-        self.state = RunState(rng=np.random.default_rng(pipeline.seed))
+        self.state = RunState(rng=np.random.default_rng(pipeline.seed),
+                              draw_rng=np.random.default_rng([pipeline.seed, dist.DRAW_SALT]) if self.drawing else None)
         self.timings = {"spawn": 0.0, "free_fall": 0.0, "contact": 0.0, "freeze": 0.0}
         self._n_capped = 0
         self._n_travel_capped = 0
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
+        self.kind_elements = [ElementShape(self.shapes[kind], {}, self.patches[kind], self._settings[kind],
+                                           self.geometry.kind_params[kind]) for kind in range(len(self.shapes))]
+        self._variants: OrderedDict[tuple, ElementShape] = OrderedDict()
         self._stats = np.zeros(K.N_STATS)
         self._rot = np.empty((3, 3))
 
@@ -108,7 +139,31 @@ class Run:
         load = float(np.linalg.norm(uniform)) + sum(float(np.abs(p).max()) for p in params)
         return CompiledStage(stage.name, uniform, fields, field_params, n_fields, max(load, 1e-12))
 
-    def _settings_for(self, kind: int) -> np.ndarray:
+    def element_shape(self, kind: int, values: dict[str, Any]) -> ElementShape:
+        """The kind's element shape, or its variant with the drawn ``values`` (built once per distinct values)."""
+        if not values:
+            return self.kind_elements[kind]
+        key = (kind, *values.values())
+        cached = self._variants.get(key)
+        if cached is not None:
+            self._variants.move_to_end(key)
+            return cached
+        particle = self.pipeline.particles[kind]
+        shape = dist.variant(self.shapes[kind], values)
+        patches = patch_markers(shape.markers(particle.markers, particle.rim_density))
+        params = np.zeros(PARAM_WIDTH)
+        vector = np.asarray(shape.kernel_params(), dtype=np.float64)
+        params[: vector.size] = vector
+        element = ElementShape(shape, dict(values), patches, self._settings_for(kind, shape, len(patches.markers)), params)
+        self._variants[key] = element
+        if len(self._variants) > VARIANT_CACHE:
+            self._variants.popitem(last=False)
+        return element
+
+    def _settings_for(self, kind: int, shape: Any = None, n_markers: int | None = None) -> np.ndarray:
+        """The settings vector of a kind, or of one of its variants (``shape`` with ``n_markers`` markers)."""
+        shape = self.shapes[kind] if shape is None else shape
+        n_markers = len(self.markers[kind]) if n_markers is None else n_markers
         s = self.pipeline.settle
         v = np.zeros(K.N_SETTINGS)
         v[K.S_STIFFNESS] = s["stiffness"]
@@ -124,12 +179,12 @@ class Run:
         v[K.S_SKIN] = s["skin"]
         v[K.S_FREEFALL] = 1.0 if s["free_fall"] else 0.0
         v[K.S_MAX_STEP_FACTOR] = s["max_step_factor"]
-        v[K.S_BOUNDING_RADIUS] = self.shapes[kind].bounding_radius()
-        v[K.S_FIELD_SCALE] = 1.0 / len(self.markers[kind])
+        v[K.S_BOUNDING_RADIUS] = shape.bounding_radius()
+        v[K.S_FIELD_SCALE] = 1.0 / n_markers
         v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
         v[K.S_FREE_FALL_ONLY] = 0.0
         v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
-        cap = travel_cap(self.shapes[kind], len(self.markers[kind]))
+        cap = travel_cap(shape, n_markers)  # the element's own: a drawn thin disc gets its own, shorter cap
         v[K.S_MAX_TRAVEL] = cap
         contact = (self.pipeline.contact or ContactModel()).kernel_settings()  # none named: the markers alone
         v[K.S_EXACT] = contact["climb"]
@@ -140,43 +195,59 @@ class Run:
 
     # ---- one element -----------------------------------------------------
     def spawn(self) -> tuple[int, np.ndarray, np.ndarray]:
+        kind, _, centre, quat = self.spawn_element()
+        return kind, centre, quat
+
+    def spawn_element(self) -> tuple[int, ElementShape, np.ndarray, np.ndarray]:
+        """A new element above the bed: its kind, its shape (drawn if the kind has distributions), centre, quaternion."""
         rng = self.state.rng
         kind = int(rng.choice(len(self.shapes), p=self.fractions))
+        values = dist.draw(self.laws[kind], self.state.draw_rng) if self.laws[kind] else {}
+        element = self.element_shape(kind, values)
         radius = self.pipeline.column_radius
         for _ in range(MAX_SPAWN_TRIES):
             quat = random_quaternion(rng)
             quat_to_matrix(quat, self._rot)
-            points = self.markers[kind] @ self._rot.T
+            points = element.markers @ self._rot.T
             extent = float(np.hypot(points[:, 0], points[:, 1]).max())
             if extent < radius:
                 break
         else:
             raise PackbedError(
-                f"no orientation of {self.shapes[kind].name} fits the column of diameter {2 * radius:g} "
+                f"no orientation of {element.shape.name} fits the column of diameter {2 * radius:g} "
                 f"in {MAX_SPAWN_TRIES} tries; widen column.diameter"
             )
         r = (radius - extent) * math.sqrt(rng.random())
         theta = 2.0 * math.pi * rng.random()
         z = self.state.bed_top + self.pipeline.settle["spawn_clearance"] - float(points[:, 2].min())
         centre = np.array([r * math.cos(theta), r * math.sin(theta), z])
-        return kind, centre, quat
+        return kind, element, centre, quat
 
-    def _call_settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, stage: CompiledStage, settings: np.ndarray) -> None:
+    def _call_settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, stage: CompiledStage, settings: np.ndarray,
+                     element: ElementShape | None = None) -> None:
         g = self.geometry
+        element = element or self.kind_elements[kind]
+        patches = element.patches
         self._stats[:] = 0.0
         K.settle(
-            centre, quat, self.markers[kind], stage.uniform, stage.fields, stage.field_params,
+            centre, quat, patches.markers, stage.uniform, stage.fields, stage.field_params,
             g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
-            self.edges, self.edge_start, kind, g.kind_params[kind],
-            self.patches[kind].start, self.patches[kind].centre, self.patches[kind].radius,
+            self.edges, self.edge_start, kind, element.params,
+            patches.start, patches.centre, patches.radius,
             g.surfaces, settings, self._stats,
         )
 
-    def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
-        """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place."""
+    def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, element: ElementShape | None = None) -> dict[str, Any]:
+        """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place.
+
+        ``element``: the element's own shape (a variant with drawn values); None for the kind's.
+        """
+        element = element or self.kind_elements[kind]
         record: dict[str, Any] = {"kind": kind, "stages": []}
+        if element.values:
+            record["params"] = dict(element.values)  # what the bed, the checkpoint and a resume rebuild it from
         status = K.STATUS_REST
-        settings = self._settings[kind]
+        settings = element.settings
         for index, stage in enumerate(self.stages):
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
             settings[K.S_N_FIELDS] = stage.n_fields
@@ -186,12 +257,12 @@ class Run:
                 # the fall from the spawn point, timed on its own; the kernel resumes the same motion
                 t0 = time.perf_counter()
                 settings[K.S_FREE_FALL_ONLY] = 1.0
-                self._call_settle(kind, centre, quat, stage, settings)
+                self._call_settle(kind, centre, quat, stage, settings, element)
                 settings[K.S_FREE_FALL_ONLY] = 0.0
                 dropped = float(self._stats[K.T_SKIPPED])
                 self.timings["free_fall"] += time.perf_counter() - t0
             t0 = time.perf_counter()
-            self._call_settle(kind, centre, quat, stage, settings)
+            self._call_settle(kind, centre, quat, stage, settings, element)
             self.timings["contact"] += time.perf_counter() - t0
             st = self._stats
             record["stages"].append(
@@ -218,9 +289,9 @@ class Run:
 
     def step_element(self) -> dict[str, Any]:
         t0 = time.perf_counter()
-        kind, centre, quat = self.spawn()
+        kind, element, centre, quat = self.spawn_element()
         t1 = time.perf_counter()
-        record = self.settle(kind, centre, quat)
+        record = self.settle(kind, centre, quat, element)
         t2 = time.perf_counter()
         self._n_capped += record["status"] == K.STATUS_CAPPED
         self._n_travel_capped += sum(stage["travel_capped_steps"] for stage in record["stages"])
@@ -229,9 +300,9 @@ class Run:
                 f"element {self.geometry.n} reached a non-finite state in stage "
                 f"'{record['stages'][-1]['stage']}'; the settle parameters are outside the stable range (see docs/stability.md)"
             )
-        index = self.geometry.add(kind, centre, quat)
+        index = self.geometry.add(kind, centre, quat, shape=element.shape if element.values else None)
         quat_to_matrix(quat, self._rot)
-        top = centre[2] + float((self.markers[kind] @ self._rot.T)[:, 2].max())
+        top = centre[2] + float((element.markers @ self._rot.T)[:, 2].max())
         self.state.bed_top = max(self.state.bed_top, top)
         record.update(index=index, z=float(centre[2]), seconds=t2 - t0)
         self.state.records.append(record)
@@ -267,9 +338,23 @@ class Run:
                 checkpoint(self)
         return self.bed()
 
+    def drawn_table(self, n: int) -> tuple[list[str], np.ndarray]:
+        """The bed's drawn-parameter columns for the first ``n`` elements (see :class:`packbed.bed.Bed`)."""
+        names = list(dict.fromkeys(name for laws in self.laws for name in laws))
+        table = np.full((n, len(names)), np.nan)
+        column = {name: c for c, name in enumerate(names)}
+        for i, record in enumerate(self.state.records[:n]):
+            for name, value in record.get("params", {}).items():
+                table[i, column[name]] = value
+        return names, table
+
     def bed(self) -> Bed:
         g = self.geometry
         n = g.n
+        names, table = self.drawn_table(n) if self.drawing else ([], np.zeros((n, 0)))
+        meta = {"pipeline": self.pipeline.name, "seed": self.pipeline.seed}
+        if self.drawing:
+            meta["distributions"] = [{name: law.describe() for name, law in laws.items()} for laws in self.laws]
         return Bed(
             column_diameter=self.pipeline.column_diameter,
             kind_table=[shape.describe() for shape in self.shapes],
@@ -277,7 +362,9 @@ class Run:
             centres=g.centres[:n].copy(),
             quats=g.quats[:n].copy(),
             status=np.array([r["status"] for r in self.state.records], dtype=np.int8),
-            meta={"pipeline": self.pipeline.name, "seed": self.pipeline.seed},
+            meta=meta,
+            drawn_names=names,
+            drawn=table,
         )
 
     def counts(self) -> dict[str, int]:
@@ -307,7 +394,9 @@ class Run:
         complete it, even after a later element has been partly placed. ``rng``
         is the generator's ``bit_generator.state`` (a JSON-ready dict of ints).
         """
+        drawing = {"draw_rng": self.state.draw_rng.bit_generator.state} if self.drawing else {}
         return {
+            **drawing,
             "elements": self.geometry.n,
             "rng": self.state.rng.bit_generator.state,
             "bed_top": self.state.bed_top,
@@ -332,9 +421,17 @@ class Run:
                              f"and {len(records)} records")
         if n and not (0 <= int(np.min(kinds)) and int(np.max(kinds)) < len(self.shapes)):
             raise ValueError(f"element kinds outside 0..{len(self.shapes) - 1}")
-        for kind, centre, quat in zip(kinds, centres, quats):
-            self.geometry.add(int(kind), np.array(centre, dtype=np.float64), np.array(quat, dtype=np.float64))
+        for kind, centre, quat, record in zip(kinds, centres, quats, records):
+            values = record.get("params") or {}
+            if values and not set(values) <= set(self.laws[int(kind)]):
+                raise ValueError(f"an element of kind {int(kind)} has drawn {sorted(values)}, which that kind does not draw")
+            shape = dist.variant(self.shapes[int(kind)], values) if values else None  # markers are not needed
+            self.geometry.add(int(kind), np.array(centre, dtype=np.float64), np.array(quat, dtype=np.float64), shape=shape)
         self.state.rng.bit_generator.state = snapshot["rng"]
+        if self.drawing:
+            if "draw_rng" not in snapshot:
+                raise ValueError("the checkpoint has no state of the shape-parameter generator")
+            self.state.draw_rng.bit_generator.state = snapshot["draw_rng"]
         self.state.bed_top = float(snapshot["bed_top"])
         self.state.records = list(records)
         self.state.finished = bool(snapshot["finished"])

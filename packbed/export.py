@@ -75,11 +75,28 @@ def local_meshes(shapes: Sequence[Any]) -> list[Any]:
     return out
 
 
-def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
-    """Place every element's mesh; vectorised per kind, assembled in element order."""
-    meshes = local_meshes(shapes)
-    n = len(bed)
+def element_groups(bed: Any, shapes: Sequence[Any]) -> tuple[list[Any], np.ndarray]:
+    """The distinct shapes of the bed's elements (the kinds', then drawn variants) and each element's index into them."""
     kinds = np.asarray(bed.kinds, dtype=np.int64)
+    if not getattr(bed, "drawn_names", None):
+        return list(shapes), kinds
+    groups = list(shapes)
+    group = kinds.copy()
+    seen: dict[int, int] = {}
+    for i, shape in enumerate(bed.element_shapes(list(shapes))):
+        if shape is not shapes[kinds[i]]:
+            if id(shape) not in seen:  # element_shapes shares one object among equal draws
+                seen[id(shape)] = len(groups)
+                groups.append(shape)
+            group[i] = seen[id(shape)]
+    return groups, group
+
+
+def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
+    """Place every element's mesh (its own, for drawn shapes); vectorised per distinct shape, in element order."""
+    groups, kinds = element_groups(bed, shapes)
+    meshes = local_meshes(groups)
+    n = len(bed)
     nv = np.array([len(m.vertices) for m in meshes], dtype=np.int64)
     nf = np.array([len(m.faces) for m in meshes], dtype=np.int64)
     v_off = np.concatenate([[0], np.cumsum(nv[kinds])]).astype(np.int64)
@@ -169,7 +186,8 @@ def overlap_per_element(report: dict[str, Any] | None, n: int) -> np.ndarray | N
 
 
 def element_fields(bed: Any, report: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
-    """Per-element data written with the meshes: id, kind index, centre height, status, overlap if analysed."""
+    """Per-element data written with the meshes: id, kind index, centre height, status, overlap if analysed,
+    and ``shape_<name>`` for each drawn parameter (NaN where an element has its kind's value)."""
     n = len(bed)
     fields: dict[str, np.ndarray] = {
         "element_id": np.arange(n, dtype=np.int64),
@@ -177,6 +195,8 @@ def element_fields(bed: Any, report: dict[str, Any] | None = None) -> dict[str, 
         "height": np.asarray(bed.centres, dtype=float)[:, 2].copy() if n else np.zeros(0),
         "status": np.asarray(bed.status, dtype=np.int32),
     }
+    for column, name in enumerate(getattr(bed, "drawn_names", None) or []):
+        fields[f"shape_{name}"] = np.asarray(bed.drawn, dtype=float)[:, column].copy()
     overlap = overlap_per_element(report, n)
     if overlap is not None:
         fields["overlap"] = overlap

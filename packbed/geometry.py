@@ -21,7 +21,10 @@ class BedGeometry:
     kind ``kinds[j]`` and is tested with ``kernels[kinds[j]]``.
     """
 
-    def __init__(self, shapes: Sequence[Any], column_radius: float, capacity: int = 1024, height_hint: float = 20.0):
+    def __init__(self, shapes: Sequence[Any], column_radius: float, capacity: int = 1024, height_hint: float = 20.0,
+                 max_radius: float | None = None):
+        """``max_radius``: the largest bounding radius any element will have (default: the kinds' largest);
+        elements with their own shape (``add(..., shape=)``) may be larger than their kind's."""
         if not 1 <= len(shapes) <= MAX_SHAPE_KINDS:
             raise ValueError(f"1 to {MAX_SHAPE_KINDS} shape kinds, got {len(shapes)}")
         self.shapes = list(shapes)
@@ -40,7 +43,10 @@ class BedGeometry:
             self.kind_params[index, : vector.size] = vector
         self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes])
         self.kind_volume = np.array([shape.volume() for shape in self.shapes])
-        self.cell = 2.0 * float(self.kind_brad.max()) * 1.0000001
+        self.max_radius = float(self.kind_brad.max() if max_radius is None else max(max_radius, self.kind_brad.max()))
+        #: element index -> its own Shape, for elements added with one (drawn parameters)
+        self.element_shape: dict[int, Any] = {}
+        self.cell = 2.0 * self.max_radius * 1.0000001
         pad = self.cell
         self.origin = np.array([-self.column_radius - pad, -self.column_radius - pad, -pad])
         n_xy = int(math.ceil((2.0 * (self.column_radius + pad)) / self.cell)) + 1
@@ -63,14 +69,27 @@ class BedGeometry:
         self.kinds = grow(get("kinds"), (capacity,), np.int64)
         self.params = grow(get("params"), (capacity, PARAM_WIDTH), np.float64)
         self.brad = grow(get("brad"), (capacity,), np.float64)
+        self.volume = grow(get("volume"), (capacity,), np.float64)
         self.next = grow(get("next"), (capacity,), np.int64, fill=-1)
 
     def _cell_of(self, centre: np.ndarray) -> tuple[int, int, int]:
         index = np.floor((centre - self.origin) / self.cell).astype(int)
         return int(index[0]), int(index[1]), int(index[2])
 
-    def add(self, kind: int, centre: np.ndarray, quat: np.ndarray) -> int:
-        """Freeze one element; returns its index."""
+    def add(self, kind: int, centre: np.ndarray, quat: np.ndarray, shape: Any = None) -> int:
+        """Freeze one element; returns its index.
+
+        ``shape`` None: the element is its kind's shape; otherwise its own
+        (a variant of the kind with drawn parameters), whose kernel parameters,
+        bounding radius and volume are recorded for this element alone.
+        """
+        if shape is not None:
+            params = np.asarray(shape.kernel_params(), dtype=np.float64)
+            radius = float(shape.bounding_radius())
+            if params.size > PARAM_WIDTH:
+                raise ValueError(f"shape '{shape.name}' has {params.size} kernel parameters; at most {PARAM_WIDTH}")
+            if not radius <= self.max_radius:
+                raise ValueError(f"an element of bounding radius {radius:g} exceeds the grid's largest {self.max_radius:g}")
         if self.n == len(self.centres):
             self._allocate(2 * len(self.centres))
         j = self.n
@@ -85,8 +104,17 @@ class BedGeometry:
         self.quats[j] = quat
         quat_to_matrix(np.ascontiguousarray(quat, dtype=np.float64), self.rots[j])
         self.kinds[j] = kind
-        self.params[j] = self.kind_params[kind]
-        self.brad[j] = self.kind_brad[kind]
+        if shape is None:
+            self.params[j] = self.kind_params[kind]
+            self.brad[j] = self.kind_brad[kind]
+            self.volume[j] = self.kind_volume[kind]
+            self.element_shape.pop(j, None)
+        else:
+            self.params[j] = 0.0
+            self.params[j, : params.size] = params
+            self.brad[j] = radius
+            self.volume[j] = float(shape.volume())
+            self.element_shape[j] = shape
         self.next[j] = self.head[ix, iy, iz]
         self.head[ix, iy, iz] = j
         self.n += 1
@@ -94,12 +122,20 @@ class BedGeometry:
 
     @classmethod
     def from_bed(cls, bed: Any, shapes: Sequence[Any]) -> "BedGeometry":
+        """The bed's geometry; elements with drawn parameters get their own shapes."""
         top = float(bed.centres[:, 2].max()) if len(bed) else 1.0
-        geometry = cls(shapes, 0.5 * bed.column_diameter, capacity=max(len(bed), 16), height_hint=top)
-        for kind, centre, quat in zip(bed.kinds, bed.centres, bed.quats):
-            geometry.add(int(kind), centre, quat)
+        own = bed.element_shapes(list(shapes)) if getattr(bed, "drawn_names", None) else [None] * len(bed)
+        own = [None if shape is shapes[int(kind)] else shape for shape, kind in zip(own, bed.kinds)]
+        largest = max([float(s.bounding_radius()) for s in own if s is not None], default=None)
+        geometry = cls(shapes, 0.5 * bed.column_diameter, capacity=max(len(bed), 16), height_hint=top, max_radius=largest)
+        for kind, centre, quat, shape in zip(bed.kinds, bed.centres, bed.quats, own):
+            geometry.add(int(kind), centre, quat, shape=shape)
         return geometry
+
+    def shape_of(self, index: int) -> Any:
+        """Element ``index``'s own Shape (its kind's unless it was added with one)."""
+        return self.element_shape.get(index) or self.shapes[int(self.kinds[index])]
 
     @property
     def volumes(self) -> np.ndarray:
-        return self.kind_volume[self.kinds[: self.n]]
+        return self.volume[: self.n]

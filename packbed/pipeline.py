@@ -6,10 +6,11 @@ import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
+from packbed import distributions as dist
 from packbed.errors import PipelineError
 from packbed.kernels._jit import MAX_FIELD_FORCES, MAX_SHAPE_KINDS
 from packbed.kernels.rotation import matrices, random_quaternion
@@ -71,10 +72,24 @@ DEFAULT_ANALYSERS = ["geometric", "montecarlo"]
 
 @dataclass
 class Particle:
-    shape: Any  # a packbed.shape.Shape
+    shape: Any  # a packbed.shape.Shape; with distributions, the kind's nominal shape (medians, means)
     markers: int
     fraction: float
     rim_density: float = 1.0
+    #: parameter name -> packbed.distributions.Distribution: drawn anew for every element
+    distributions: dict[str, Any] = field(default_factory=dict)
+    #: the shapes at every corner of the drawn values' box, all checked before the run
+    corner_shapes: list[Any] = field(default_factory=list)
+
+    def describe(self) -> dict[str, Any]:
+        drawn = {name: d.describe() for name, d in self.distributions.items()}
+        return {**self.shape.describe(), **drawn, "markers": self.markers, "fraction": self.fraction,
+                "rim_density": self.rim_density}
+
+    @property
+    def largest_radius(self) -> float:
+        """The largest bounding radius an element of this kind can have."""
+        return max(float(s.bounding_radius()) for s in [self.shape, *self.corner_shapes])
 
 
 @dataclass
@@ -108,10 +123,7 @@ class Pipeline:
             "name": self.name,
             "seed": self.seed,
             "column": {"diameter": self.column_diameter},
-            "particles": [
-                {**p.shape.describe(), "markers": p.markers, "fraction": p.fraction, "rim_density": p.rim_density}
-                for p in self.particles
-            ],
+            "particles": [p.describe() for p in self.particles],
             "stages": [{"name": s.name, "forces": [f.describe() for f in s.forces]} for s in self.stages],
             "settle": self.settle,
             "stop": self.stop,
@@ -220,6 +232,58 @@ class _Loader:
         self.array(shape, "markers", key, (particle.markers, 3), particle.markers, particle.rim_density)
         self.array(shape, "markers", key, (256, 3), 256)  # what narrowest_width asks
 
+    def shape_with_distributions(self, cls, given: dict, key: str) -> tuple[Any, dict[str, Any], list[Any]]:
+        """A particle's nominal shape, its distributions and the shapes at every corner of their box.
+
+        Each corner is built and checked as a shape of its own, so a drawn
+        value that would make no valid solid (a ring's hole wider than its
+        rim, a height the kernel cannot take) stops the pipeline here, naming
+        the bound that reaches it.
+        """
+        drawn_raw = {name: value for name, value in given.items() if dist.is_distribution(value)}
+        # unknown names fail here, as for plain values; known ones are checked as distributions below
+        plain = {name: (cls.params[name].default if name in drawn_raw and name in cls.params else value)
+                 for name, value in given.items()}
+        self.params(cls.params, plain, key)
+        fixed = {name: value for name, value in given.items() if name not in drawn_raw}
+        laws: dict[str, Any] = {}
+        for name, raw in drawn_raw.items():
+            law = dist.parse(raw, cls.params[name], f"{key}.{name}", self.error)
+            if isinstance(law, dist.Distribution):
+                laws[name] = law
+            else:  # distribution: fixed
+                fixed[name] = law
+        if len(laws) > dist.MAX_DISTRIBUTED:
+            raise self.error(key, f"at most {dist.MAX_DISTRIBUTED} distributed parameters per particle kind, got {len(laws)}")
+        ordered = {name: laws[name] for name in cls.params if name in laws}  # the shape's own order: stable draws
+        corner_shapes = []
+        for corner in dist.corners(ordered):
+            values = self.params(cls.params, {**fixed, **corner}, key)
+            try:
+                corner_shapes.append(cls(**values))
+            except ValueError as exc:
+                param = getattr(exc, "param", None)
+                where = f"{key}.{param}" if param else key
+                if param in corner:
+                    where += ".min" if corner[param] == ordered[param].lo else ".max"
+                raise self.error(where, f"{exc} (a drawn {dist.corner_text(corner)} makes no valid "
+                                        f"{getattr(cls, 'name', cls.__name__)})") from None
+            except Exception as exc:
+                raise self.error(key, f"plugin class {cls.__module__}.{cls.__qualname__} failed: {one_line(exc)}") from None
+        nominal = {**fixed, **{name: law.typical() for name, law in ordered.items()}}
+        return self.instantiate(cls, nominal, key), ordered, corner_shapes
+
+    def at_corners(self, particle: "Particle", key: str, check: Callable[["Particle"], Any]) -> list[Any]:
+        """``check`` on the particle and on each of its corner shapes; a fault at a corner says which."""
+        results = [check(particle)]
+        for corner, shape in zip(dist.corners(particle.distributions), particle.corner_shapes):
+            try:
+                results.append(check(replace(particle, shape=shape, distributions={}, corner_shapes=[])))
+            except PipelineError as exc:
+                raise PipelineError(f"{exc.reason} (at the drawn {dist.corner_text(corner)})", file=exc.file,
+                                    line=exc.line, key=exc.key) from None
+        return results
+
     def check_force(self, force: Any, key: str) -> None:
         from packbed.geometry import PARAM_WIDTH
 
@@ -314,15 +378,21 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         key = f"particles[{index}]"
         cls, given = load.plugin_entry(entry, key, "shape", plugins.shapes)
         shared = load.params(particle_keys, {k: v for k, v in given.items() if k in particle_keys}, key)
-        shape = load.instantiate(cls, {k: v for k, v in given.items() if k not in PARTICLE_KEYS}, key)
-        particles.append(Particle(shape, shared["markers"], shared["fraction"], shared["rim_density"]))
-        load.check_shape(particles[-1], key)
-        width = narrowest_width(shape)
-        if not column["diameter"] > width * 1.0001:
-            raise load.error(
-                "column.diameter",
-                f"must be > {width:.4g}, the narrowest horizontal width of {key} ({shape.name}), got {column['diameter']:g}",
-            )
+        shape, laws, corner_shapes = load.shape_with_distributions(
+            cls, {k: v for k, v in given.items() if k not in PARTICLE_KEYS}, key)
+        particle = Particle(shape, shared["markers"], shared["fraction"], shared["rim_density"], laws, corner_shapes)
+        particles.append(particle)
+        load.at_corners(particle, key, lambda p: load.check_shape(p, key))
+
+        def fits_column(p: Particle) -> None:
+            width = narrowest_width(p.shape)
+            if not column["diameter"] > width * 1.0001:
+                raise load.error(
+                    "column.diameter",
+                    f"must be > {width:.4g}, the narrowest horizontal width of {key} ({p.shape.name}), got {column['diameter']:g}",
+                )
+
+        load.at_corners(particle, key, fits_column)
 
     if not math.isfinite(sum(p.fraction for p in particles)):
         raise load.error("particles", "the fractions add up to more than a float holds; give them on a smaller scale")
@@ -364,7 +434,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     if stop["fill_height"] is None and stop["max_elements"] is None:
         raise load.error("stop", "unreachable: give fill_height, max_elements or both")
     run = load.params(RUN, data.get("run"), "run")
-    largest = max(float(p.shape.bounding_radius()) for p in particles)
+    largest = max(p.largest_radius for p in particles)
     height = stop["fill_height"] or 20.0
     cells = grid_cells(0.5 * column["diameter"], largest, height)
     if not cells <= MAX_GRID_CELLS:
@@ -389,7 +459,17 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             if type(particle.shape).surface_kernel is None:
                 raise load.error("settle.contact", f"{contact.name} needs a surface kernel, which particles[{index}] "
                                  f"({particle.shape.name}) lacks; use contact: markers")
+    drawn = next((f"particles[{i}].{name}" for i, p in enumerate(particles) for name in p.distributions), None)
+    if drawn and settle["edge_check"]:
+        # frozen elements' edge markers are still looked up per kind, so a drawn shape's would be its kind's
+        raise load.error("settle.edge_check", f"cannot be used yet with a drawn shape parameter ({drawn}); "
+                                              "set edge_check: false or use a preset without it (fast)")
     check_limits(load, particles, stages, settle, settle_raw)  # docs/stability.md
+    for index, particle in enumerate(particles):  # drawn shapes keep to the limits at every corner too
+        if particle.distributions:
+            before = particles[:index]
+            load.at_corners(particle, f"particles[{index}]",
+                            lambda p: check_limits(load, [*before, p], stages, settle, settle_raw))
     return Pipeline(
         file=file,
         name=name,

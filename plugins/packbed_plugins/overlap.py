@@ -8,7 +8,8 @@ Dp. The grid spacing (reported) bounds how much of the true maximum the grid
 can miss.
 
 Cost: the grid is built once per particle kind (about 0.4 s for 750,000
-points); an element is tested only against the neighbours whose bounding
+points), and once per element for elements with drawn parameters (each has
+its own shape; ask for fewer ``points`` on such beds); an element is tested only against the neighbours whose bounding
 spheres meet its own (about 8 in a loose bed of equilateral cylinders), and
 one with no such neighbour is skipped. With ``points: 750000`` an element
 took about 9 ms on 2 idle cores and 40 ms while other jobs shared them
@@ -102,11 +103,19 @@ class Overlap(Analyser):
         grids: dict[int, SurfaceGrid] = {}
         overlap = np.zeros(len(chosen))
         tested = 0
+        drawn_spacing: list[float] = []
         for slot, index in enumerate(chosen):
             kind = int(g.kinds[index])
-            if kind not in grids:
-                grids[kind] = SurfaceGrid(g.shapes[kind], v["points"])
-            overlap[slot], count = element_overlap(g, grids[kind], int(index))
+            own = g.element_shape.get(int(index))
+            if own is not None:  # a drawn shape: its own grid, built for it and dropped (one per element)
+                grid = SurfaceGrid(own, v["points"])
+                if grid.spacing is not None:
+                    drawn_spacing.append(grid.spacing)
+            else:
+                if kind not in grids:
+                    grids[kind] = SurfaceGrid(g.shapes[kind], v["points"])
+                grid = grids[kind]
+            overlap[slot], count = element_overlap(g, grid, int(index))
             tested += count
         top = float(overlap.max()) if len(overlap) else 0.0
         counts, edges = np.histogram(overlap, bins=v["bins"], range=(0.0, top if top > 0 else 1e-3))
@@ -121,6 +130,7 @@ class Overlap(Analyser):
             "points_per_element": int(v["points"]),
             "points_tested": int(tested),
             "grid_spacing": {str(k): grid.spacing for k, grid in grids.items()},
+            **({"grid_spacing_drawn": [min(drawn_spacing), max(drawn_spacing)]} if drawn_spacing else {}),
             "histogram": {"edges": edges.tolist(), "counts": counts.tolist()},
         }
 
