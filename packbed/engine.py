@@ -106,7 +106,7 @@ class Run:
         self.laws = [p.distributions for p in pipeline.particles]
         self.drawing = any(self.laws)
         largest = max(p.largest_radius for p in pipeline.particles) if self.drawing else None
-        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0, max_radius=largest)
+        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0, max_bounding_radius=largest)
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
         self.state = RunState(rng=np.random.default_rng(pipeline.seed),
                               draw_rng=np.random.default_rng([pipeline.seed, dist.DRAW_SALT]) if self.drawing else None)

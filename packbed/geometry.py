@@ -22,8 +22,8 @@ class BedGeometry:
     """
 
     def __init__(self, shapes: Sequence[Any], column_radius: float, capacity: int = 1024, height_hint: float = 20.0,
-                 max_radius: float | None = None):
-        """``max_radius``: the largest bounding radius any element will have (default: the kinds' largest);
+                 max_bounding_radius: float | None = None):
+        """``max_bounding_radius``: the largest bounding radius any element will have (default: the kinds' largest);
         elements with their own shape (``add(..., shape=)``) may be larger than their kind's."""
         if not 1 <= len(shapes) <= MAX_SHAPE_KINDS:
             raise ValueError(f"1 to {MAX_SHAPE_KINDS} shape kinds, got {len(shapes)}")
@@ -43,10 +43,9 @@ class BedGeometry:
             self.kind_params[index, : vector.size] = vector
         self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes])
         self.kind_volume = np.array([shape.volume() for shape in self.shapes])
-        self.max_radius = float(self.kind_brad.max() if max_radius is None else max(max_radius, self.kind_brad.max()))
-        #: element index -> its own Shape, for elements added with one (drawn parameters)
-        self.element_shape: dict[int, Any] = {}
-        self.cell = 2.0 * self.max_radius * 1.0000001
+        largest = self.kind_brad.max() if max_bounding_radius is None else max(max_bounding_radius, self.kind_brad.max())
+        self.max_bounding_radius = float(largest)
+        self.cell = 2.0 * self.max_bounding_radius * 1.0000001
         pad = self.cell
         self.origin = np.array([-self.column_radius - pad, -self.column_radius - pad, -pad])
         n_xy = int(math.ceil((2.0 * (self.column_radius + pad)) / self.cell)) + 1
@@ -70,6 +69,8 @@ class BedGeometry:
         self.params = grow(get("params"), (capacity, PARAM_WIDTH), np.float64)
         self.brad = grow(get("brad"), (capacity,), np.float64)
         self.volume = grow(get("volume"), (capacity,), np.float64)
+        #: element j's own Shape if it was added with one (drawn parameters), else None
+        self.variants = (get("variants") or []) + [None] * (capacity - len(get("variants") or []))
         self.next = grow(get("next"), (capacity,), np.int64, fill=-1)
 
     def _cell_of(self, centre: np.ndarray) -> tuple[int, int, int]:
@@ -88,8 +89,9 @@ class BedGeometry:
             radius = float(shape.bounding_radius())
             if params.size > PARAM_WIDTH:
                 raise ValueError(f"shape '{shape.name}' has {params.size} kernel parameters; at most {PARAM_WIDTH}")
-            if not radius <= self.max_radius:
-                raise ValueError(f"an element of bounding radius {radius:g} exceeds the grid's largest {self.max_radius:g}")
+            if not radius <= self.max_bounding_radius:
+                raise ValueError(f"an element of bounding radius {radius:g} exceeds the grid's largest "
+                                 f"{self.max_bounding_radius:g}")
         if self.n == len(self.centres):
             self._allocate(2 * len(self.centres))
         j = self.n
@@ -108,13 +110,12 @@ class BedGeometry:
             self.params[j] = self.kind_params[kind]
             self.brad[j] = self.kind_brad[kind]
             self.volume[j] = self.kind_volume[kind]
-            self.element_shape.pop(j, None)
         else:
             self.params[j] = 0.0
             self.params[j, : params.size] = params
             self.brad[j] = radius
             self.volume[j] = float(shape.volume())
-            self.element_shape[j] = shape
+        self.variants[j] = shape
         self.next[j] = self.head[ix, iy, iz]
         self.head[ix, iy, iz] = j
         self.n += 1
@@ -127,14 +128,16 @@ class BedGeometry:
         own = bed.element_shapes(list(shapes)) if getattr(bed, "drawn_names", None) else [None] * len(bed)
         own = [None if shape is shapes[int(kind)] else shape for shape, kind in zip(own, bed.kinds)]
         largest = max([float(s.bounding_radius()) for s in own if s is not None], default=None)
-        geometry = cls(shapes, 0.5 * bed.column_diameter, capacity=max(len(bed), 16), height_hint=top, max_radius=largest)
+        geometry = cls(shapes, 0.5 * bed.column_diameter, capacity=max(len(bed), 16), height_hint=top,
+                       max_bounding_radius=largest)
         for kind, centre, quat, shape in zip(bed.kinds, bed.centres, bed.quats, own):
             geometry.add(int(kind), centre, quat, shape=shape)
         return geometry
 
     def shape_of(self, index: int) -> Any:
         """Element ``index``'s own Shape (its kind's unless it was added with one)."""
-        return self.element_shape.get(index) or self.shapes[int(self.kinds[index])]
+        own = self.variants[index]
+        return own if own is not None else self.shapes[int(self.kinds[index])]
 
     @property
     def volumes(self) -> np.ndarray:

@@ -64,7 +64,7 @@ class PointIndex:
         g = geometry
         n = g.n
         self.n = n
-        self.size = float(g.max_radius) * 1.0000001  # elements with drawn shapes may outgrow their kind
+        self.size = float(g.max_bounding_radius) * 1.0000001  # elements with drawn shapes may outgrow their kind
         centres = g.centres[:n]
         low = centres.min(axis=0) - self.size if n else np.zeros(3)
         high = centres.max(axis=0) + self.size if n else np.ones(3)

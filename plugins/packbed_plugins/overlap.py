@@ -106,7 +106,7 @@ class Overlap(Analyser):
         drawn_spacing: list[float] = []
         for slot, index in enumerate(chosen):
             kind = int(g.kinds[index])
-            own = g.element_shape.get(int(index))
+            own = g.variants[int(index)]
             if own is not None:  # a drawn shape: its own grid, built for it and dropped (one per element)
                 grid = SurfaceGrid(own, v["points"])
                 if grid.spacing is not None:
