@@ -1,0 +1,40 @@
+"""Beds of the shipped presets stay bit-identical across kernel changes (issue 9).
+
+The hashes were taken from the engine before the kernel layer was rebuilt
+(`python benchmarks/bed_hash.py`); a change to the settle, contact or shape
+kernels that moves any element by one bit fails here. The quick scenes run
+by default, the larger ones with ``-m slow``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from bed_hash import bed_hash, fill_scene  # noqa: E402
+
+QUICK = {
+    "c1_fast_quick": "8050b191a439a6a1",
+    "c4_accurate_quick": "2570831945500b44",
+    "mixed_fast": "b00c6bd744b50d4d",
+    "rings_exact": "08b3e0bc71b2f569",
+}
+LONG = {
+    "c1_fast": "18f1c6cc7fc6fe08",
+    "c4_accurate": "63cf3e5d76f5cae4",
+}
+
+
+@pytest.mark.parametrize("scene", QUICK)
+def test_quick_beds_are_unchanged(plugins, scene):
+    assert bed_hash(fill_scene(scene, plugins)) == QUICK[scene]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene", LONG)
+def test_reference_beds_are_unchanged(plugins, scene):
+    assert bed_hash(fill_scene(scene, plugins)) == LONG[scene]
