@@ -26,6 +26,8 @@ SCENES: dict[str, tuple[str, dict[str, Any]]] = {
     "c4_accurate": ("configs/paper/c4.yaml", {"settle": {"preset": "accurate"}, "stop": {"fill_height": 4.0}}),
     "rings_exact": ("configs/examples/raschig_rings.yaml",
                     {"settle": {"preset": "exact"}, "stop": {"fill_height": 3.0}}),
+    # the benchmark's C6 fast fill, cut short: for before/after timing ratios (not in the tests)
+    "c6_fast": ("configs/paper/c6.yaml", {"settle": {"preset": "fast"}, "stop": {"fill_height": 2.0}}),
     # three kinds at once (kernel tuples, per-kind parameters)
     "mixed_fast": ("configs/examples/mixed.yaml", {"stop": {"fill_height": None, "max_elements": 40}}),
     # the same paths on fewer elements, for the default test run

@@ -13,11 +13,11 @@ import numpy as np
 from packbed import distributions as dist
 from packbed.bed import Bed
 from packbed.errors import PackbedError
-from packbed.geometry import PARAM_WIDTH, BedGeometry
+from packbed.geometry import BedGeometry
 from packbed.contact import ContactModel
 from packbed.kernels import settle as K
-from packbed.kernels._jit import MAX_FIELD_FORCES
 from packbed.kernels.fields import no_field
+from packbed.kernels.layout import Mover, Stage, new_settings, new_stats
 from packbed.kernels.rotation import quat_to_matrix, random_quaternion
 from packbed.patches import patch_markers
 from packbed.pipeline import Pipeline
@@ -48,14 +48,24 @@ def travel_cap(shape: Any, n_markers: int) -> float:
     return 0.25 * min(float(shape.min_feature()), spacing)
 
 
+#: Field-force tuples are padded to a power of two at least this long (few compiled specialisations).
+MIN_FIELD_SLOTS = 4
+
+
 @dataclass
 class CompiledStage:
     name: str
-    uniform: np.ndarray
-    fields: tuple
-    field_params: np.ndarray
+    forces: Stage  # what the kernel takes
     n_fields: int
     load: float  # the stage's largest total force on an element, in weights
+
+    @property
+    def uniform(self) -> np.ndarray:
+        return self.forces.uniform
+
+    @property
+    def fields(self) -> tuple:
+        return self.forces.fields
 
 
 @dataclass
@@ -65,12 +75,16 @@ class ElementShape:
     shape: Any
     values: dict[str, Any]  # the drawn values ({} for the kind's own shape)
     patches: Any  # packbed.patches.MarkerPatches
-    settings: np.ndarray  # the kernel settings vector for this shape (bounding radius, travel cap...)
-    params: np.ndarray  # kernel parameters, PARAM_WIDTH long
+    settings: np.ndarray  # the kernel's settings record for this shape (bounding radius, travel cap...)
+    mover: Mover  # the kernel's view of it moving: markers, patches, kind, kernel parameters (any length)
 
     @property
     def markers(self) -> np.ndarray:
         return self.patches.markers
+
+    @property
+    def params(self) -> np.ndarray:
+        return self.mover.params
 
 
 @dataclass
@@ -98,15 +112,12 @@ class Run:
         self.fractions = fractions / fractions.sum()
         self.patches = [patch_markers(p.shape.markers(p.markers, p.rim_density)) for p in pipeline.particles]
         self.markers = [patches.markers for patches in self.patches]
-        edge_sets = [np.asarray(p.shape.edge_markers(p.markers, p.rim_density), dtype=np.float64).reshape(-1, 3)
-                     for p in pipeline.particles]
-        self.edges = np.ascontiguousarray(np.vstack(edge_sets)) if edge_sets else np.empty((0, 3))
-        self.edge_start = np.concatenate([[0], np.cumsum([len(e) for e in edge_sets])]).astype(np.int64)
         height_hint = pipeline.stop["fill_height"] or 20.0
         self.laws = [p.distributions for p in pipeline.particles]
         self.drawing = any(self.laws)
         largest = max(p.largest_radius for p in pipeline.particles) if self.drawing else None
-        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0, max_bounding_radius=largest)
+        self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0,
+                                    max_bounding_radius=largest, edge_markers=self._edge_markers)
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
         self.state = RunState(rng=np.random.default_rng(pipeline.seed),
                               draw_rng=np.random.default_rng([pipeline.seed, dist.DRAW_SALT]) if self.drawing else None)
@@ -115,12 +126,23 @@ class Run:
         self._n_travel_capped = 0
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
         self.kind_elements = [ElementShape(self.shapes[kind], {}, self.patches[kind], self._settings[kind],
-                                           self.geometry.kind_params[kind]) for kind in range(len(self.shapes))]
+                                           self._mover(kind, self.patches[kind], self.geometry.kind_params(kind)))
+                              for kind in range(len(self.shapes))]
         self._variants: OrderedDict[tuple, ElementShape] = OrderedDict()
-        self._stats = np.zeros(K.N_STATS)
+        self._stats = new_stats()
         self._rot = np.empty((3, 3))
 
     # ---- set-up ------------------------------------------------------------
+    def _edge_markers(self, kind: int, shape: Any) -> np.ndarray:
+        """The edge markers of an element of ``kind`` whose Shape (the kind's or a variant) is ``shape``."""
+        particle = self.pipeline.particles[kind]
+        return shape.edge_markers(particle.markers, particle.rim_density)
+
+    @staticmethod
+    def _mover(kind: int, patches: Any, params: np.ndarray) -> Mover:
+        return Mover(patches.markers, patches.start, patches.centre, patches.radius, kind,
+                     np.ascontiguousarray(params, dtype=np.float64).ravel())
+
     @staticmethod
     def _compile_stage(stage: Any) -> CompiledStage:
         uniform = np.zeros(3)
@@ -130,14 +152,15 @@ class Run:
                 uniform += np.asarray(force.total(), dtype=float)
             else:
                 kernels.append(type(force).field_kernel)  # class access: no bound method
-                params.append(np.asarray(force.kernel_params(), dtype=float))
+                params.append(np.asarray(force.kernel_params(), dtype=float).ravel())
         n_fields = len(kernels)
-        field_params = np.zeros((MAX_FIELD_FORCES, PARAM_WIDTH))
+        slots = max(MIN_FIELD_SLOTS, 1 << max(n_fields - 1, 0).bit_length())
+        field_params = np.zeros((slots, max([p.size for p in params] + [1])))  # rows of any length
         for index, vector in enumerate(params):
             field_params[index, : vector.size] = vector
-        fields = tuple(kernels + [no_field] * (MAX_FIELD_FORCES - n_fields))
+        fields = tuple(kernels + [no_field] * (slots - n_fields))
         load = float(np.linalg.norm(uniform)) + sum(float(np.abs(p).max()) for p in params)
-        return CompiledStage(stage.name, uniform, fields, field_params, n_fields, max(load, 1e-12))
+        return CompiledStage(stage.name, Stage(uniform, fields, field_params), n_fields, max(load, 1e-12))
 
     def element_shape(self, kind: int, values: dict[str, Any]) -> ElementShape:
         """The kind's element shape, or its variant with the drawn ``values`` (built once per distinct values)."""
@@ -151,47 +174,46 @@ class Run:
         particle = self.pipeline.particles[kind]
         shape = dist.variant(self.shapes[kind], values)
         patches = patch_markers(shape.markers(particle.markers, particle.rim_density))
-        params = np.zeros(PARAM_WIDTH)
-        vector = np.asarray(shape.kernel_params(), dtype=np.float64)
-        params[: vector.size] = vector
-        element = ElementShape(shape, dict(values), patches, self._settings_for(kind, shape, len(patches.markers)), params)
+        element = ElementShape(shape, dict(values), patches, self._settings_for(kind, shape, len(patches.markers)),
+                               self._mover(kind, patches, shape.kernel_params()))
         self._variants[key] = element
         if len(self._variants) > VARIANT_CACHE:
             self._variants.popitem(last=False)
         return element
 
     def _settings_for(self, kind: int, shape: Any = None, n_markers: int | None = None) -> np.ndarray:
-        """The settings vector of a kind, or of one of its variants (``shape`` with ``n_markers`` markers)."""
+        """The settings record of a kind, or of one of its variants (``shape`` with ``n_markers`` markers)."""
         shape = self.shapes[kind] if shape is None else shape
         n_markers = len(self.markers[kind]) if n_markers is None else n_markers
         s = self.pipeline.settle
-        v = np.zeros(K.N_SETTINGS)
-        v[K.S_STIFFNESS] = s["stiffness"]
-        v[K.S_DT] = s["time_step"]
-        v[K.S_EPS_S] = s["eps_translation"]
-        v[K.S_EPS_PHI] = s["eps_rotation"]
-        v[K.S_CF] = s["mobility_translation"]
-        v[K.S_CM] = s["mobility_rotation"]
-        v[K.S_MAX_STEPS] = s["max_steps"]
-        v[K.S_ADAPTIVE] = 1.0 if s["step"] == "adaptive" else 0.0
-        v[K.S_MAX_DISP] = s["max_displacement"]
-        v[K.S_COLUMN_RADIUS] = self.pipeline.column_radius
-        v[K.S_SKIN] = s["skin"]
-        v[K.S_FREEFALL] = 1.0 if s["free_fall"] else 0.0
-        v[K.S_MAX_STEP_FACTOR] = s["max_step_factor"]
-        v[K.S_BOUNDING_RADIUS] = shape.bounding_radius()
-        v[K.S_FIELD_SCALE] = 1.0 / n_markers
-        v[K.S_LOOKAHEAD] = 2.0 * self.geometry.cell
-        v[K.S_FREE_FALL_ONLY] = 0.0
-        v[K.S_EDGE_CHECK] = 1.0 if s["edge_check"] else 0.0
+        record = new_settings()
+        v = record[0]
+        v["stiffness"] = s["stiffness"]
+        v["dt"] = s["time_step"]
+        v["eps_s"] = s["eps_translation"]
+        v["eps_phi"] = s["eps_rotation"]
+        v["cf"] = s["mobility_translation"]
+        v["cm"] = s["mobility_rotation"]
+        v["max_steps"] = s["max_steps"]
+        v["adaptive"] = s["step"] == "adaptive"
+        v["max_disp"] = s["max_displacement"]
+        v["column_radius"] = self.pipeline.column_radius
+        v["skin"] = s["skin"]
+        v["freefall"] = bool(s["free_fall"])
+        v["max_step_factor"] = s["max_step_factor"]
+        v["bounding_radius"] = shape.bounding_radius()
+        v["field_scale"] = 1.0 / n_markers
+        v["lookahead"] = 2.0 * self.geometry.cell
+        v["free_fall_only"] = False
+        v["edge_check"] = bool(s["edge_check"])
         cap = travel_cap(shape, n_markers)  # the element's own: a drawn thin disc gets its own, shorter cap
-        v[K.S_MAX_TRAVEL] = cap
+        v["max_travel"] = cap
         contact = (self.pipeline.contact or ContactModel()).kernel_settings()  # none named: the markers alone
-        v[K.S_EXACT] = contact["climb"]
-        v[K.S_EXACT_TOL] = contact["tolerance"]
+        v["exact"] = contact["climb"] != 0.0
+        v["exact_tol"] = contact["tolerance"]
         # a climb starts four travel caps long (about a marker spacing), from seeds no further than that outside
-        v[K.S_EXACT_BAND] = 4.0 * cap
-        return v
+        v["exact_band"] = 4.0 * cap
+        return record
 
     # ---- one element -----------------------------------------------------
     def spawn(self) -> tuple[int, np.ndarray, np.ndarray]:
@@ -225,17 +247,9 @@ class Run:
 
     def _call_settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, stage: CompiledStage, settings: np.ndarray,
                      element: ElementShape | None = None) -> None:
-        g = self.geometry
         element = element or self.kind_elements[kind]
-        patches = element.patches
-        self._stats[:] = 0.0
-        K.settle(
-            centre, quat, patches.markers, stage.uniform, stage.fields, stage.field_params,
-            g.kernels, g.kinds, g.params, g.centres, g.rots, g.brad, g.head, g.next, g.origin, g.cell,
-            self.edges, self.edge_start, kind, element.params,
-            patches.start, patches.centre, patches.radius,
-            g.surfaces, settings, self._stats,
-        )
+        self._stats[:] = 0
+        K.settle(centre, quat, element.mover, self.geometry.frozen(), stage.forces, settings, self._stats)
 
     def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, element: ElementShape | None = None) -> dict[str, Any]:
         """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place.
@@ -248,41 +262,42 @@ class Run:
             record["params"] = dict(element.values)  # what the bed, the checkpoint and a resume rebuild it from
         status = K.STATUS_REST
         settings = element.settings
+        v = settings[0]
         for index, stage in enumerate(self.stages):
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
-            settings[K.S_N_FIELDS] = stage.n_fields
-            settings[K.S_LOAD_TRAVEL] = LOAD_TRAVEL_FACTOR * stage.load / settings[K.S_STIFFNESS]
+            v["n_fields"] = stage.n_fields
+            v["load_travel"] = LOAD_TRAVEL_FACTOR * stage.load / v["stiffness"]
             dropped = 0.0
-            if index == 0 and settings[K.S_FREEFALL] != 0.0:
+            if index == 0 and v["freefall"]:
                 # the fall from the spawn point, timed on its own; the kernel resumes the same motion
                 t0 = time.perf_counter()
-                settings[K.S_FREE_FALL_ONLY] = 1.0
+                v["free_fall_only"] = True
                 self._call_settle(kind, centre, quat, stage, settings, element)
-                settings[K.S_FREE_FALL_ONLY] = 0.0
-                dropped = float(self._stats[K.T_SKIPPED])
+                v["free_fall_only"] = False
+                dropped = float(self._stats[0]["skipped"])
                 self.timings["free_fall"] += time.perf_counter() - t0
             t0 = time.perf_counter()
             self._call_settle(kind, centre, quat, stage, settings, element)
             self.timings["contact"] += time.perf_counter() - t0
-            st = self._stats
+            st = self._stats[0]
             record["stages"].append(
                 {
                     "stage": stage.name,
-                    "status": int(st[K.T_STATUS]),
-                    "steps": int(st[K.T_STEPS]),
-                    "free_fall_steps": float(st[K.T_SKIPPED]) + dropped,
-                    "contacts": int(st[K.T_CONTACTS]),
-                    "exact_contacts": int(st[K.T_EXACT_CONTACTS]),  # contacts at points the exact model found
-                    "max_depth": float(st[K.T_MAX_DEPTH]),
-                    "force": float(st[K.T_FORCE]),
-                    "moment": float(st[K.T_MOMENT]),
-                    "travel_capped_steps": int(st[K.T_TRAVEL_CAPPED]),
-                    "model_time": float(st[K.T_SIM_TIME]),  # the sum of the step sizes taken (and jumped)
-                    "neighbour_rebuilds": int(st[K.T_REBUILDS]),
+                    "status": int(st["status"]),
+                    "steps": int(st["steps"]),
+                    "free_fall_steps": float(st["skipped"]) + dropped,
+                    "contacts": int(st["contacts"]),
+                    "exact_contacts": int(st["exact_contacts"]),  # contacts at points the exact model found
+                    "max_depth": float(st["max_depth"]),
+                    "force": float(st["force"]),
+                    "moment": float(st["moment"]),
+                    "travel_capped_steps": int(st["travel_capped"]),
+                    "model_time": float(st["sim_time"]),  # the sum of the step sizes taken (and jumped)
+                    "neighbour_rebuilds": int(st["rebuilds"]),
                 }
             )
-            status = max(status, int(st[K.T_STATUS]))
-            if st[K.T_STATUS] == K.STATUS_NONFINITE:
+            status = max(status, int(st["status"]))
+            if st["status"] == K.STATUS_NONFINITE:
                 break
         record["status"] = status
         return record

@@ -3,48 +3,61 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from packbed.kernels._jit import MAX_SHAPE_KINDS
+from packbed.kernels.layout import Frozen, Solids
 from packbed.kernels.rotation import quat_to_matrix
 from packbed.kernels.surface import no_surface
 
-PARAM_WIDTH = 8  # longest shape parameter vector a kernel may take
+#: Kernel tuples are padded to a power of two, at least this long, so that few compiled (and cached)
+#: specialisations serve every scene, whatever number of kinds it names (the length is part of the type).
+MIN_KERNEL_SLOTS = 8
+
+
+def kernel_slots(n: int) -> int:
+    """The tuple length that holds ``n`` kernels: ``MIN_KERNEL_SLOTS`` or the next power of two."""
+    return max(MIN_KERNEL_SLOTS, 1 << max(n - 1, 0).bit_length())
+
+
+def padded(items: Sequence[Any]) -> tuple:
+    """``items`` as a tuple of :func:`kernel_slots` length, padded with its first item (never called there)."""
+    items = list(items)
+    return tuple(items + [items[0]] * (kernel_slots(len(items)) - len(items)))
 
 
 class BedGeometry:
     """Growable arrays of frozen elements and their linked-cell grid.
 
     ``shapes`` is the kind table (one Shape per particle kind); element j has
-    kind ``kinds[j]`` and is tested with ``kernels[kinds[j]]``.
+    kind ``kinds[j]`` and is tested with ``kernels[kinds[j]]`` and its own
+    parameter block ``param_store[param_start[j]:param_start[j] + param_len[j]]``
+    (of any length). Elements added with the kind's Shape share the kind's block;
+    one added with its own ``shape`` (a variant of the kind with other parameter
+    values) gets a block of its own, and its own bounding radius and volume.
+
+    ``edge_markers(kind, shape)`` gives an element's edge markers (local frame)
+    for the edge check; ``max_bounding_radius`` sizes the grid for variants
+    larger than every kind's Shape (default: the largest kind's).
     """
 
     def __init__(self, shapes: Sequence[Any], column_radius: float, capacity: int = 1024, height_hint: float = 20.0,
+                 *, edge_markers: Callable[[int, Any], np.ndarray] | None = None,
                  max_bounding_radius: float | None = None):
-        """``max_bounding_radius``: the largest bounding radius any element will have (default: the kinds' largest);
-        elements with their own shape (``add(..., shape=)``) may be larger than their kind's."""
-        if not 1 <= len(shapes) <= MAX_SHAPE_KINDS:
-            raise ValueError(f"1 to {MAX_SHAPE_KINDS} shape kinds, got {len(shapes)}")
+        if not shapes:
+            raise ValueError("at least one shape kind")
         self.shapes = list(shapes)
         self.column_radius = float(column_radius)
+        self._edge_markers = edge_markers
         # class access: a numba dispatcher read off an instance becomes a bound method
-        kernels = [type(shape).kernel for shape in self.shapes]
-        self.kernels = tuple(kernels + [kernels[0]] * (MAX_SHAPE_KINDS - len(kernels)))
+        self.kernels = padded([type(shape).kernel for shape in self.shapes])
         # shapes without a surface kernel cannot use the exact contact model (the pipeline refuses it)
-        surfaces = [type(shape).surface_kernel or no_surface for shape in self.shapes]
-        self.surfaces = tuple(surfaces + [surfaces[0]] * (MAX_SHAPE_KINDS - len(surfaces)))
-        self.kind_params = np.zeros((len(shapes), PARAM_WIDTH))
-        for index, shape in enumerate(self.shapes):
-            vector = np.asarray(shape.kernel_params(), dtype=np.float64)
-            if vector.size > PARAM_WIDTH:
-                raise ValueError(f"shape '{shape.name}' has {vector.size} kernel parameters; at most {PARAM_WIDTH}")
-            self.kind_params[index, : vector.size] = vector
-        self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes])
-        self.kind_volume = np.array([shape.volume() for shape in self.shapes])
-        largest = self.kind_brad.max() if max_bounding_radius is None else max(max_bounding_radius, self.kind_brad.max())
-        self.max_bounding_radius = float(largest)
+        self.surfaces = padded([type(shape).surface_kernel or no_surface for shape in self.shapes])
+        self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes], dtype=np.float64)
+        self.kind_volume = np.array([shape.volume() for shape in self.shapes], dtype=np.float64)
+        largest = float(self.kind_brad.max()) if max_bounding_radius is None else float(max_bounding_radius)
+        self.max_bounding_radius = max(largest, float(self.kind_brad.max()))
         self.cell = 2.0 * self.max_bounding_radius * 1.0000001
         pad = self.cell
         self.origin = np.array([-self.column_radius - pad, -self.column_radius - pad, -pad])
@@ -53,6 +66,38 @@ class BedGeometry:
         self.head = np.full((n_xy, n_xy, n_z), -1, dtype=np.int64)
         self.n = 0
         self._allocate(capacity)
+        # the kinds' blocks open the stores
+        self.param_store = np.empty(0, dtype=np.float64)
+        self.edge_store = np.empty((0, 3), dtype=np.float64)
+        self._param_used = 0
+        self._edge_used = 0
+        self.kind_param_block = [self._store_params(shape) for shape in self.shapes]
+        self.kind_edge_block = [self._store_edges(kind, shape) for kind, shape in enumerate(self.shapes)]
+
+    # ---- stores ------------------------------------------------------------
+    def _store_params(self, shape: Any) -> tuple[int, int]:
+        vector = np.ascontiguousarray(shape.kernel_params(), dtype=np.float64).ravel()
+        start, length = self._param_used, vector.size
+        if start + length > self.param_store.size:
+            grown = np.empty(max(2 * self.param_store.size, start + length, 64), dtype=np.float64)
+            grown[:start] = self.param_store[:start]
+            self.param_store = grown
+        self.param_store[start:start + length] = vector
+        self._param_used += length
+        return start, length
+
+    def _store_edges(self, kind: int, shape: Any) -> tuple[int, int]:
+        if self._edge_markers is None:
+            return 0, 0
+        points = np.asarray(self._edge_markers(kind, shape), dtype=np.float64).reshape(-1, 3)
+        start, length = self._edge_used, len(points)
+        if start + length > len(self.edge_store):
+            grown = np.empty((max(2 * len(self.edge_store), start + length, 64), 3), dtype=np.float64)
+            grown[:start] = self.edge_store[:start]
+            self.edge_store = grown
+        self.edge_store[start:start + length] = points
+        self._edge_used += length
+        return start, length
 
     def _allocate(self, capacity: int) -> None:
         def grow(old, shape, dtype, fill=0):
@@ -66,32 +111,34 @@ class BedGeometry:
         self.quats = grow(get("quats"), (capacity, 4), np.float64)
         self.rots = grow(get("rots"), (capacity, 3, 3), np.float64)
         self.kinds = grow(get("kinds"), (capacity,), np.int64)
-        self.params = grow(get("params"), (capacity, PARAM_WIDTH), np.float64)
+        self.param_start = grow(get("param_start"), (capacity,), np.int64)
+        self.param_len = grow(get("param_len"), (capacity,), np.int64)
+        self.edge_start = grow(get("edge_start"), (capacity,), np.int64)
+        self.edge_len = grow(get("edge_len"), (capacity,), np.int64)
         self.brad = grow(get("brad"), (capacity,), np.float64)
         self.volume = grow(get("volume"), (capacity,), np.float64)
-        #: element j's own Shape if it was added with one (drawn parameters), else None
-        self.variants = (get("variants") or []) + [None] * (capacity - len(get("variants") or []))
         self.next = grow(get("next"), (capacity,), np.int64, fill=-1)
+        self.variants = (get("variants") or []) + [None] * (capacity - len(get("variants") or []))
 
     def _cell_of(self, centre: np.ndarray) -> tuple[int, int, int]:
         index = np.floor((centre - self.origin) / self.cell).astype(int)
         return int(index[0]), int(index[1]), int(index[2])
 
+    # ---- elements ------------------------------------------------------------
     def add(self, kind: int, centre: np.ndarray, quat: np.ndarray, shape: Any = None) -> int:
         """Freeze one element; returns its index.
 
-        ``shape`` None: the element is its kind's shape; otherwise its own
-        (a variant of the kind with drawn parameters), whose kernel parameters,
-        bounding radius and volume are recorded for this element alone.
+        ``shape`` None: the kind's Shape. Otherwise a variant of the kind (its
+        own parameter values): its kernel_params(), bounding_radius() and
+        volume() are recorded for this element.
         """
+        if not 0 <= kind < len(self.shapes):
+            raise ValueError(f"kind {kind} outside 0..{len(self.shapes) - 1}")
         if shape is not None:
-            params = np.asarray(shape.kernel_params(), dtype=np.float64)
-            radius = float(shape.bounding_radius())
-            if params.size > PARAM_WIDTH:
-                raise ValueError(f"shape '{shape.name}' has {params.size} kernel parameters; at most {PARAM_WIDTH}")
-            if not radius <= self.max_bounding_radius:
-                raise ValueError(f"an element of bounding radius {radius:g} exceeds the grid's largest "
-                                 f"{self.max_bounding_radius:g}")
+            brad = float(shape.bounding_radius())
+            if brad > self.max_bounding_radius:
+                raise ValueError(f"a variant of '{self.shapes[kind].name}' has bounding radius {brad:g}, more than "
+                                 f"the {self.max_bounding_radius:g} the grid was sized for (max_bounding_radius)")
         if self.n == len(self.centres):
             self._allocate(2 * len(self.centres))
         j = self.n
@@ -107,19 +154,47 @@ class BedGeometry:
         quat_to_matrix(np.ascontiguousarray(quat, dtype=np.float64), self.rots[j])
         self.kinds[j] = kind
         if shape is None:
-            self.params[j] = self.kind_params[kind]
+            self.param_start[j], self.param_len[j] = self.kind_param_block[kind]
+            self.edge_start[j], self.edge_len[j] = self.kind_edge_block[kind]
             self.brad[j] = self.kind_brad[kind]
             self.volume[j] = self.kind_volume[kind]
         else:
-            self.params[j] = 0.0
-            self.params[j, : params.size] = params
-            self.brad[j] = radius
+            self.param_start[j], self.param_len[j] = self._store_params(shape)
+            self.edge_start[j], self.edge_len[j] = self._store_edges(kind, shape)
+            self.brad[j] = brad
             self.volume[j] = float(shape.volume())
         self.variants[j] = shape
         self.next[j] = self.head[ix, iy, iz]
         self.head[ix, iy, iz] = j
         self.n += 1
         return j
+
+    def shape_of(self, j: int) -> Any:
+        """Element j's Shape: its variant, or its kind's."""
+        return self.variants[j] if self.variants[j] is not None else self.shapes[int(self.kinds[j])]
+
+    def params_of(self, j: int) -> np.ndarray:
+        """Element j's kernel parameters (a view of its block)."""
+        start = int(self.param_start[j])
+        return self.param_store[start:start + int(self.param_len[j])]
+
+    def kind_params(self, kind: int) -> np.ndarray:
+        """A kind's kernel parameters (a view of its block)."""
+        start, length = self.kind_param_block[kind]
+        return self.param_store[start:start + length]
+
+    def frozen(self) -> Frozen:
+        """The arrays as the settle kernel takes them (views: valid until the next :meth:`add`)."""
+        return Frozen(
+            self.kernels, self.surfaces, self.kinds, self.param_store, self.param_start, self.param_len,
+            self.centres, self.rots, self.brad, self.head, self.next, self.origin, self.cell,
+            self.edge_store, self.edge_start, self.edge_len,
+        )
+
+    def solids(self) -> Solids:
+        """The elements' placement and parameters for point queries (views: valid until the next :meth:`add`)."""
+        return Solids(self.kinds, self.param_store, self.param_start, self.param_len, self.centres, self.rots,
+                      self.brad)
 
     @classmethod
     def from_bed(cls, bed: Any, shapes: Sequence[Any]) -> "BedGeometry":
@@ -133,11 +208,6 @@ class BedGeometry:
         for kind, centre, quat, shape in zip(bed.kinds, bed.centres, bed.quats, own):
             geometry.add(int(kind), centre, quat, shape=shape)
         return geometry
-
-    def shape_of(self, index: int) -> Any:
-        """Element ``index``'s own Shape (its kind's unless it was added with one)."""
-        own = self.variants[index]
-        return own if own is not None else self.shapes[int(self.kinds[index])]
 
     @property
     def volumes(self) -> np.ndarray:

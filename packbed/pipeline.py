@@ -12,7 +12,6 @@ import numpy as np
 
 from packbed import distributions as dist
 from packbed.errors import PipelineError
-from packbed.kernels._jit import MAX_FIELD_FORCES, MAX_SHAPE_KINDS
 from packbed.kernels.rotation import matrices, random_quaternion
 from packbed.limits import check_limits
 from packbed.manager import Plugins, get_plugins
@@ -221,12 +220,8 @@ class _Loader:
         return array
 
     def check_shape(self, particle: "Particle", key: str) -> None:
-        from packbed.geometry import PARAM_WIDTH
-
         shape = particle.shape
-        params = self.array(shape, "kernel_params", key, (None,))
-        if params.size > PARAM_WIDTH:
-            raise self.error(key, f"{plugin_label(shape)}: kernel_params() has {params.size} values; at most {PARAM_WIDTH}")
+        self.array(shape, "kernel_params", key, (None,))  # any length (issue 9)
         self.number(shape, "volume", key)
         self.number(shape, "bounding_radius", key)
         self.array(shape, "markers", key, (particle.markers, 3), particle.markers, particle.rim_density)
@@ -285,14 +280,10 @@ class _Loader:
         return results
 
     def check_force(self, force: Any, key: str) -> None:
-        from packbed.geometry import PARAM_WIDTH
-
         if force.uniform:
             self.array(force, "total", key, (3,))
             return
-        params = self.array(force, "kernel_params", key, (None,))
-        if params.size > PARAM_WIDTH:
-            raise self.error(key, f"{plugin_label(force)}: kernel_params() has {params.size} values; at most {PARAM_WIDTH}")
+        self.array(force, "kernel_params", key, (None,))  # any length
 
 
 def plugin_label(obj: Any) -> str:
@@ -371,8 +362,6 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     particles_raw = data.get("particles", [{"shape": "cylinder"}])
     if not isinstance(particles_raw, list) or not particles_raw:
         raise load.error("particles", "must be a non-empty list of particle kinds")
-    if len(particles_raw) > MAX_SHAPE_KINDS:
-        raise load.error("particles", f"at most {MAX_SHAPE_KINDS} particle kinds, got {len(particles_raw)}")
     particles = []
     for index, entry in enumerate(particles_raw):
         key = f"particles[{index}]"
@@ -417,8 +406,6 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             cls, given = load.plugin_entry(f_entry, f_key, "force", plugins.forces)
             forces.append(load.instantiate(cls, given, f_key))
             load.check_force(forces[-1], f_key)
-        if sum(1 for f in forces if not f.uniform) > MAX_FIELD_FORCES:
-            raise load.error(f"{key}.forces", f"at most {MAX_FIELD_FORCES} non-uniform forces per stage")
         stage_name = entry.get("name", "+".join(f.name for f in forces))
         if not isinstance(stage_name, str):
             raise load.error(f"{key}.name", f"must be a string, got {shown(stage_name)}")

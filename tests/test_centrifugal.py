@@ -205,4 +205,4 @@ def test_gravity_only_run_does_not_need_the_centrifugal_plugin(plugins, c4_stage
     assert np.array_equal(with_plugin.centres, without.centres)
     assert np.array_equal(with_plugin.quats, without.quats)
     # the kernel was told of no field force in any element's settle
-    assert all(settings[K.S_N_FIELDS] == 0 for settings in run._settings)
+    assert all(settings[0]["n_fields"] == 0 for settings in run._settings)

@@ -20,13 +20,13 @@ PARTICLES = {
 def step_forces(run, centre, quat, kind: int = 0) -> np.ndarray:
     """The kernel's stats after assembling the forces once at (centre, quat) and taking no step."""
     settings = run._settings_for(kind).copy()
-    settings[K.S_MAX_STEPS] = 0
-    settings[K.S_FREEFALL] = 0.0  # a jump would move the element before the forces are read
-    settings[K.S_N_FIELDS] = run.stages[0].n_fields
+    settings[0]["max_steps"] = 0
+    settings[0]["freefall"] = False  # a jump would move the element before the forces are read
+    settings[0]["n_fields"] = run.stages[0].n_fields
     c, q = np.array(centre, dtype=float), np.array(quat, dtype=float)
     run._call_settle(kind, c, q, run.stages[0], settings)
     assert np.array_equal(c, centre) and np.array_equal(q, quat)  # no step was taken
-    return run._stats.copy()
+    return run._stats[0].copy()
 
 
 def placements(rng: np.random.Generator, column_radius: float, n: int):
@@ -46,10 +46,10 @@ def test_contact_forces_match_twin(small_run, particle):
     for centre, quat in placements(np.random.default_rng(len(particle)), radius, 40):
         stats = step_forces(run, centre, quat)
         want = naive.marker_forces(centre, quat, run.markers[0], np.array([0.0, 0.0, -1.0]), k, radius)
-        assert stats[K.T_CONTACTS] == want["contacts"]
-        assert stats[K.T_MAX_DEPTH] == pytest.approx(want["max_depth"], abs=1e-12)
-        assert stats[K.T_FORCE] == pytest.approx(np.linalg.norm(want["force"]), rel=1e-10, abs=1e-10)
-        assert stats[K.T_MOMENT] == pytest.approx(np.linalg.norm(want["moment"]), rel=1e-10, abs=1e-10)
+        assert stats["contacts"] == want["contacts"]
+        assert stats["max_depth"] == pytest.approx(want["max_depth"], abs=1e-12)
+        assert stats["force"] == pytest.approx(np.linalg.norm(want["force"]), rel=1e-10, abs=1e-10)
+        assert stats["moment"] == pytest.approx(np.linalg.norm(want["moment"]), rel=1e-10, abs=1e-10)
         touching += want["contacts"] > 0
     assert 10 < touching < 40  # the poses really mix contact and no contact
 

@@ -164,7 +164,7 @@ def test_each_element_has_its_own_drawn_shape(drawn_run, plugins):
         shape = g.shape_of(j)
         assert shape.values["height"] == heights[j]
         assert g.brad[j] == shape.bounding_radius() and g.volumes[j] == shape.volume()
-        assert np.array_equal(g.params[j, :2], shape.kernel_params())
+        assert np.array_equal(g.params_of(j), shape.kernel_params())
     assert np.all(bed.status == 0)
     # the elements rest on what they are: no element's lowest marker is far below its own bottom
     for j in range(len(bed)):
@@ -185,8 +185,10 @@ def test_drawn_bed_files_round_trip(drawn_run, tmp_path, plugins):
     assert back.meta["distributions"] == [{"height": LOGNORMAL}]
     rebuilt = BedGeometry.from_bed(back, back.shapes(plugins))
     g = run.geometry
-    for name in ("params", "brad", "volume", "centres"):
+    for name in ("brad", "volume", "centres"):
         assert np.array_equal(getattr(rebuilt, name)[: g.n], getattr(g, name)[: g.n]), name
+    for j in range(g.n):
+        assert np.array_equal(rebuilt.params_of(j), g.params_of(j)), j
     bed.write_csv(tmp_path / "bed.csv")
     rows = list(csv.DictReader((tmp_path / "bed.csv").open()))
     assert [float(row["height"]) for row in rows] == bed.drawn[:, 0].tolist()

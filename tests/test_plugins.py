@@ -325,7 +325,6 @@ def test_contact_model_plugin_selects_the_kernel(small_run, build):
     parameters reach the kernel; a model that needs surface kernels is refused for shapes without one."""
     from packbed.contact import ContactModel
     from packbed.engine import Run
-    from packbed.kernels import settle as K
     from packbed.pipeline import build_pipeline
     from packbed.schema import Param
 
@@ -350,5 +349,5 @@ def test_contact_model_plugin_selects_the_kernel(small_run, build):
                   stop={"max_elements": 3, "fill_height": None})
     run = Run(build_pipeline(data, "contact.yaml", lambda key: None, plugins), plugins)
     settings = run._settings_for(0)
-    assert settings[K.S_EXACT] == 1.0 and settings[K.S_EXACT_TOL] == 2e-3
+    assert settings[0]["exact"] and settings[0]["exact_tol"] == 2e-3
     assert len(run.fill()) == 3

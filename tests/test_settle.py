@@ -188,10 +188,10 @@ def test_step_forces_match_twin_among_frozen_elements(published_run):
         stats = step_forces(run, centre, quat)
         want = naive.marker_forces(centre, quat, run.markers[0], np.array([0, 0, -1.0]), 100.0,
                                    run.pipeline.column_radius, frozen)
-        assert stats[K.T_CONTACTS] == want["contacts"]
-        assert stats[K.T_MAX_DEPTH] == pytest.approx(want["max_depth"], abs=1e-12)
-        assert stats[K.T_FORCE] == pytest.approx(np.linalg.norm(want["force"]), rel=1e-10, abs=1e-10)
-        assert stats[K.T_MOMENT] == pytest.approx(np.linalg.norm(want["moment"]), rel=1e-10, abs=1e-10)
+        assert stats["contacts"] == want["contacts"]
+        assert stats["max_depth"] == pytest.approx(want["max_depth"], abs=1e-12)
+        assert stats["force"] == pytest.approx(np.linalg.norm(want["force"]), rel=1e-10, abs=1e-10)
+        assert stats["moment"] == pytest.approx(np.linalg.norm(want["moment"]), rel=1e-10, abs=1e-10)
         touching += want["contacts"] > 0
     assert touching > 20
 

@@ -13,11 +13,6 @@ warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
 
 JIT_OPTIONS = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 
-#: Kernel tuples are padded to these lengths so that one compiled (and cached)
-#: specialisation serves every scene, whatever shapes and forces it names.
-MAX_SHAPE_KINDS = 8
-MAX_FIELD_FORCES = 4
-
 
 def jit(function):
     return njit(**JIT_OPTIONS)(function)

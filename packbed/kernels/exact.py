@@ -12,9 +12,13 @@ the pose, as the semi-implicit step assumes (docs/engine.md).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
+
+import numpy as np
 
 from packbed.kernels._jit import jit
 from packbed.kernels.contact import push
+from packbed.kernels.layout import element_params
 
 #: Most points kept per stage, on the mover and on its neighbours each (ring buffers: the oldest,
 #: left behind by a sliding contact, make room).
@@ -25,6 +29,46 @@ NORMAL_PROBE = 1e-4
 
 #: A climb ends when its step is below this share of the tolerance.
 CLIMB_RESOLUTION = 1e-3
+
+
+class PairSeeds(NamedTuple):
+    """Per active neighbour m, the step's best seeds for a climb (depths start at -inf each step).
+
+    ``seed_depth[m]``/``seed_point[m]``: the mover's deepest marker or kept point in
+    neighbour m (signed depth; the mover's frame); ``edge_depth``/``edge_point``: the
+    neighbour's deepest edge marker or kept point in the mover (the neighbour's frame).
+    """
+
+    seed_depth: np.ndarray
+    seed_point: np.ndarray
+    edge_depth: np.ndarray
+    edge_point: np.ndarray
+
+
+class Kept(NamedTuple):
+    """The points found so far in one settle call, kept as markers (ring buffers of MAX_KEPT each).
+
+    ``mover``: points of the mover (its frame); ``frozen``/``owner``: points of
+    neighbour ``owner[x]`` (its frame); ``count``: points found so far, the mover's
+    and the neighbours'; ``found``: the last climb's point and normal (scratch).
+    """
+
+    mover: np.ndarray
+    frozen: np.ndarray
+    owner: np.ndarray
+    count: np.ndarray
+    found: np.ndarray
+
+
+@jit
+def new_pair_seeds(n):
+    return PairSeeds(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
+
+
+@jit
+def new_kept():
+    return Kept(np.empty((MAX_KEPT, 3)), np.empty((MAX_KEPT, 3)), np.empty(MAX_KEPT, dtype=np.int64),
+                np.zeros(2, dtype=np.int64), np.empty(6))
 
 
 @jit
@@ -97,25 +141,30 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
 
 
 @jit
-def kept_contacts(k, c, R, kernels, kinds, params, centres, rots, active, n_active, self_kind, self_params,
-                  kept, n_kept, kept_frozen, kept_owner, n_kept_frozen, seed_depth, seed_point, edge_depth,
-                  edge_point, K, gen):
+def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
     """Contacts at the points kept so far; returns (contacts, deepest). A kept point deeper than a
     pair's seed becomes the seed.
 
     The mover's kept points are tested in every neighbour, the neighbours' in the
     mover (as the edge check tests edge markers).
     """
+    kernels, kinds, centres, rots = bed.kernels, bed.kinds, bed.centres, bed.rots
+    self_kind, self_params = mover.kind, mover.params
+    seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
+    kept_frozen, kept_owner = kept.frozen, kept.owner
+    n_kept = min(kept.count[0], MAX_KEPT)
+    n_kept_frozen = min(kept.count[1], MAX_KEPT)
+    kept_mover = kept.mover
     contacts = 0
     deepest = 0.0
     for x in range(n_kept):
-        lx, ly, lz = kept[x, 0], kept[x, 1], kept[x, 2]
+        lx, ly, lz = kept_mover[x, 0], kept_mover[x, 1], kept_mover[x, 2]
         ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
         ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
         az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
         for m in range(n_active):
             j = active[m]
-            depth, nwx, nwy, nwz = depth_in(kernels, kinds[j], params[j], centres[j], rots[j],
+            depth, nwx, nwy, nwz = depth_in(kernels, kinds[j], element_params(bed, j), centres[j], rots[j],
                                             c[0] + ax, c[1] + ay, c[2] + az)
             if depth > seed_depth[m]:
                 seed_depth[m] = depth
@@ -154,35 +203,36 @@ def _to_local(centre, rot, px, py, pz):
 
 
 @jit
-def discover(c, R, kernels, kinds, params, centres, rots, surfaces, active, n_active,
-             self_kind, self_params, seed_depth, seed_point, edge_depth, edge_point,
-             band, tolerance, kept, kept_frozen, kept_owner, kept_count, found):
+def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
     """Climb every pair to its deepest points; keep those the markers miss by more than ``tolerance``.
 
-    ``seed_depth[m]``/``seed_point[m]``: the mover's deepest marker or kept point (signed depth; its
-    frame) in neighbour ``active[m]``; ``edge_depth``/``edge_point``: the neighbour's deepest edge
-    marker or kept point in the mover (the neighbour's frame). Depths start at -inf each step.
-    ``kept_count`` counts the points kept so far (mover's, neighbours'). Returns the deepest depth found.
+    ``seeds`` (PairSeeds) start the climbs from no further than ``band`` outside;
+    found points go to ``kept`` (Kept). Returns the deepest depth found.
     """
+    kernels, surfaces, kinds, centres, rots = bed.kernels, bed.surfaces, bed.kinds, bed.centres, bed.rots
+    self_kind, self_params = mover.kind, mover.params
+    seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
+    kept_mover, kept_frozen, kept_owner, kept_count, found = kept.mover, kept.frozen, kept.owner, kept.count, kept.found
     climb_tol = CLIMB_RESOLUTION * tolerance
     deepest = 0.0
     for m in range(n_active):
         j = active[m]
         kj = kinds[j]
+        pj = element_params(bed, j)
         felt = max(seed_depth[m], edge_depth[m], 0.0)
         seeded = False
         ex, ey, ez = 0.0, 0.0, 0.0
         if seed_depth[m] > -band:
-            depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, params[j], centres[j],
+            depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, pj, centres[j],
                           rots[j], seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band, climb_tol, found)
             if depth > felt + tolerance:
                 slot = kept_count[0] % MAX_KEPT
-                kept[slot, 0], kept[slot, 1], kept[slot, 2] = _to_local(c, R, found[0], found[1], found[2])
+                kept_mover[slot, 0], kept_mover[slot, 1], kept_mover[slot, 2] = _to_local(c, R, found[0], found[1], found[2])
                 kept_count[0] += 1
                 deepest = max(deepest, depth)
             # j's surface nearest the point found: where j's surface runs through the mover
             lx, ly, lz = _to_local(centres[j], rots[j], found[0], found[1], found[2])
-            ex, ey, ez = surfaces[kj](lx, ly, lz, params[j])
+            ex, ey, ez = surfaces[kj](lx, ly, lz, pj)
             seeded = True
         if edge_depth[m] > -band:
             if not seeded:
@@ -196,7 +246,7 @@ def discover(c, R, kernels, kinds, params, centres, rots, surfaces, active, n_ac
                 if depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0] < edge_depth[m]:
                     ex, ey, ez = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2]
         if seeded:
-            depth = climb(surfaces, kj, params[j], centres[j], rots[j], kernels, self_kind, self_params,
+            depth = climb(surfaces, kj, pj, centres[j], rots[j], kernels, self_kind, self_params,
                           c, R, ex, ey, ez, band, climb_tol, found)
             if depth > felt + tolerance:
                 slot = kept_count[1] % MAX_KEPT

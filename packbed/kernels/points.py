@@ -16,27 +16,30 @@ import numpy as np
 from numba import njit, prange
 
 from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels.layout import Solids, element_params
 
 
 @njit(inline="always", **JIT_OPTIONS)
-def element_depth(px, py, pz, j, kernels, kinds, params, centres, rots, brad):
-    """Depth of world point (px, py, pz) inside element j (<= 0 outside), its bounding sphere first."""
+def element_depth(px, py, pz, j, kernels, bed):
+    """Depth of world point (px, py, pz) inside element j of ``bed`` (a layout.Solids; <= 0 outside),
+    its bounding sphere first; ``kernels[kind]`` are the shape kernels."""
+    centres, rots, brad = bed.centres, bed.rots, bed.brad
     wx, wy, wz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
     if wx * wx + wy * wy + wz * wz >= brad[j] * brad[j]:
         return -1.0
     lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
     ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
     lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-    depth, a, b, c = kernels[kinds[j]](lx, ly, lz, params[j])
+    depth, a, b, c = kernels[bed.kinds[j]](lx, ly, lz, element_params(bed, j))
     return depth
 
 
 @njit(parallel=True, **JIT_OPTIONS)
-def point_depths(points, exclude, kernels, kinds, params, centres, rots, brad, index, cell_start, shape, origin, size, out):
-    """``out[i]`` = deepest penetration of ``points[i]`` into any element but ``exclude`` (0 if in none).
+def point_depths(points, exclude, kernels, bed, index, cell_start, shape, origin, size, out):
+    """``out[i]`` = deepest penetration of ``points[i]`` into any element of ``bed`` but ``exclude`` (0 if in none).
 
-    Elements are sorted by cell: those of cell ``c`` are ``cell_start[c]:cell_start[c + 1]``,
-    ``index`` maps them back to bed indices (for ``exclude``).
+    ``bed``'s elements are sorted by cell: those of cell ``c`` are
+    ``cell_start[c]:cell_start[c + 1]``, ``index`` maps them back to bed indices (for ``exclude``).
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
     reach = size  # no bounding radius exceeds a cell
@@ -53,7 +56,7 @@ def point_depths(points, exclude, kernels, kinds, params, centres, rots, brad, i
                 hi = cell_start[base + min(z0 + 3, nz)]
                 for j in range(lo, hi):  # the z-run of cells is contiguous
                     if index[j] != exclude:
-                        best = max(best, element_depth(px, py, pz, j, kernels, kinds, params, centres, rots, brad))
+                        best = max(best, element_depth(px, py, pz, j, kernels, bed))
         out[i] = best
 
 
@@ -76,11 +79,10 @@ class PointIndex:
         counts = np.bincount(flat, minlength=int(np.prod(self.shape)))
         self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.index = order.astype(np.int64)
-        self.centres = np.ascontiguousarray(centres[order])
-        self.rots = np.ascontiguousarray(g.rots[:n][order])
-        self.brad = np.ascontiguousarray(g.brad[:n][order])
-        self.kinds = np.ascontiguousarray(g.kinds[:n][order])
-        self.params = np.ascontiguousarray(g.params[:n][order])
+        sort = lambda array: np.ascontiguousarray(array[:n][order])  # noqa: E731
+        self.kernels = g.kernels
+        self.bed = Solids(sort(g.kinds), g.param_store.copy(), sort(g.param_start), sort(g.param_len),
+                          sort(centres), sort(g.rots), sort(g.brad))
 
 
 def point_index(geometry) -> PointIndex:
@@ -99,8 +101,5 @@ def depths(geometry, points: np.ndarray, exclude: int = -1) -> np.ndarray:
     if geometry.n == 0 or len(points) == 0:
         return out
     p = point_index(geometry)
-    point_depths(
-        points, exclude, geometry.kernels, p.kinds, p.params, p.centres, p.rots, p.brad, p.index, p.cell_start,
-        p.shape, p.origin, p.size, out,
-    )
+    point_depths(points, exclude, p.kernels, p.bed, p.index, p.cell_start, p.shape, p.origin, p.size, out)
     return out

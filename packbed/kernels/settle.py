@@ -29,55 +29,22 @@ import numpy as np
 from packbed.kernels._jit import jit
 from packbed.kernels.contact import add_contact as _add_contact
 from packbed.kernels.contact import push
-from packbed.kernels.exact import MAX_KEPT, discover, kept_contacts
+from packbed.kernels.exact import discover, kept_contacts, new_kept, new_pair_seeds
 from packbed.kernels.grid import gather_box, gather_near
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
 
-# settings vector layout
-S_STIFFNESS = 0
-S_DT = 1
-S_EPS_S = 2
-S_EPS_PHI = 3
-S_CF = 4
-S_CM = 5
-S_MAX_STEPS = 6
-S_ADAPTIVE = 7
-S_MAX_DISP = 8
-S_COLUMN_RADIUS = 9
-S_SKIN = 10
-S_FREEFALL = 11
-S_MAX_STEP_FACTOR = 12
-S_BOUNDING_RADIUS = 13
-S_FIELD_SCALE = 14
-S_N_FIELDS = 15
-S_LOOKAHEAD = 16
-S_FREE_FALL_ONLY = 17  # return once free fall ends (lets the caller time the fall apart)
-S_EDGE_CHECK = 18  # also test frozen neighbours' edge markers against the mover
-S_MAX_TRAVEL = 19  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
-S_LOAD_TRAVEL = 20  # stage load / k: the depth at which a new contact carries the whole load
-S_EXACT = 21  # exact contact model: add each neighbour pair's deepest surface points to the markers
-S_EXACT_BAND = 22  # exact model: climb from the best marker if it lies no further than this outside
-S_EXACT_TOL = 23  # exact model: depth the markers may miss before a found point is kept as a marker
-N_SETTINGS = 24
-
-# stats vector layout
-T_STATUS = 0  # 0 at rest, 1 step cap, 2 non-finite state
-T_STEPS = 1  # steps taken
-T_SKIPPED = 2  # nominal steps replaced by free-fall jumps
-T_CONTACTS = 3  # marker contacts in the last step
-T_MAX_DEPTH = 4  # deepest marker penetration in the last step
-T_REBUILDS = 5  # neighbour-list rebuilds
-T_FORCE = 6  # |F| at the end
-T_MOMENT = 7  # |M| at the end
-T_SIM_TIME = 8  # model time elapsed (sum of step sizes)
-T_TRAVEL_CAPPED = 9  # steps shortened to the travel cap
-T_EXACT_CONTACTS = 10  # exact-model contacts in the last step
-N_STATS = 11
-
-STATUS_REST = 0
-STATUS_CAPPED = 1
-STATUS_NONFINITE = 2
-STATUS_FALL_ENDED = 3  # only with S_FREE_FALL_ONLY
+# the records' layouts and the statuses, where tests and the engine have always found them
+from packbed.kernels.layout import (  # noqa: E402,F401
+    STATUS_CAPPED,
+    STATUS_FALL_ENDED,
+    STATUS_NONFINITE,
+    STATUS_REST,
+    Frozen,
+    Mover,
+    Stage,
+    new_settings,
+    new_stats,
+)
 
 
 @jit
@@ -123,12 +90,14 @@ def _ray_sphere(px, py, pz, ux, uy, uz, cx, cy, cz, radius):
 
 
 @jit
-def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centres, brad, head, nxt, origin, size, scratch):
+def _free_path(c, R, markers, ux, uy, uz, cfg, bed, scratch):
     """How far the element can translate along unit u before any marker may touch an obstacle.
 
     Exact for the container; for frozen elements it uses their bounding spheres,
-    so the answer never passes a contact. Capped at ``lookahead``.
+    so the answer never passes a contact. Capped at ``cfg.lookahead``.
     """
+    column_radius, lookahead, reach = cfg.column_radius, cfg.lookahead, cfg.bounding_radius
+    centres, brad, head, nxt, origin, size = bed.centres, bed.brad, bed.head, bed.nxt, bed.origin, bed.cell
     ex, ey, ez = c[0] + lookahead * ux, c[1] + lookahead * uy, c[2] + lookahead * uz
     pad = reach + 0.5 * size
     found = gather_box(
@@ -180,74 +149,65 @@ def _free_path(c, R, markers, ux, uy, uz, column_radius, lookahead, reach, centr
 
 
 @jit
-def settle(
-    c, q, markers, uniform, fields, field_params,
-    kernels, kinds, params, centres, rots, brad, head, nxt, origin, size,
-    edges, edge_start, self_kind, self_params,
-    patch_start, patch_centre, patch_radius,
-    surfaces, settings, stats,
-):
+def settle(c, q, mover, bed, stage, settings, stats):
     """Move one element (centre ``c``, quaternion ``q``, both updated in place) until rest or the step cap.
 
-    ``kernels[kinds[j]]`` is the penetration kernel of frozen element j with
-    parameters ``params[j]``; ``fields[f]`` with ``field_params[f]`` the f-th
-    field force. ``edges[edge_start[kind]:edge_start[kind + 1]]`` are the edge
-    markers of a kind (local frame), tested against the mover (kind
-    ``self_kind``, parameters ``self_params``) when S_EDGE_CHECK is set.
-    The markers are grouped in patches (``markers[patch_start[p]:patch_start[p + 1]]``
-    lie within ``patch_radius[p]`` of ``patch_centre[p]``, local frame), so a step
-    tests only the markers of patches that reach a neighbour or the container.
-    ``surfaces[kind]`` is a kind's nearest-surface kernel, used by the exact
-    contact model (S_EXACT): for every neighbour it climbs from the mover's
-    deepest marker to the deepest point of the mover's surface in the neighbour,
-    and from there (or from the neighbour's deepest edge marker) to the deepest
-    point of the neighbour's surface in the mover; a point the markers miss by
-    more than S_EXACT_TOL is kept as a marker of its body for the rest of the
-    call (packbed/kernels/exact.py).
-    ``settings`` and ``stats`` follow the S_* and T_* layouts.
+    ``mover`` (layout.Mover) is the moving element, ``bed`` (layout.Frozen) the
+    frozen elements, ``stage`` (layout.Stage) the forces; ``settings`` and
+    ``stats`` are one-element records (layout.SETTINGS, layout.STATS).
+    Frozen element j is tested with its kind's penetration kernel and its own
+    parameters; with ``settings.edge_check`` its edge markers are tested
+    against the mover too. ``bed.surfaces[kind]`` is a kind's nearest-surface
+    kernel, used by the exact contact model (``settings.exact``): for every
+    neighbour it climbs from the mover's deepest marker to the deepest point
+    of the mover's surface in the neighbour, and from there (or from the
+    neighbour's deepest edge marker) to the deepest point of the neighbour's
+    surface in the mover; a point the markers miss by more than
+    ``settings.exact_tol`` is kept as a marker of its body for the rest of
+    the call (packbed/kernels/exact.py).
     """
-    k = settings[S_STIFFNESS]
-    dt = settings[S_DT]
-    eps_s = settings[S_EPS_S]
-    eps_phi = settings[S_EPS_PHI]
-    cf = settings[S_CF]
-    cm = settings[S_CM]
-    max_steps = int(settings[S_MAX_STEPS])
-    adaptive = settings[S_ADAPTIVE] != 0.0
-    max_disp = settings[S_MAX_DISP]
-    column_radius = settings[S_COLUMN_RADIUS]
-    skin = settings[S_SKIN]
-    freefall = settings[S_FREEFALL] != 0.0
-    max_factor = settings[S_MAX_STEP_FACTOR]
-    radius = settings[S_BOUNDING_RADIUS]
-    field_scale = settings[S_FIELD_SCALE]
-    n_fields = int(settings[S_N_FIELDS])
-    lookahead = settings[S_LOOKAHEAD]
-    free_fall_only = settings[S_FREE_FALL_ONLY] != 0.0
-    edge_check = settings[S_EDGE_CHECK] != 0.0
-    max_travel = settings[S_MAX_TRAVEL]
+    cfg = settings[0]
+    out = stats[0]
+    k = cfg.stiffness
+    dt = cfg.dt
+    eps_s = cfg.eps_s
+    eps_phi = cfg.eps_phi
+    cf = cfg.cf
+    cm = cfg.cm
+    max_steps = cfg.max_steps
+    adaptive = cfg.adaptive
+    max_disp = cfg.max_disp
+    column_radius = cfg.column_radius
+    skin = cfg.skin
+    freefall = cfg.freefall
+    max_factor = cfg.max_step_factor
+    radius = cfg.bounding_radius
+    field_scale = cfg.field_scale
+    n_fields = cfg.n_fields
+    free_fall_only = cfg.free_fall_only
+    edge_check = cfg.edge_check
+    max_travel = cfg.max_travel
     # an adaptive step may carry a marker this far into a new contact: no deeper than the depth at
     # which that contact alone carries the stage load, or stiff contacts chatter (k = 1e5 and up)
-    adaptive_travel = min(max_disp, settings[S_LOAD_TRAVEL])
+    adaptive_travel = min(max_disp, cfg.load_travel)
+    exact = cfg.exact
+    exact_band = cfg.exact_band
+    exact_tol = cfg.exact_tol
+    markers, patch_start, patch_centre, patch_radius = mover.markers, mover.patch_start, mover.patch_centre, mover.patch_radius
+    self_kind, self_params = mover.kind, mover.params
+    kernels, surfaces, kinds = bed.kernels, bed.surfaces, bed.kinds
+    param_store, param_start, param_len = bed.param_store, bed.param_start, bed.param_len
+    centres, rots, brad, head, nxt, origin, size = bed.centres, bed.rots, bed.brad, bed.head, bed.nxt, bed.origin, bed.cell
+    edges, edge_start, edge_len = bed.edges, bed.edge_start, bed.edge_len
+    uniform, fields, field_params = stage.uniform, stage.fields, stage.field_params
     self_kernel = kernels[self_kind]
     n_markers = markers.shape[0]
-    exact = settings[S_EXACT] != 0.0
-    exact_band = settings[S_EXACT_BAND]
-    exact_tol = settings[S_EXACT_TOL]
-    seed_depth = np.empty(256)
-    seed_point = np.empty((256, 3))
-    edge_depth = np.empty(256)
-    edge_point = np.empty((256, 3))
+    seeds = new_pair_seeds(256)
+    seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
     reached_slot = np.empty(256, dtype=np.int64)
-    found = np.empty(6)
     n_exact = 0
-    # the exact model's found points, kept as markers of the mover and of its neighbours (ring buffers)
-    kept = np.empty((MAX_KEPT, 3))
-    kept_frozen = np.empty((MAX_KEPT, 3))
-    kept_owner = np.empty(MAX_KEPT, dtype=np.int64)
-    kept_count = np.zeros(2, dtype=np.int64)  # points found so far: the mover's, the neighbours'
-    n_kept = 0
-    n_kept_frozen = 0
+    # the exact model's found points, kept as markers of the mover and of its neighbours
+    kept = new_kept()
     gen = np.zeros(6)
 
     R = np.empty((3, 3))
@@ -288,10 +248,9 @@ def settle(
                 active = np.empty(-2 * n_near, dtype=np.int64)
                 reached = np.empty(-2 * n_near, dtype=np.int64)
                 reached_slot = np.empty(-2 * n_near, dtype=np.int64)
-                seed_depth = np.empty(-2 * n_near)
-                seed_point = np.empty((-2 * n_near, 3))
-                edge_depth = np.empty(-2 * n_near)
-                edge_point = np.empty((-2 * n_near, 3))
+                seeds = new_pair_seeds(-2 * n_near)
+                seed_depth, seed_point = seeds.seed_depth, seeds.seed_point
+                edge_depth, edge_point = seeds.edge_depth, seeds.edge_point
             list_centre[0], list_centre[1], list_centre[2] = c[0], c[1], c[2]
             rebuilds += 1
         n_active = 0
@@ -318,10 +277,7 @@ def settle(
                     break
         if freefall and n_active == 0 and container_clear and n_fields == 0 and uniform_norm > 0.0:
             dirx, diry, dirz = ux / uniform_norm, uy / uniform_norm, uz / uniform_norm
-            path = _free_path(
-                c, R, markers, dirx, diry, dirz, column_radius, lookahead, radius,
-                centres, brad, head, nxt, origin, size, scratch,
-            )
+            path = _free_path(c, R, markers, dirx, diry, dirz, cfg, bed, scratch)
             nominal = cf * dt * uniform_norm  # one nominal step's travel
             if adaptive:
                 travel = path
@@ -410,7 +366,7 @@ def settle(
                         qx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
                         qy = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
                         qz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-                        depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, params[j])
+                        depth, nlx, nly, nlz = kernels[kinds[j]](qx, qy, qz, param_store[param_start[j]:param_start[j] + param_len[j]])
                         if exact and depth > seed_depth[reached_slot[m]]:
                             seed_depth[reached_slot[m]] = depth
                             seed_point[reached_slot[m], 0] = lx
@@ -437,7 +393,7 @@ def settle(
                 # a frozen edge inside the mover pushes the mover away along its own face normal
                 for m in range(n_active):
                     j = active[m]
-                    for e in range(edge_start[kinds[j]], edge_start[kinds[j] + 1]):
+                    for e in range(edge_start[j], edge_start[j] + edge_len[j]):
                         ex, ey, ez = edges[e, 0], edges[e, 1], edges[e, 2]
                         ax = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez - c[0]
                         ay = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez - c[1]
@@ -461,21 +417,11 @@ def settle(
                             n_contacts += 1
                             max_depth = max(max_depth, depth)
             if exact:
-                found_contacts, deepest = kept_contacts(
-                    k, c, R, kernels, kinds, params, centres, rots, active, n_active, self_kind, self_params,
-                    kept, n_kept, kept_frozen, kept_owner, n_kept_frozen, seed_depth, seed_point, edge_depth,
-                    edge_point, K, gen,
-                )
+                found_contacts, deepest = kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen)
                 n_exact += found_contacts
                 max_depth = max(max_depth, deepest)
-                deepest = discover(
-                    c, R, kernels, kinds, params, centres, rots, surfaces, active, n_active,
-                    self_kind, self_params, seed_depth, seed_point, edge_depth, edge_point,
-                    exact_band, exact_tol, kept, kept_frozen, kept_owner, kept_count, found,
-                )
+                deepest = discover(c, R, mover, bed, active, n_active, seeds, exact_band, exact_tol, kept)
                 max_depth = max(max_depth, deepest)
-                n_kept = min(kept_count[0], MAX_KEPT)
-                n_kept_frozen = min(kept_count[1], MAX_KEPT)
             fx, fy, fz, mx, my, mz = gen[0], gen[1], gen[2], gen[3], gen[4], gen[5]
 
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
@@ -514,7 +460,7 @@ def settle(
             scale = max_travel / travel
             for a in range(6):
                 dq[a] *= scale
-            stats[T_TRAVEL_CAPPED] += 1.0
+            out.travel_capped += 1
         c[0] += dq[0]
         c[1] += dq[1]
         c[2] += dq[2]
@@ -525,13 +471,13 @@ def settle(
             status = STATUS_NONFINITE
             break
 
-    stats[T_STATUS] = status
-    stats[T_STEPS] = steps
-    stats[T_SKIPPED] = skipped
-    stats[T_CONTACTS] = n_contacts
-    stats[T_MAX_DEPTH] = max_depth
-    stats[T_REBUILDS] = rebuilds
-    stats[T_FORCE] = f_norm
-    stats[T_MOMENT] = m_norm
-    stats[T_SIM_TIME] = sim_time
-    stats[T_EXACT_CONTACTS] = n_exact
+    out.status = status
+    out.steps = steps
+    out.skipped = skipped
+    out.contacts = n_contacts
+    out.max_depth = max_depth
+    out.rebuilds = rebuilds
+    out.force = f_norm
+    out.moment = m_norm
+    out.sim_time = sim_time
+    out.exact_contacts = n_exact

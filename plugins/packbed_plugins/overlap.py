@@ -33,7 +33,7 @@ from packbed_plugins.radial import salt
 
 
 @njit(parallel=True, **JIT_OPTIONS)
-def _surface_depths(local, rot, centre, neighbours, kernels, kinds, params, centres, rots, brad, out):
+def _surface_depths(local, rot, centre, neighbours, kernels, bed, out):
     """``out[i]``: depth of grid point ``local[i]`` (placed by ``rot``, ``centre``) in the deepest of ``neighbours``.
 
     The same depth as :func:`packbed.kernels.points.point_depths` gives, but over
@@ -47,7 +47,7 @@ def _surface_depths(local, rot, centre, neighbours, kernels, kinds, params, cent
         pz = rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2]
         best = 0.0
         for k in range(neighbours.shape[0]):
-            best = max(best, element_depth(px, py, pz, neighbours[k], kernels, kinds, params, centres, rots, brad))
+            best = max(best, element_depth(px, py, pz, neighbours[k], kernels, bed))
         out[i] = best
 
 
@@ -78,8 +78,7 @@ def element_overlap(geometry, grid: SurfaceGrid, index: int) -> tuple[float, int
     neighbours = neighbours_of(g, index)
     if len(neighbours) == 0:
         return 0.0, 0
-    _surface_depths(grid.points, g.rots[index], g.centres[index], neighbours, g.kernels, g.kinds, g.params,
-                    g.centres, g.rots, g.brad, grid.depths)
+    _surface_depths(grid.points, g.rots[index], g.centres[index], neighbours, g.kernels, g.solids(), grid.depths)
     return float(grid.depths.max()), len(grid.points)
 
 

@@ -1,0 +1,158 @@
+"""What the settle kernel reads and writes, by name: settings and statistics records, and the array groups.
+
+Settings and statistics are one-element numpy structured arrays (numba
+records): the kernel reads ``cfg.stiffness`` and writes ``out.steps``, and a
+new setting is one line in :data:`SETTINGS`. The arrays travel as typed
+NamedTuples (:class:`Frozen`, :class:`Mover`, :class:`Stage`), so a kernel
+takes three or four named groups instead of two dozen positional arrays.
+Both are plain numba types: the compiled kernels cache on them (a new field
+is a new type, so a stale cache entry is never picked up).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from packbed.kernels._jit import JIT_OPTIONS
+
+#: One element's settle settings (engine.Run fills them per kind and stage).
+SETTINGS = np.dtype(
+    [
+        ("stiffness", np.float64),  # contact stiffness k
+        ("dt", np.float64),  # nominal time step
+        ("eps_s", np.float64),  # rest test, translation
+        ("eps_phi", np.float64),  # rest test, rotation
+        ("cf", np.float64),  # translational mobility C_F
+        ("cm", np.float64),  # rotational mobility C_M
+        ("max_steps", np.int64),  # step cap
+        ("adaptive", np.bool_),  # adaptive step size (the fast presets)
+        ("max_disp", np.float64),  # adaptive step: the marker travel a step aims at
+        ("column_radius", np.float64),
+        ("skin", np.float64),  # Verlet skin of the neighbour list
+        ("freefall", np.bool_),  # jump over contact-free stretches of a fall
+        ("max_step_factor", np.float64),  # adaptive step: at most this many nominal steps
+        ("bounding_radius", np.float64),  # of the moving element
+        ("field_scale", np.float64),  # a field force's share per marker (1 / markers)
+        ("n_fields", np.int64),  # field forces of the stage
+        ("lookahead", np.float64),  # longest free-fall jump tested at once
+        ("free_fall_only", np.bool_),  # return once free fall ends (lets the caller time the fall apart)
+        ("edge_check", np.bool_),  # also test frozen neighbours' edge markers against the mover
+        ("max_travel", np.float64),  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
+        ("load_travel", np.float64),  # stage load / k: the depth at which a new contact carries the whole load
+        ("exact", np.bool_),  # exact contact model: add each neighbour pair's deepest surface points to the markers
+        ("exact_band", np.float64),  # exact model: climb from the best marker if it lies no further than this outside
+        ("exact_tol", np.float64),  # exact model: depth the markers may miss before a found point is kept
+    ],
+    align=True,
+)
+
+#: What one settle call reports.
+STATS = np.dtype(
+    [
+        ("status", np.int64),  # a STATUS_* value
+        ("steps", np.int64),  # steps taken
+        ("skipped", np.float64),  # nominal steps replaced by free-fall jumps
+        ("contacts", np.int64),  # marker contacts in the last step
+        ("max_depth", np.float64),  # deepest marker penetration in the last step
+        ("rebuilds", np.int64),  # neighbour-list rebuilds
+        ("force", np.float64),  # |F| at the end
+        ("moment", np.float64),  # |M| at the end
+        ("sim_time", np.float64),  # model time elapsed (sum of step sizes)
+        ("travel_capped", np.int64),  # steps shortened to the travel cap
+        ("exact_contacts", np.int64),  # exact-model contacts in the last step
+    ],
+    align=True,
+)
+
+STATUS_REST = 0
+STATUS_CAPPED = 1
+STATUS_NONFINITE = 2
+STATUS_FALL_ENDED = 3  # only with settings.free_fall_only
+
+
+def new_settings() -> np.ndarray:
+    """A zeroed settings record (a one-element structured array; ``s[0]["stiffness"] = ...``)."""
+    return np.zeros(1, dtype=SETTINGS)
+
+
+def new_stats() -> np.ndarray:
+    return np.zeros(1, dtype=STATS)
+
+
+class Frozen(NamedTuple):
+    """The frozen bed as a kernel sees it (packbed.geometry.BedGeometry.frozen() builds it).
+
+    Element j has kind ``kinds[j]``, penetration kernel ``kernels[kinds[j]]``,
+    surface kernel ``surfaces[kinds[j]]`` and parameters
+    ``param_store[param_start[j]:param_start[j] + param_len[j]]``; its edge
+    markers (local frame) are ``edges[edge_start[j]:edge_start[j] + edge_len[j]]``.
+    Elements of one kind with the kind's own parameters share one block.
+    ``head``/``nxt``/``origin``/``cell`` are the linked-cell grid (kernels/grid.py).
+    """
+
+    kernels: tuple
+    surfaces: tuple
+    kinds: np.ndarray
+    param_store: np.ndarray
+    param_start: np.ndarray
+    param_len: np.ndarray
+    centres: np.ndarray
+    rots: np.ndarray
+    brad: np.ndarray
+    head: np.ndarray
+    nxt: np.ndarray
+    origin: np.ndarray
+    cell: float
+    edges: np.ndarray
+    edge_start: np.ndarray
+    edge_len: np.ndarray
+
+
+class Solids(NamedTuple):
+    """The frozen elements' placement and parameters alone, for point queries (kernels/points.py).
+
+    The shape kernels travel beside it as a tuple: numba's parallel loops cannot
+    take a NamedTuple that holds compiled functions.
+    """
+
+    kinds: np.ndarray
+    param_store: np.ndarray
+    param_start: np.ndarray
+    param_len: np.ndarray
+    centres: np.ndarray
+    rots: np.ndarray
+    brad: np.ndarray
+
+
+class Mover(NamedTuple):
+    """The moving element: its markers grouped in patches, its kind and its own kernel parameters.
+
+    ``markers[patch_start[p]:patch_start[p + 1]]`` lie within ``patch_radius[p]``
+    of ``patch_centre[p]`` (local frame), so a step tests only the patches that
+    reach a neighbour or the container.
+    """
+
+    markers: np.ndarray
+    patch_start: np.ndarray
+    patch_centre: np.ndarray
+    patch_radius: np.ndarray
+    kind: int
+    params: np.ndarray
+
+
+class Stage(NamedTuple):
+    """A stage's forces: the uniform part (on the centroid) and the field forces ``fields[f]``
+    with parameters ``field_params[f]`` (the first ``settings.n_fields`` of them are real)."""
+
+    uniform: np.ndarray
+    fields: tuple
+    field_params: np.ndarray
+
+
+@njit(inline="always", **JIT_OPTIONS)
+def element_params(bed, j):
+    """Frozen element j's kernel parameters (``bed``: a Frozen or Solids): its block of the store, no copy."""
+    return bed.param_store[bed.param_start[j]:bed.param_start[j] + bed.param_len[j]]
