@@ -171,10 +171,22 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
               help="write the plots here, all runs overlaid in one plot per quantity (default: each run's own "
                    "plots into its run directory)")
 def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
-    """Print the porosity table of finished run directories, and plot what their analysers measured."""
+    """Print the porosity table of finished run directories, and plot what their analysers measured.
+
+    A sweep directory (what 'packbed sweep' wrote) is reported as an
+    ensemble: per group of its matrix, the porosities' mean, sd and 95 %
+    confidence interval over the seeds, summary.csv, and plots overlaying
+    the groups with confidence bands (into SWEEP_DIR/report, or --out).
+    """
     from packbed.manager import get_plugins
     from packbed.report import format_table, load_report
+    from packbed.sweep import is_sweep_dir
 
+    if any(is_sweep_dir(d) for d in run_dirs):
+        if len(run_dirs) > 1:
+            fail("give a sweep directory alone: 'packbed report SWEEP_DIR' reports every member of it")
+        report_sweep(run_dirs[0], plots, out)
+        return
     plugins = get_plugins()
     reports = [load_report(run_dir) for run_dir in run_dirs]  # every directory is checked before a file is written
     for loaded in reports:
@@ -193,6 +205,70 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         pngs = sum(1 for path in written if path.suffix == ".png")
         click.echo(f"  {pngs} plots and {len(written) - pngs} tables in {target}" if written
                    else f"  {target}: no analyser results to plot")
+
+
+@main.command()
+@click.argument("sweep_file", type=click.Path(path_type=Path))
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="sweep directory (default: runs/<sweep name>); rerun with the same one to resume")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="a running Dask scheduler (tcp://host:8786, started by 'dask scheduler'); default: a local cluster")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="worker processes of the local cluster (default: one per core); not with --scheduler")
+@click.option("--check", is_flag=True, help="check every member's pipeline and list the groups; run nothing")
+def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: int | None, check: bool) -> None:
+    """Run an ensemble: every member of SWEEP_FILE's matrix and seeds, as ordinary run directories, on Dask.
+
+    Every member's pipeline is checked before anything runs. Rerunning the
+    same command skips finished members and resumes interrupted ones from
+    their checkpoints. 'packbed report OUT' then gives each group's porosity
+    with its confidence interval over the seeds. Exit codes: 0 every member
+    done, 2 bad input, 3 some members failed (each is listed with its
+    reason), 130 interrupted.
+    """
+    from packbed.manager import get_plugins
+    from packbed.sweep import load_sweep
+
+    if scheduler and workers:
+        fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
+    loaded = load_sweep(sweep_file, get_plugins())
+    out = out or Path("runs") / loaded.name
+    if check:
+        click.echo(f"sweep '{loaded.name}': {len(loaded.groups)} groups x seeds = {len(loaded.members)} members, "
+                   f"every pipeline checked")
+        for group in loaded.groups:
+            values = ", ".join(f"{k} = {v}" for k, v in group.values.items()) or "the base pipeline"
+            seeds = [m.seed for m in loaded.members if m.group is group]
+            click.echo(f"  {group.dir}: {group.base.name}, {values}; seeds {', '.join(map(str, seeds))}")
+        return
+    from packbed.sweep_run import run_sweep
+
+    try:
+        outcome = run_sweep(loaded, out, scheduler=scheduler, workers=workers,
+                            echo=lambda line: click.echo(terminal_safe(line), err=True))
+    except KeyboardInterrupt:
+        sys.exit(130)
+    click.echo(f"  sweep directory: {out}; its table and plots: packbed report {shlex.quote(str(out))}")
+    if outcome.failed:
+        sys.exit(3)
+
+
+def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
+    from packbed.ensemble import aggregate, format_table, write_outputs
+
+    description, groups = aggregate(sweep_dir)
+    click.echo(format_table(description, groups))
+    if not any(g.reports for g in groups):
+        fail(f"{sweep_dir}: no member has finished yet; run 'packbed sweep' on it first")
+    if not plots:
+        return
+    target = out or sweep_dir / "report"
+    try:
+        written = write_outputs(description, groups, target)
+    except OSError as exc:
+        raise PackbedError(f"{target}: cannot write the report ({exc.strerror or exc})") from None
+    pngs = sum(1 for path in written if path.suffix == ".png")
+    click.echo(f"  {pngs} plots and {len(written) - pngs} tables (summary.csv: one row per group) in {target}")
 
 
 @main.command()

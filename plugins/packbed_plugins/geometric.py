@@ -1,4 +1,13 @@
-"""Geometric global porosity from element centres: eps(h) = 1 - N(h) V_p / (pi Rc^2 h) (SPEC section 5)."""
+"""Geometric global porosity from element centres: eps(h) = 1 - N(h) V_p / (pi Rc^2 h) (SPEC section 5).
+
+eps(h) counts from the base, so it carries the ordered base layer, and its
+value at the fill height carries the rough top (the first centre to reach
+the fill height ends the run). The *plateau* is the value eps(h) levels off
+to inside the bed: the porosity of the slab ``margin <= z < T - margin``
+from the elements whose centres lie in it, where T is the fill height (the
+bed height when the run has none or stopped below it) — a window fixed by
+the pipeline, not by where the last element landed.
+"""
 
 from __future__ import annotations
 
@@ -17,6 +26,7 @@ class Geometric(Analyser):
         "h_min": Param(float, 1.0, gt=0, help="lowest plane height of the curve, in Dp"),
         "h_step": Param(float, 0.1, gt=0, help="spacing of the plane heights"),
         "h_report": Param(float, None, gt=0, optional=True, help="plane of the reported value (default: the fill height)"),
+        "plateau_margin": Param(float, 2.0, ge=0, help="plateau window: this far above the base and below the fill height"),
     }
 
     def analyse(self, context: AnalysisContext) -> dict:
@@ -32,15 +42,26 @@ class Geometric(Analyser):
         h_report = self.values["h_report"] or top
         n_report = int(np.searchsorted(z_sorted, h_report, side="right"))
         porosity = 1.0 - cumulative_volume[n_report] / (area * h_report)
+        z_lo, z_hi = self.values["plateau_margin"], top - self.values["plateau_margin"]
+        plateau = None
+        if z_hi > z_lo:
+            lo, hi = np.searchsorted(z_sorted, [z_lo, z_hi], side="left")
+            plateau = {"porosity": float(1.0 - (cumulative_volume[hi] - cumulative_volume[lo]) / (area * (z_hi - z_lo))),
+                       "z_min": float(z_lo), "z_max": float(z_hi), "elements": int(hi - lo)}
         return {
             "porosity": float(porosity),
             "h": float(h_report),
             "elements_below": n_report,
             "curve": {"h": heights.tolist(), "porosity": curve.tolist()},
+            "plateau": plateau,
         }
 
     def summary(self, result: dict) -> list:
-        return [(f"geometric eps(h={result['h']:.3g})", result["porosity"], None)]
+        rows = [(f"geometric eps(h={result['h']:.3g}), at the fill height", result["porosity"], None)]
+        plateau = result.get("plateau")
+        if plateau:
+            rows.append((f"geometric plateau eps(z {plateau['z_min']:.3g}-{plateau['z_max']:.3g})", plateau["porosity"], None))
+        return rows
 
 
 @hookimpl

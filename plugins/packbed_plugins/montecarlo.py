@@ -1,4 +1,10 @@
-"""Monte Carlo porosity: the share of random points of a sample volume that lie in no element."""
+"""Monte Carlo porosity: the share of random points of a sample volume that lie in no element.
+
+The default sample volume is the interior of the bed: the full cross-section
+from 2 Dp above the base to 2 Dp below the fill height (the bed height when
+the run has none or stopped below it), so the value does not move with where
+the last element landed on the rough top.
+"""
 
 from __future__ import annotations
 
@@ -43,12 +49,13 @@ class MonteCarlo(Analyser):
     params = {
         "points": Param(int, 1_000_000, ge=100, help="random points in the sample volume"),
         "z_min": Param(float, 2.0, ge=0, help="bottom of the sample volume, in Dp"),
-        "z_max": Param(float, None, gt=0, optional=True, help="top of the sample volume (default: bed height minus 2 Dp)"),
+        "z_max": Param(float, None, gt=0, optional=True, help="top of the sample volume (default: fill height minus 2 Dp)"),
     }
 
     def analyse(self, context: AnalysisContext) -> dict:
         z_lo = self.values["z_min"]
-        z_hi = self.values["z_max"] or context.bed_height - 2.0
+        top = min(context.bed_height, context.fill_height) if context.fill_height else context.bed_height
+        z_hi = self.values["z_max"] or top - 2.0
         if not z_hi > z_lo:
             return {"porosity": None, "error": f"empty sample volume: z from {z_lo:g} to {z_hi:g}"}
         sampler = cylinder_sampler(context.geometry.column_radius, z_lo, z_hi)
@@ -58,7 +65,7 @@ class MonteCarlo(Analyser):
     def summary(self, result: dict) -> list:
         if result.get("porosity") is None:
             return [("Monte Carlo eps", float("nan"), None)]
-        return [(f"Monte Carlo eps(z {result['z_min']:.3g}-{result['z_max']:.3g})", result["porosity"], result["stderr"])]
+        return [(f"Monte Carlo eps(z {result['z_min']:.3g}-{result['z_max']:.3g}), interior", result["porosity"], result["stderr"])]
 
 
 @hookimpl

@@ -1,0 +1,125 @@
+"""One sweep member on a Dask worker: claim its run directory, then ``packbed run`` it in a child process.
+
+The member runs as ``python -m packbed.member_child ... run PIPELINE --out DIR``
+(or ``run --resume DIR``), the very command a user would type, so a member's
+bed is bit for bit the bed of a plain ``packbed run``, its checkpoints and
+signal handling are the runner's own, and a crash in a member cannot take
+the worker down. The child dies with the worker (Linux: the parent-death
+signal is SIGTERM, on which the runner writes a last checkpoint).
+
+No two workers ever write one run directory: the task holds an exclusive
+``flock`` on ``.<seed-dir>.lock`` beside the run directory, and hands the
+locked file to the child, so the lock lasts while either lives and goes
+with the last of them, even when both are killed outright. A task that finds
+the lock taken (the scheduler gave the member to a second worker while the
+first is still running it) waits for it, then finds the member finished or
+resumes it from its checkpoint.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from packbed.checkpoint import CHECKPOINT_NAME
+from packbed.report import REPORT_NAME
+
+#: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
+INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 + signal.SIGKILL}
+
+
+class MemberInterrupted(RuntimeError):
+    """The member's run was stopped by a signal; Dask retries it, and the retry resumes the checkpoint."""
+
+
+def lock_path(run_dir: Path) -> Path:
+    return run_dir.parent / f".{run_dir.name}.lock"
+
+
+def finished(run_dir: Path) -> bool:
+    try:
+        return bool(json.loads((run_dir / REPORT_NAME).read_text()).get("complete"))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def state(run_dir: Path) -> str:
+    """``done``, ``resume`` (a checkpoint), ``new`` (no directory, or an empty one), ``restart`` (a run
+    stopped before its first checkpoint) or ``foreign`` (something that is not a run directory)."""
+    from packbed.runner import is_run_dir
+
+    if finished(run_dir):
+        return "done"
+    if (run_dir / CHECKPOINT_NAME).is_file():
+        return "resume"
+    if not run_dir.exists() or (run_dir.is_dir() and not any(run_dir.iterdir())):
+        return "new"
+    return "restart" if run_dir.is_dir() and is_run_dir(run_dir) else "foreign"
+
+
+def _claim(path: Path) -> tuple[int, float]:
+    """An exclusive lock on ``path`` (created); returns its descriptor and the seconds spent waiting."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    start = time.monotonic()
+    fcntl.flock(fd, fcntl.LOCK_EX)  # blocks while another worker's task or its child holds it
+    owner = {"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, json.dumps(owner).encode(), 0)
+    return fd, time.monotonic() - start
+
+
+def _reason(stderr: str, code: int) -> str:
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    errors = [line for line in lines if line.startswith("packbed: ")]
+    text = (errors or lines or [f"exit status {code}"])[-1]
+    return text.removeprefix("packbed: error: ").removeprefix("packbed: ")
+
+
+def run_member(job: dict[str, Any]) -> dict[str, Any]:
+    """Run (or resume, or skip) one member; a dict says how it went. Raises only :class:`MemberInterrupted`."""
+    run_dir = Path(job["dir"])
+    start = time.perf_counter()
+    fd, waited = _claim(lock_path(run_dir))
+    try:
+        found = state(run_dir)
+        base = {"id": job["id"], "host": socket.gethostname(), "worker_pid": os.getpid(), "waited": waited}
+        if found == "done":
+            return {**base, "status": "done", "action": "skipped", "seconds": time.perf_counter() - start}
+        if found == "foreign":
+            return {**base, "status": "failed", "seconds": 0.0,
+                    "reason": f"{run_dir}: exists and is not a packbed run directory; remove it"}
+        args = ["run", "--quiet"]
+        args += ["--resume", str(run_dir)] if found == "resume" else [job["pipeline"], "--out", str(run_dir)]
+        args += ["--force"] if found == "restart" else []  # only pipeline.yaml there: nothing to lose
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        env.pop("PACKBED_PROGRESS", None)
+        child = subprocess.Popen(
+            [sys.executable, "-m", "packbed.member_child", str(os.getpid()), *args],
+            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            pass_fds=(fd,), env=env, cwd=job.get("cwd") or None,
+        )
+        try:
+            stdout, stderr = child.communicate()
+        except BaseException:  # the task itself is being torn down: the child checkpoints on SIGTERM
+            child.terminate()
+            child.wait()
+            raise
+        seconds = time.perf_counter() - start
+        if child.returncode in INTERRUPTED:
+            raise MemberInterrupted(f"{job['id']}: {_reason(stderr, child.returncode)}")
+        if child.returncode != 0:
+            return {**base, "status": "failed", "seconds": seconds, "exit_code": child.returncode,
+                    "reason": _reason(stderr, child.returncode)}
+        action = "resumed" if found == "resume" else "ran"
+        return {**base, "status": "done", "action": action, "seconds": seconds, "stdout": stdout[-4000:]}
+    finally:
+        os.close(fd)

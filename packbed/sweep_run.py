@@ -1,0 +1,209 @@
+"""Run a sweep's members on Dask: a LocalCluster by default, or a scheduler by address.
+
+Before anything is submitted, every member's pipeline file is written (or
+checked unchanged) and every member's run directory is checked against it;
+finished members are skipped without a task. Each remaining member is one
+Dask task (:func:`packbed.member.run_member`), submitted with retries, so a
+member whose run was stopped by a signal is run again and resumes its
+checkpoint; a worker that dies mid-member makes the scheduler give the task
+to another worker (up to ``distributed.scheduler.allowed-failures`` times),
+whose task resumes the member from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from packbed.bed import atomic_write_text
+from packbed.errors import PackbedError
+from packbed.member import MemberInterrupted, lock_path, run_member, state
+from packbed.runner import PIPELINE_NAME
+from packbed.sweep import SWEEP_NAME, Sweep, describe, member_text
+
+STATUS_NAME = "sweep_status.json"
+#: Retries of a member whose run a signal stopped (each resumes the checkpoint).
+SIGNAL_RETRIES = 3
+#: Seconds between progress lines while no member finishes.
+PROGRESS_EVERY = 30.0
+
+
+@dataclass
+class Outcome:
+    done: int = 0
+    skipped: int = 0
+    failed: list[tuple[str, str]] = field(default_factory=list)
+    results: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def prepare(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
+    """Write ``sweep.json`` and the members' pipeline files; the jobs of the members not yet finished.
+
+    A member whose run directory holds another pipeline than the sweep now
+    gives is refused (one line, before anything runs): its checkpoint or bed
+    belongs to other parameters.
+    """
+    out = out.resolve()
+    texts = {member.id: member_text(member, sweep) for member in sweep.members}
+    for member in sweep.members:
+        run_dir = out / member.id
+        copy = run_dir / PIPELINE_NAME
+        if copy.is_file() and copy.read_text() != texts[member.id]:
+            raise PackbedError(f"{run_dir}: ran with another pipeline than {sweep.file} now gives for this member; "
+                               "use another --out, or remove that run directory")
+        if state(run_dir) == "foreign":
+            raise PackbedError(f"{run_dir}: exists and is not a packbed run directory; remove it or use another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if (out / SWEEP_NAME).is_file() is False and any(p for p in out.iterdir() if p.name != STATUS_NAME):
+            raise PackbedError(f"{out}: not empty and not a sweep directory; use another --out")
+        atomic_write_text(out / SWEEP_NAME, json.dumps(describe(sweep), indent=1))
+        jobs = []
+        for member in sweep.members:
+            file = out / member.pipeline_file
+            file.parent.mkdir(parents=True, exist_ok=True)
+            if not file.is_file() or file.read_text() != texts[member.id]:
+                atomic_write_text(file, texts[member.id])
+            if state(out / member.id) != "done":
+                jobs.append({"id": member.id, "pipeline": str(file), "dir": str(out / member.id), "cwd": str(out)})
+    except OSError as exc:
+        raise PackbedError(f"{exc.filename or out}: cannot write ({exc.strerror or exc})") from None
+    return jobs
+
+
+class Cluster:
+    """A ``distributed.Client`` on a fresh LocalCluster or on the scheduler at ``address``; closes both."""
+
+    def __init__(self, address: str | None, workers: int | None):
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        try:
+            if address:
+                self.client = Client(address, timeout="20s")
+            else:
+                # one single-threaded worker process per core: a member is one process and keeps its core busy
+                self.cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                                            processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                            silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError, ValueError) as exc:
+            self.close()
+            raise PackbedError(f"--scheduler {address}: cannot connect ({exc})" if address else
+                               f"cannot start a local Dask cluster ({exc})") from None
+
+    @property
+    def dashboard(self) -> str:
+        try:
+            return self.client.dashboard_link or "none"
+        except Exception:  # no bokeh, or the scheduler has no dashboard
+            return "none"
+
+    def workers(self) -> int:
+        return len(self.client.scheduler_info().get("workers", {}))
+
+    def running(self, keys: set[str]) -> int:
+        try:
+            return sum(1 for tasks in self.client.processing().values() for key in tasks if key in keys)
+        except Exception:  # a dying scheduler connection; the next line will say more
+            return 0
+
+    def close(self) -> None:
+        for thing in (getattr(self, "client", None), self.cluster):
+            if thing is not None:
+                try:
+                    thing.close()
+                except Exception:
+                    pass
+
+
+def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers: int | None = None,
+              echo: Callable[[str], None] = print, progress_every: float = PROGRESS_EVERY) -> Outcome:
+    """Run every unfinished member of ``sweep`` into ``out``; returns what happened to each."""
+    jobs = prepare(sweep, out)
+    outcome = Outcome(skipped=len(sweep.members) - len(jobs))
+    total = len(sweep.members)
+    echo(f"sweep '{sweep.name}': {len(sweep.groups)} groups, {total} members; "
+         f"{outcome.skipped} finished already, {len(jobs)} to run, in {out}")
+    if jobs:
+        _submit_and_wait(jobs, outcome, total, scheduler, workers, echo, progress_every)
+    statuses = {m.id: outcome.results.get(m.id, {"status": "done", "action": "skipped"}) for m in sweep.members}
+    atomic_write_text(out / STATUS_NAME, json.dumps(statuses, indent=1))
+    echo(f"sweep '{sweep.name}': {outcome.done + outcome.skipped} of {total} members done "
+         f"({outcome.skipped} were finished already), {len(outcome.failed)} failed")
+    for member, reason in outcome.failed:
+        echo(f"  failed: {member}: {reason}")
+    return outcome
+
+
+def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, echo, progress_every: float) -> None:
+    cluster = Cluster(scheduler, workers)
+    try:
+        where = f"scheduler {scheduler}" if scheduler else "a local cluster"
+        echo(f"  Dask: {where} with {cluster.workers()} workers; dashboard: {cluster.dashboard}")
+        token = uuid.uuid4().hex[:8]
+        futures = {}
+        for job in jobs:
+            key = f"packbed-member-{token}-{job['id']}"
+            futures[key] = (job, cluster.client.submit(run_member, job, key=key, pure=False, retries=SIGNAL_RETRIES))
+        keys = set(futures)
+        pending = dict(futures)
+        last_line = time.monotonic()
+        while pending:
+            finished = [key for key, (_, future) in pending.items() if future.done()]
+            for key in finished:
+                job, future = pending.pop(key)
+                line = _collect(job, future, outcome)
+                echo(f"  [{outcome.done + outcome.skipped} done / {cluster.running(keys)} running / "
+                     f"{len(outcome.failed)} failed of {total}] {line}")
+                last_line = time.monotonic()
+            if pending and time.monotonic() - last_line >= progress_every:
+                echo(f"  [{outcome.done + outcome.skipped} done / {cluster.running(keys)} running / "
+                     f"{len(outcome.failed)} failed of {total}]")
+                last_line = time.monotonic()
+            if pending and not finished:
+                time.sleep(0.2)
+    except KeyboardInterrupt:
+        echo("  interrupted: stopping the workers; rerun the same command to resume every unfinished member")
+        raise
+    finally:
+        cluster.close()
+
+
+def _collect(job: dict[str, Any], future: Any, outcome: Outcome) -> str:
+    member = job["id"]
+    if future.status == "finished":
+        result = future.result()
+        outcome.results[member] = result
+        if result["status"] == "done":
+            outcome.done += 1
+            return f"{member} {result['action']} in {result['seconds']:.1f} s on {result['host']}"
+        outcome.failed.append((member, result["reason"]))
+        return f"{member} FAILED: {result['reason']}"
+    if future.status == "cancelled":
+        reason = "cancelled"
+    else:
+        exc = future.exception()
+        if isinstance(exc, MemberInterrupted):
+            reason = f"{exc} (stopped {SIGNAL_RETRIES + 1} times; rerun the sweep to resume it)"
+        elif type(exc).__name__ == "KilledWorker":
+            reason = f"every worker that ran it died (KilledWorker); its checkpoint stays; lock {lock_path(Path(job['dir']))}"
+        else:
+            reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+    outcome.results[member] = {"id": member, "status": "failed", "reason": reason}
+    outcome.failed.append((member, reason))
+    return f"{member} FAILED: {reason}"
