@@ -21,6 +21,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -119,7 +120,10 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         if child.returncode != 0:
             return {**base, "status": "failed", "seconds": seconds, "exit_code": child.returncode,
                     "reason": _reason(stderr, child.returncode)}
-        action = "resumed" if found == "resume" else "ran"
-        return {**base, "status": "done", "action": action, "seconds": seconds, "stdout": stdout[-4000:]}
+        result = {**base, "status": "done", "action": "ran", "seconds": seconds, "stdout": stdout[-4000:]}
+        restored = re.search(r"^packbed: resumed .* from (\d+) elements$", stderr, re.MULTILINE)
+        if found == "resume":
+            result.update(action="resumed", resumed_from=int(restored.group(1)) if restored else None)
+        return result
     finally:
         os.close(fd)

@@ -117,8 +117,13 @@ class Cluster:
         return len(self.client.scheduler_info().get("workers", {}))
 
     def running(self, keys: set[str]) -> int:
+        """Members being run now: those the scheduler has handed to workers, at most one per worker thread
+        (a worker may hold a queued task besides the one it runs)."""
         try:
-            return sum(1 for tasks in self.client.processing().values() for key in tasks if key in keys)
+            info = self.client.scheduler_info().get("workers", {})
+            threads = {address: worker.get("nthreads", 1) for address, worker in info.items()}
+            return sum(min(threads.get(address, 1), sum(1 for key in tasks if key in keys))
+                       for address, tasks in self.client.processing().items())
         except Exception:  # a dying scheduler connection; the next line will say more
             return 0
 
@@ -137,7 +142,7 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers:
     jobs = prepare(sweep, out)
     outcome = Outcome(skipped=len(sweep.members) - len(jobs))
     total = len(sweep.members)
-    echo(f"sweep '{sweep.name}': {len(sweep.groups)} groups, {total} members; "
+    echo(f"sweep '{sweep.name}': {len(sweep.groups)} group{'s' * (len(sweep.groups) != 1)}, {total} members; "
          f"{outcome.skipped} finished already, {len(jobs)} to run, in {out}")
     if jobs:
         _submit_and_wait(jobs, outcome, total, scheduler, workers, echo, progress_every)
@@ -191,7 +196,10 @@ def _collect(job: dict[str, Any], future: Any, outcome: Outcome) -> str:
         outcome.results[member] = result
         if result["status"] == "done":
             outcome.done += 1
-            return f"{member} {result['action']} in {result['seconds']:.1f} s on {result['host']}"
+            action = result["action"]
+            if result.get("resumed_from") is not None:
+                action += f" from its checkpoint at {result['resumed_from']} elements"
+            return f"{member} {action} in {result['seconds']:.1f} s on {result['host']}"
         outcome.failed.append((member, result["reason"]))
         return f"{member} FAILED: {result['reason']}"
     if future.status == "cancelled":

@@ -1,0 +1,285 @@
+"""Sweeps: the sweep file, its checks, a real Dask LocalCluster run, resume, failures and the ensemble report.
+
+The members are tiny (a Dc = 4 column, 14 elements, adaptive step), so a
+member costs about an interpreter start; one LocalCluster run of four members
+is shared by the tests that read its results.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import run_cli, write_yaml
+from packbed.bed import Bed
+from packbed.sweep import load_sweep, parse_path, set_path
+
+TIMEOUT = 300.0
+BASE = {
+    "name": "tiny",
+    "seed": 1,
+    "column": {"diameter": 4.0},
+    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
+    "settle": {"step": "adaptive"},
+    "stop": {"fill_height": None, "max_elements": 14},
+    "analysers": ["geometric", {"analyser": "montecarlo", "points": 5000, "z_min": 0.5, "z_max": 1.5}],
+    "run": {"checkpoint_every": 3},
+}
+SWEEP = {"name": "tinysweep", "pipeline": "base.yaml", "seeds": [3, 4], "matrix": {"particles[0].markers": [200, 300]}}
+
+
+def make_sweep(folder: Path, sweep: dict | None = None, base: dict | None = None) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    write_yaml(folder / "base.yaml", base or BASE)
+    return write_yaml(folder / "sweep.yaml", sweep or SWEEP)
+
+
+def run_here(*args: str) -> subprocess.CompletedProcess:
+    """The CLI in this process, for checks that refuse before anything runs (no cluster, no children)."""
+    from click.testing import CliRunner
+
+    from packbed.cli import main
+
+    result = CliRunner().invoke(main, list(args))
+    return subprocess.CompletedProcess(args, result.exit_code, result.stdout, result.stderr)
+
+
+def bed_arrays(run_dir: Path) -> dict[str, np.ndarray]:
+    with np.load(run_dir / "bed.npz", allow_pickle=False) as data:
+        return {key: data[key] for key in data.files}
+
+
+def same_bed(a: Path, b: Path) -> bool:
+    left, right = bed_arrays(a), bed_arrays(b)
+    return left.keys() == right.keys() and all(np.array_equal(left[k], right[k]) for k in left)
+
+
+# ---- the sweep file ------------------------------------------------------------------
+
+
+def test_dotted_paths_parse_and_set():
+    assert parse_path("particles[0].markers") == ["particles", 0, "markers"]
+    assert parse_path("stages[1].forces[0].magnitude") == ["stages", 1, "forces", 0, "magnitude"]
+    for bad in ("a..b", "[0]", "a.", "a[x]", ".a", "a b", ""):
+        with pytest.raises(ValueError):
+            parse_path(bad)
+    data = {"particles": [{"shape": "cylinder"}], "analysers": ["geometric", "montecarlo"]}
+    set_path(data, "particles[0].markers", 300)
+    set_path(data, "analysers[1].points", 1000)  # a bare name becomes {analyser: name}
+    set_path(data, "settle.preset", "fast")  # missing sections are created
+    assert data == {"particles": [{"shape": "cylinder", "markers": 300}],
+                    "analysers": ["geometric", {"analyser": "montecarlo", "points": 1000}], "settle": {"preset": "fast"}}
+    with pytest.raises(ValueError, match=r"particles\[1\] does not exist"):
+        set_path(data, "particles[1].markers", 1)
+
+
+def test_members_are_the_product_of_the_matrix_times_the_seeds(tmp_path, plugins):
+    sweep = {"pipeline": "base.yaml", "seeds": {"start": 10, "count": 3}, "set": {"stop.max_elements": 5},
+             "unset": ["settle.step"],
+             "matrix": {"column.diameter": [4, 5], "settle.preset": ["fast", "published"]}}
+    loaded = load_sweep(make_sweep(tmp_path, sweep), plugins)
+    assert len(loaded.groups) == 4 and len(loaded.members) == 12
+    assert [m.seed for m in loaded.members[:3]] == [10, 11, 12]
+    assert {(g.values["column.diameter"], g.values["settle.preset"]) for g in loaded.groups} == \
+        {(4, "fast"), (4, "published"), (5, "fast"), (5, "published")}
+    member = loaded.members[-1]
+    assert member.data["column"]["diameter"] == 5 and member.data["settle"] == {"preset": "published"}
+    assert member.data["stop"]["max_elements"] == 5 and member.data["seed"] == 12
+    assert len({g.dir for g in loaded.groups}) == 4
+
+
+def test_a_list_of_matrices_is_their_union_one_knob_at_a_time(tmp_path, plugins):
+    sweep = {"pipeline": "base.yaml", "seeds": [1],
+             "matrix": [{"settle.stiffness": [50, 200]}, {"particles[0].markers": [100, 300, 400]}]}
+    loaded = load_sweep(make_sweep(tmp_path, sweep), plugins)
+    assert [g.values for g in loaded.groups] == [{"settle.stiffness": 50}, {"settle.stiffness": 200},
+                                                 {"particles[0].markers": 100}, {"particles[0].markers": 300},
+                                                 {"particles[0].markers": 400}]
+
+
+@pytest.mark.parametrize("matrix, line_key, words", [
+    ({"column.diameter": [4, 0.5]}, "matrix.column.diameter", ["must be > 1", "0.5"]),
+    ({"particles[0].markers": [3]}, "matrix.particles[0].markers", ["must be an integer >= 8"]),
+    ({"particles[2].markers": [300]}, "matrix.particles[2].markers", ["particles[2] does not exist"]),
+    ({"settle.stifness": [1.0]}, "matrix.settle.stifness", ["unknown key", "did you mean 'stiffness'"]),
+    ({"seed": [1, 2]}, "matrix.seed", ["use 'seeds'"]),
+    ({"column.diameter": 4}, "matrix.column.diameter", ["non-empty list"]),
+])
+def test_every_member_is_checked_before_anything_runs(tmp_path, matrix, line_key, words):
+    file = make_sweep(tmp_path, {"pipeline": "base.yaml", "seeds": [1, 2], "matrix": matrix})
+    result = run_here("sweep", str(file), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr
+    key = line_key.removeprefix("matrix.")
+    line = next(i + 1 for i, text in enumerate(file.read_text().splitlines()) if text.strip().startswith(f"{key}:"))
+    assert lines[0].startswith(f"packbed: error: {file}:{line}: {line_key}: ")
+    for word in words:
+        assert word in lines[0]
+    assert not (tmp_path / "out").exists()  # nothing written, nothing submitted
+
+
+def test_sweep_file_faults_name_the_key(tmp_path):
+    cases = [({"pipeline": "missing.yaml"}, "pipeline: no pipeline file 'missing.yaml'"),
+             ({"pipeline": "base.yaml", "seeds": [1, 1]}, "seeds: lists a seed twice"),
+             ({"pipeline": "base.yaml", "seeds": [1, -2]}, "seeds[1]:"),
+             ({"pipeline": "base.yaml", "matrx": {}}, "matrx: unknown key"),
+             ({"seeds": [1]}, "pipeline: missing")]
+    for index, (sweep, expected) in enumerate(cases):
+        file = make_sweep(tmp_path / str(index), sweep)
+        result = run_here("sweep", str(file), "--check")
+        assert result.returncode == 2 and expected in result.stderr, (sweep, result.stderr)
+
+
+# ---- running it on a LocalCluster ------------------------------------------------------
+
+
+STOP_AFTER = """
+import os, signal, sys
+from pathlib import Path
+from packbed.manager import get_plugins
+from packbed.pipeline import load_pipeline
+from packbed.runner import Interrupted, execute
+plugins = get_plugins()
+pipeline = load_pipeline(sys.argv[1], plugins)
+def progress(run):
+    if run.geometry.n == 7:
+        os.kill(os.getpid(), signal.SIGTERM)
+try:
+    execute(pipeline, plugins, Path(sys.argv[2]), progress=progress)
+except Interrupted as stop:
+    sys.exit(stop.exit_code)
+"""
+
+
+def write_members(file: Path, out: Path, plugins) -> None:
+    """The member pipeline files, as the sweep writes them before it submits anything."""
+    from packbed.sweep_run import prepare
+
+    prepare(load_sweep(file, plugins), out)
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """One sweep of 2 groups x 2 seeds on a real LocalCluster with 2 worker processes. Member
+    g002_markers-300/seed-3 was interrupted first (SIGTERM at element 7, after two checkpoints), as a
+    Ctrl-C of an earlier sweep would leave it, so the sweep has to resume it."""
+    from packbed.manager import load_plugins
+
+    folder = tmp_path_factory.mktemp("sweep")
+    file = make_sweep(folder)
+    out = folder / "out"
+    write_members(file, out, load_plugins())
+    interrupted = out / "g002_markers-300" / "seed-3"
+    child = subprocess.run([sys.executable, "-c", STOP_AFTER, str(out / "g002_markers-300" / "seed-3.yaml"),
+                            str(interrupted)], capture_output=True, text=True, timeout=TIMEOUT)
+    assert child.returncode == 143, child.stderr
+    assert not (interrupted / "report.json").exists()
+    from packbed.checkpoint import read
+
+    saved = read(interrupted / "checkpoint.pbk").elements
+    assert 0 < saved < 14
+    result = run_cli("sweep", str(file), "--out", str(out), "--workers", "2", timeout=TIMEOUT)
+    return folder, file, out, (result, saved)
+
+
+def test_sweep_runs_every_member_on_a_local_cluster(swept):
+    folder, file, out, (result, saved) = swept
+    assert result.returncode == 0, result.stderr
+    assert "Dask: a local cluster with 2 workers; dashboard: http://127.0.0.1:" in result.stderr
+    assert "4 of 4 members done" in result.stderr and "0 failed" in result.stderr
+    assert f"g002_markers-300/seed-3 resumed from its checkpoint at {saved} elements" in result.stderr
+    members = sorted(p for p in out.glob("g*/seed-*") if p.is_dir())
+    assert [p.relative_to(out).as_posix() for p in members] == [
+        "g001_markers-200/seed-3", "g001_markers-200/seed-4", "g002_markers-300/seed-3", "g002_markers-300/seed-4"]
+    for member in members:  # ordinary run directories
+        assert {"bed.npz", "bed.csv", "report.json", "pipeline.yaml"} <= {p.name for p in member.iterdir()}
+        assert not (member / "checkpoint.pbk").exists()
+        report = json.loads((member / "report.json").read_text())
+        assert report["seed"] == int(member.name.split("-")[1]) and report["counts"]["elements"] == 14
+        assert report["pipeline"]["particles"][0]["markers"] == (200 if "g001" in str(member) else 300)
+
+
+def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
+    folder, file, out, _ = swept
+    for member in ("g001_markers-200/seed-4", "g002_markers-300/seed-3"):  # the second was interrupted and resumed
+        reference = folder / "ref" / member
+        result = run_cli("run", str(out / f"{member}.yaml"), "--out", str(reference), timeout=TIMEOUT)
+        assert result.returncode == 0, result.stderr
+        assert same_bed(out / member, reference)
+    again = run_cli("sweep", str(file), "--out", str(out), timeout=TIMEOUT)
+    assert again.returncode == 0, again.stderr
+    assert "4 finished already, 0 to run" in again.stderr and "Dask:" not in again.stderr
+
+
+def test_changed_parameters_are_refused_not_mixed_into_old_members(swept, tmp_path):
+    folder, file, out, _ = swept
+    changed = dict(SWEEP, matrix={"particles[0].markers": [200, 400]}, set={"settle.max_displacement": 0.02})
+    other = write_yaml(folder / "changed.yaml", changed)
+    result = run_here("sweep", str(other), "--out", str(out))
+    assert result.returncode == 2
+    assert "ran with another pipeline" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_ensemble_report_gives_mean_sd_and_t_interval_per_group(swept):
+    folder, file, out, _ = swept
+    result = run_cli("report", str(out), timeout=TIMEOUT)
+    assert result.returncode == 0, result.stderr
+    assert "2 groups, 4 of 4 members finished" in result.stdout
+    with open(out / "report" / "summary.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [row["group"] for row in rows] == ["g001_markers-200", "g002_markers-300"]
+    for row in rows:
+        values = [json.loads((out / row["group"] / f"seed-{seed}" / "report.json").read_text())
+                  ["analysers"]["montecarlo"]["porosity"] for seed in (3, 4)]
+        mean, sd = np.mean(values), np.std(values, ddof=1)
+        assert float(row["montecarlo_mean"]) == pytest.approx(mean, abs=1e-12)
+        assert float(row["montecarlo_sd"]) == pytest.approx(sd, abs=1e-12)
+        half = 12.706204736174707 * sd / math.sqrt(2)  # t(0.975, 1 degree of freedom)
+        assert float(row["montecarlo_ci95_hi"]) - mean == pytest.approx(half, rel=1e-9)
+        assert row["finished"] == "2" and row["particles[0].markers"] in ("200", "300")
+        assert f"markers={row['particles[0].markers']}" in result.stdout
+    for name in ("porosity.png", "porosity_height.png", "porosity_height.csv"):
+        assert (out / "report" / name).stat().st_size > 0
+    with open(out / "report" / "porosity_height.csv") as handle:
+        curve = list(csv.DictReader(handle))
+    assert {row["group"] for row in curve} == {"g001_markers-200", "g002_markers-300"}
+    assert all(row["n"] == "2" for row in curve)
+
+
+def test_a_failing_member_is_reported_and_the_others_finish(tmp_path, plugins):
+    file = make_sweep(tmp_path, dict(SWEEP, seeds=[5, 6], matrix={"particles[0].markers": [200]}))
+    out = tmp_path / "out"
+    write_members(file, out, plugins)
+    broken = out / "g001_markers-200" / "seed-5"
+    broken.mkdir()
+    (broken / "pipeline.yaml").write_text((out / "g001_markers-200" / "seed-5.yaml").read_text())
+    (broken / "checkpoint.pbk").write_bytes(b"PBK truncated")  # a checkpoint cut short: refused, never used
+    result = run_cli("sweep", str(file), "--out", str(out), "--workers", "1", timeout=TIMEOUT)
+    assert result.returncode == 3, result.stderr
+    assert "1 of 2 members done" in result.stderr and "1 failed" in result.stderr
+    failed = [line for line in result.stderr.splitlines() if line.startswith("failed: ")]
+    assert len(failed) == 1 and "g001_markers-200/seed-5: " in failed[0] and "checkpoint" in failed[0]
+    assert (out / "g001_markers-200" / "seed-6" / "report.json").is_file()
+    status = json.loads((out / "sweep_status.json").read_text())
+    assert status["g001_markers-200/seed-5"]["status"] == "failed"
+
+
+def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):
+    file = make_sweep(tmp_path)
+    blocked = tmp_path / "out" / "g001_markers-200" / "seed-3"
+    blocked.mkdir(parents=True)
+    (blocked / "notes.txt").write_text("not a run")
+    result = run_here("sweep", str(file), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2 and "seed-3: exists and is not a packbed run directory" in result.stderr
+    assert not (tmp_path / "out" / "sweep.json").exists()
