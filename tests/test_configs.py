@@ -10,7 +10,8 @@ import pytest
 from conftest import REPO
 from packbed.kernels import settle as K
 
-CONFIGS = sorted((REPO / "configs").glob("**/*.yaml"))
+# configs/sweeps holds sweep files, not pipelines: test_sweep.py checks every member they expand to
+CONFIGS = sorted(p for p in (REPO / "configs").glob("**/*.yaml") if p.relative_to(REPO / "configs").parts[0] != "sweeps")
 IDS = [str(path.relative_to(REPO / "configs")) for path in CONFIGS]
 
 

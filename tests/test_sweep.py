@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import run_cli, write_yaml
+from conftest import REPO, run_cli, write_yaml
 from packbed.bed import Bed
 from packbed.sweep import load_sweep, parse_path, set_path
 
@@ -127,6 +127,13 @@ def test_every_member_is_checked_before_anything_runs(tmp_path, matrix, line_key
     for word in words:
         assert word in lines[0]
     assert not (tmp_path / "out").exists()  # nothing written, nothing submitted
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs" / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_sweep_files_check(plugins, path):
+    """Every member of every shipped sweep passes the pipeline checks ('packbed sweep --check')."""
+    loaded = load_sweep(path, plugins)
+    assert loaded.members and len({m.id for m in loaded.members}) == len(loaded.members)
 
 
 def test_sweep_file_faults_name_the_key(tmp_path):
