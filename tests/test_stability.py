@@ -195,7 +195,8 @@ def test_published_pipelines_pass_the_limits(plugins):
     from packbed.pipeline import load_pipeline
 
     for path in sorted((REPO / "configs").rglob("*.yaml")):
-        load_pipeline(path, plugins)
+        if path.relative_to(REPO / "configs").parts[0] != "sweeps":  # sweep files: test_sweep.py checks their members
+            load_pipeline(path, plugins)
 
 
 def test_overlap_bound_formula(plugins):
