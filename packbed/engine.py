@@ -124,6 +124,10 @@ class Run:
         self.timings = {"spawn": 0.0, "free_fall": 0.0, "contact": 0.0, "freeze": 0.0}
         self._n_capped = 0
         self._n_travel_capped = 0
+        # a drawn element's travel cap: the smallest over its kind's corner shapes, which bound every
+        # drawn value (the cap meshes a shape: too slow to compute for each element)
+        self._drawn_caps = [min(travel_cap(shape, p.markers) for shape in [p.shape, *p.corner_shapes])
+                            if p.distributions else None for p in pipeline.particles]
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
         self.kind_elements = [ElementShape(self.shapes[kind], {}, self.patches[kind], self._settings[kind],
                                            self._mover(kind, self.patches[kind], self.geometry.kind_params(kind)))
@@ -174,15 +178,17 @@ class Run:
         particle = self.pipeline.particles[kind]
         shape = dist.variant(self.shapes[kind], values)
         patches = patch_markers(shape.markers(particle.markers, particle.rim_density))
-        element = ElementShape(shape, dict(values), patches, self._settings_for(kind, shape, len(patches.markers)),
-                               self._mover(kind, patches, shape.kernel_params()))
+        settings = self._settings_for(kind, shape, len(patches.markers), cap=self._drawn_caps[kind])
+        element = ElementShape(shape, dict(values), patches, settings, self._mover(kind, patches, shape.kernel_params()))
         self._variants[key] = element
         if len(self._variants) > VARIANT_CACHE:
             self._variants.popitem(last=False)
         return element
 
-    def _settings_for(self, kind: int, shape: Any = None, n_markers: int | None = None) -> np.ndarray:
-        """The settings record of a kind, or of one of its variants (``shape`` with ``n_markers`` markers)."""
+    def _settings_for(self, kind: int, shape: Any = None, n_markers: int | None = None,
+                      cap: float | None = None) -> np.ndarray:
+        """The settings record of a kind, or of one of its variants (``shape`` with ``n_markers`` markers, the
+        travel ``cap`` given)."""
         shape = self.shapes[kind] if shape is None else shape
         n_markers = len(self.markers[kind]) if n_markers is None else n_markers
         s = self.pipeline.settle
@@ -206,7 +212,7 @@ class Run:
         v["lookahead"] = 2.0 * self.geometry.cell
         v["free_fall_only"] = False
         v["edge_check"] = bool(s["edge_check"])
-        cap = travel_cap(shape, n_markers)  # the element's own: a drawn thin disc gets its own, shorter cap
+        cap = travel_cap(shape, n_markers) if cap is None else cap
         v["max_travel"] = cap
         contact = (self.pipeline.contact or ContactModel()).kernel_settings()  # none named: the markers alone
         v["exact"] = contact["climb"] != 0.0
