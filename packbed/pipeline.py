@@ -446,11 +446,6 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             if type(particle.shape).surface_kernel is None:
                 raise load.error("settle.contact", f"{contact.name} needs a surface kernel, which particles[{index}] "
                                  f"({particle.shape.name}) lacks; use contact: markers")
-    drawn = next((f"particles[{i}].{name}" for i, p in enumerate(particles) for name in p.distributions), None)
-    if drawn and settle["edge_check"]:
-        # frozen elements' edge markers are still looked up per kind, so a drawn shape's would be its kind's
-        raise load.error("settle.edge_check", f"cannot be used yet with a drawn shape parameter ({drawn}); "
-                                              "set edge_check: false or use a preset without it (fast)")
     check_limits(load, particles, stages, settle, settle_raw)  # docs/stability.md
     for index, particle in enumerate(particles):  # drawn shapes keep to the limits at every corner too
         if particle.distributions:

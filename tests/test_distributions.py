@@ -311,3 +311,20 @@ def test_export_meshes_each_element_as_drawn(plugins, tmp_path):
         assert np.allclose(body.bounds.mean(axis=0), bed.centres[i], atol=1e-6)
     fields = element_fields(bed)
     assert np.array_equal(fields["shape_diameter"], bed.drawn[:, 0], equal_nan=True)
+
+
+@pytest.mark.parametrize("preset", ["accurate", "exact"])
+def test_edge_check_and_exact_model_see_each_drawn_elements_own_edges(small_run, preset):
+    """Frozen elements' edge markers are their own shape's, not their kind's."""
+    run = small_run(settle={"preset": preset}, particles=[{"shape": "cylinder", "markers": 600,
+                    "height": {"distribution": "uniform", "min": 0.5, "max": 1.5}}],
+                    stop={"max_elements": 8, "fill_height": None})
+    bed = run.fill()
+    assert np.all(bed.status == 0)
+    g = run.geometry
+    particle = run.pipeline.particles[0]
+    for j in range(len(bed)):
+        edges = g.edge_store[g.edge_start[j]: g.edge_start[j] + g.edge_len[j]]
+        own = g.shape_of(j).edge_markers(particle.markers, particle.rim_density)
+        assert np.array_equal(edges, own)
+        assert np.abs(edges[:, 2]).max() == pytest.approx(0.5 * bed.element_values(j)["height"])
