@@ -1,0 +1,154 @@
+"""Ensembles on Dask: 8 C1 fast members as a sweep on 1 and on 2 local workers, and each against a plain run.
+
+The members are ``configs/paper/c1.yaml`` with ``settle.preset: fast`` (the
+case file's fixed step dropped so the preset decides it), seeds 101-108,
+analysed by ``geometric`` only (the fill is what a sweep schedules). Timed,
+in this order: every member pipeline as a plain ``packbed run`` in a fresh
+process, one after the other (the baseline, interpreter start included), then
+``packbed sweep --workers 1`` and ``packbed sweep --workers 2`` into fresh
+directories (a local cluster, its start included). Throughput ratio: sweep
+wall time on 1 worker over that on 2. Scheduling overhead per member: the
+1-worker sweep's wall time minus the plain runs' total, over the members.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ..fills import Context
+from ..report import fmt, reduced, table, verdict
+from ..settings import ROOT, Scale
+
+NAME = "sweep"
+MEMBERS = 8
+#: Fill height of the members per scale (None: the case file's 20 Dp)
+FILL = {"smoke": 1.0, "quick": 8.0, "full": None}
+PACKBED = [sys.executable, "-m", "packbed.cli"]
+TARGET_RATIO = 1.8
+
+
+def _sweep_file(folder: Path, fill: float | None) -> Path:
+    data = {
+        "name": "bench-c1-fast",
+        "pipeline": str(ROOT / "configs" / "paper" / "c1.yaml"),
+        "seeds": {"start": 101, "count": MEMBERS},
+        "unset": ["settle.step"],
+        "set": {"settle.preset": "fast", "analysers": ["geometric"],
+                **({"stop.fill_height": fill} if fill is not None else {})},
+    }
+    path = folder / "bench.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _timed(args: list[str]) -> float:
+    start = time.perf_counter()
+    done = subprocess.run(args, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+    seconds = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(args[2:4])} failed ({done.returncode}): {done.stderr.strip()[-400:]}")
+    return seconds
+
+
+def measure(ctx: Context) -> dict[str, Any]:
+    fill = FILL[ctx.scale.name]
+    load = {"before": os.getloadavg()}
+    with tempfile.TemporaryDirectory(prefix="packbed-bench-sweep-") as tmp:
+        tmp = Path(tmp)
+        file = _sweep_file(tmp, fill)
+        # the member files, exactly as the sweeps run them (no cluster: --check writes nothing, so prepare here)
+        from packbed.sweep import load_sweep
+        from packbed.sweep_run import prepare
+
+        prepare(load_sweep(file, ctx.plugins), tmp / "members")
+        pipelines = sorted((tmp / "members" / "g001").glob("seed-*.yaml"))
+        _timed([*PACKBED, "run", str(pipelines[0]), "--out", str(tmp / "warm"), "--quiet"])  # kernels loaded once
+        plain = []
+        for index, pipeline in enumerate(pipelines):
+            plain.append(_timed([*PACKBED, "run", str(pipeline), "--out", str(tmp / "plain" / str(index)), "--quiet"]))
+            ctx.log(f"  plain run {index + 1}/{len(pipelines)}: {plain[-1]:.2f} s")
+        elements = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["counts"]["elements"]
+                    for i in range(len(pipelines))]
+        fills = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["timings"]["fill"]
+                 for i in range(len(pipelines))]
+        walls = {}
+        for workers in (1, 2):
+            out = tmp / f"sweep{workers}"
+            walls[workers] = _timed([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)])
+            ctx.log(f"  sweep on {workers} worker(s): {walls[workers]:.2f} s")
+            status = json.loads((out / "sweep_status.json").read_text())
+            if any(s["status"] != "done" for s in status.values()):
+                raise RuntimeError(f"sweep on {workers} workers: not every member finished")
+            for i, pipeline in enumerate(pipelines):  # a member is the bed of the plain run
+                a = np.load(out / "g001" / pipeline.stem / "bed.npz")
+                b = np.load(tmp / "plain" / str(i) / "bed.npz")
+                if not all(np.array_equal(a[k], b[k]) for k in a.files):
+                    raise RuntimeError(f"{pipeline.stem}: the sweep's bed differs from the plain run's")
+        shutil.rmtree(tmp / "plain", ignore_errors=True)
+    load["after"] = os.getloadavg()
+    total_plain = float(sum(plain))
+    return {
+        "members": len(plain), "fill_height": fill if fill is not None else 20.0, "elements": elements,
+        "plain_seconds": plain, "plain_total": total_plain, "plain_median": float(np.median(plain)),
+        "fill_seconds_median": float(np.median(fills)),
+        "sweep_seconds": {str(k): v for k, v in walls.items()},
+        "ratio": walls[1] / walls[2],
+        "overhead_per_member": (walls[1] - total_plain) / len(plain),
+        "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "load": {k: [round(x, 2) for x in v] for k, v in load.items()},
+        "command": "packbed sweep BENCH.yaml --out <tmp> --workers 1|2 (BENCH.yaml: configs/paper/c1.yaml, "
+                   f"preset fast, seeds 101-{100 + MEMBERS}, geometric only"
+                   + (f", stop.fill_height {fill:g}" if fill is not None else "") + ")",
+    }
+
+
+def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]]:
+    sw = res[NAME]
+    ok = sw["ratio"] >= TARGET_RATIO
+    note = reduced(scale)
+    return [(f"sweep of {sw['members']} C1 fast members: 2 workers ≥ {TARGET_RATIO}× the throughput of 1",
+             f"{sw['ratio']:.2f}× ({fmt(sw['sweep_seconds']['1'])} s vs {fmt(sw['sweep_seconds']['2'])} s wall, "
+             f"{sw['cores']} cores, load {sw['load']['before'][0]:.1f} before)",
+             verdict(ok, note), "not measured")]
+
+
+def page(res: dict[str, Any], scale: Scale) -> str:
+    sw = res[NAME]
+    rows = [["plain `packbed run`, one after the other", fmt(sw["plain_total"]), fmt(sw["plain_total"] / sw["members"]), "–"],
+            ["`packbed sweep --workers 1`", fmt(sw["sweep_seconds"]["1"]), fmt(sw["sweep_seconds"]["1"] / sw["members"]),
+             fmt(sw["overhead_per_member"])],
+            ["`packbed sweep --workers 2`", fmt(sw["sweep_seconds"]["2"]), fmt(sw["sweep_seconds"]["2"] / sw["members"]), "–"]]
+    load = sw["load"]
+    return "\n".join([
+        "## Ensembles on Dask",
+        "",
+        f"`{sw['command']}`. {sw['members']} members of C1 with the fast preset, filled to "
+        f"{sw['fill_height']:g} Dp ({min(sw['elements'])}–{max(sw['elements'])} elements; median fill "
+        f"{fmt(sw['fill_seconds_median'])} s, median plain run {fmt(sw['plain_median'])} s with the interpreter start). "
+        "Each sweep starts its own local cluster (counted). Every member's bed was checked equal, array for array, "
+        "to its plain run's.",
+        "",
+        table(["how", "wall / s", "per member / s", "overhead per member / s"], rows),
+        "",
+        f"Throughput ratio, 2 workers over 1: **{sw['ratio']:.2f}×** (target {TARGET_RATIO}×). Scheduling "
+        f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (cluster start, task "
+        f"hand-off, lock; the 1-worker sweep's wall time minus the plain runs', over the members). "
+        f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
+        f"before and {' / '.join(map(str, load['after']))} after. Where other work holds the cores, "
+        "2 workers cannot show the ratio an idle 2-core machine would; this is what was measured.",
+    ])
+
+
+def figures(res: dict[str, Any], directory) -> None:
+    """No figure: three wall times read best as a table."""
