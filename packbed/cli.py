@@ -239,7 +239,8 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
         for group in loaded.groups:
             values = ", ".join(f"{k} = {v}" for k, v in group.values.items()) or "the base pipeline"
             seeds = [m.seed for m in loaded.members if m.group is group]
-            click.echo(f"  {group.dir}: {group.base.name}, {values}; seeds {', '.join(map(str, seeds))}")
+            base = "" if "pipeline" in group.values else f"{group.base.name}, "
+            click.echo(f"  {group.dir}: {base}{values}; seeds {', '.join(map(str, seeds))}")
         return
     from packbed.sweep_run import run_sweep
 

@@ -19,7 +19,8 @@ union of their products (one knob at a time: one mapping per knob). The key
 ``pipeline`` inside the matrix varies the base pipeline itself. A *group* is
 one combination of matrix values; its members differ only by seed. Every
 member is written out as an ordinary pipeline file and run into an ordinary
-run directory (``<out>/<group>/seed-<seed>``).
+run directory (``<out>/<group>/seed-<seed>``), the group directory named by
+its matrix values (``diameter-10_preset-fast``; ``base`` without a matrix).
 """
 
 from __future__ import annotations
@@ -259,10 +260,15 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
                 base = read.pipeline_file(chosen["pipeline"], f"{where}.pipeline[{index}]")
             if base is None:
                 raise read.error(where, "no 'pipeline' here or at the top of the sweep file")
-            slug = "_".join(f"{parse_path(k)[-1] if k != 'pipeline' else 'p'}-{_slug(v)}" for k, v in chosen.items())
-            index = len(groups)
-            groups.append(Group(index, f"g{index + 1:03d}" + (f"_{slug}" if slug else ""), base, chosen,
-                                {k: f"{where}.{k}" for k in chosen}))
+            # named by its values, not its position, so adding values to a list keeps finished members' directories
+            slug = "_".join(_slug(v) if k == "pipeline" else f"{parse_path(k)[-1]}-{_slug(v)}"
+                            for k, v in chosen.items()) or "base"
+            taken = {g.dir for g in groups}
+            unique, count = slug, 1
+            while unique in taken:
+                count += 1
+                unique = f"{slug}-{count}"
+            groups.append(Group(len(groups), unique, base, chosen, {k: f"{where}.{k}" for k in chosen}))
     seeds_raw = data.get("seeds")
     if len(groups) * (len(seeds_raw) if isinstance(seeds_raw, list) else 1) > MAX_MEMBERS:
         raise read.error("matrix", f"expands to more than {MAX_MEMBERS} members")
@@ -288,7 +294,7 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
                 set_path(template, key, value)
             except ValueError as exc:
                 raise read.error(where, f"{exc} ({group.base.name}, group {group.dir})") from None
-        template["name"] = f"{name}.{group.dir.split('_')[0]}"
+        template["name"] = f"{name}.{group.dir}"[:100]
         _check_member(template, group, seeds[0], edits, read, base_locate, plugins)
         for seed in seeds:
             members.append(Member(group, seed, {**template, "seed": seed}))

@@ -179,7 +179,7 @@ def write_members(file: Path, out: Path, plugins) -> None:
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
     """One sweep of 2 groups x 2 seeds on a real LocalCluster with 2 worker processes. Member
-    g002_markers-300/seed-3 was interrupted first (SIGTERM at element 7, after two checkpoints), as a
+    markers-300/seed-3 was interrupted first (SIGTERM at element 7, after two checkpoints), as a
     Ctrl-C of an earlier sweep would leave it, so the sweep has to resume it."""
     from packbed.manager import load_plugins
 
@@ -187,8 +187,8 @@ def swept(tmp_path_factory):
     file = make_sweep(folder)
     out = folder / "out"
     write_members(file, out, load_plugins())
-    interrupted = out / "g002_markers-300" / "seed-3"
-    child = subprocess.run([sys.executable, "-c", STOP_AFTER, str(out / "g002_markers-300" / "seed-3.yaml"),
+    interrupted = out / "markers-300" / "seed-3"
+    child = subprocess.run([sys.executable, "-c", STOP_AFTER, str(out / "markers-300" / "seed-3.yaml"),
                             str(interrupted)], capture_output=True, text=True, timeout=TIMEOUT)
     assert child.returncode == 143, child.stderr
     assert not (interrupted / "report.json").exists()
@@ -205,21 +205,21 @@ def test_sweep_runs_every_member_on_a_local_cluster(swept):
     assert result.returncode == 0, result.stderr
     assert "Dask: a local cluster with 2 workers; dashboard: http://127.0.0.1:" in result.stderr
     assert "4 of 4 members done" in result.stderr and "0 failed" in result.stderr
-    assert f"g002_markers-300/seed-3 resumed from its checkpoint at {saved} elements" in result.stderr
-    members = sorted(p for p in out.glob("g*/seed-*") if p.is_dir())
+    assert f"markers-300/seed-3 resumed from its checkpoint at {saved} elements" in result.stderr
+    members = sorted(p for p in out.glob("*/seed-*") if p.is_dir())
     assert [p.relative_to(out).as_posix() for p in members] == [
-        "g001_markers-200/seed-3", "g001_markers-200/seed-4", "g002_markers-300/seed-3", "g002_markers-300/seed-4"]
+        "markers-200/seed-3", "markers-200/seed-4", "markers-300/seed-3", "markers-300/seed-4"]
     for member in members:  # ordinary run directories
         assert {"bed.npz", "bed.csv", "report.json", "pipeline.yaml"} <= {p.name for p in member.iterdir()}
         assert not (member / "checkpoint.pbk").exists()
         report = json.loads((member / "report.json").read_text())
         assert report["seed"] == int(member.name.split("-")[1]) and report["counts"]["elements"] == 14
-        assert report["pipeline"]["particles"][0]["markers"] == (200 if "g001" in str(member) else 300)
+        assert report["pipeline"]["particles"][0]["markers"] == (200 if "markers-200" in str(member) else 300)
 
 
 def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
     folder, file, out, _ = swept
-    for member in ("g001_markers-200/seed-4", "g002_markers-300/seed-3"):  # the second was interrupted and resumed
+    for member in ("markers-200/seed-4", "markers-300/seed-3"):  # the second was interrupted and resumed
         reference = folder / "ref" / member
         result = run_cli("run", str(out / f"{member}.yaml"), "--out", str(reference), timeout=TIMEOUT)
         assert result.returncode == 0, result.stderr
@@ -245,7 +245,7 @@ def test_the_ensemble_report_gives_mean_sd_and_t_interval_per_group(swept):
     assert "2 groups, 4 of 4 members finished" in result.stdout
     with open(out / "report" / "summary.csv") as handle:
         rows = list(csv.DictReader(handle))
-    assert [row["group"] for row in rows] == ["g001_markers-200", "g002_markers-300"]
+    assert [row["group"] for row in rows] == ["markers-200", "markers-300"]
     for row in rows:
         values = [json.loads((out / row["group"] / f"seed-{seed}" / "report.json").read_text())
                   ["analysers"]["montecarlo"]["porosity"] for seed in (3, 4)]
@@ -260,7 +260,7 @@ def test_the_ensemble_report_gives_mean_sd_and_t_interval_per_group(swept):
         assert (out / "report" / name).stat().st_size > 0
     with open(out / "report" / "porosity_height.csv") as handle:
         curve = list(csv.DictReader(handle))
-    assert {row["group"] for row in curve} == {"g001_markers-200", "g002_markers-300"}
+    assert {row["group"] for row in curve} == {"markers-200", "markers-300"}
     assert all(row["n"] == "2" for row in curve)
 
 
@@ -268,23 +268,23 @@ def test_a_failing_member_is_reported_and_the_others_finish(tmp_path, plugins):
     file = make_sweep(tmp_path, dict(SWEEP, seeds=[5, 6], matrix={"particles[0].markers": [200]}))
     out = tmp_path / "out"
     write_members(file, out, plugins)
-    broken = out / "g001_markers-200" / "seed-5"
+    broken = out / "markers-200" / "seed-5"
     broken.mkdir()
-    (broken / "pipeline.yaml").write_text((out / "g001_markers-200" / "seed-5.yaml").read_text())
+    (broken / "pipeline.yaml").write_text((out / "markers-200" / "seed-5.yaml").read_text())
     (broken / "checkpoint.pbk").write_bytes(b"PBK truncated")  # a checkpoint cut short: refused, never used
     result = run_cli("sweep", str(file), "--out", str(out), "--workers", "1", timeout=TIMEOUT)
     assert result.returncode == 3, result.stderr
     assert "1 of 2 members done" in result.stderr and "1 failed" in result.stderr
     failed = [line for line in result.stderr.splitlines() if line.startswith("failed: ")]
-    assert len(failed) == 1 and "g001_markers-200/seed-5: " in failed[0] and "checkpoint" in failed[0]
-    assert (out / "g001_markers-200" / "seed-6" / "report.json").is_file()
+    assert len(failed) == 1 and "markers-200/seed-5: " in failed[0] and "checkpoint" in failed[0]
+    assert (out / "markers-200" / "seed-6" / "report.json").is_file()
     status = json.loads((out / "sweep_status.json").read_text())
-    assert status["g001_markers-200/seed-5"]["status"] == "failed"
+    assert status["markers-200/seed-5"]["status"] == "failed"
 
 
 def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):
     file = make_sweep(tmp_path)
-    blocked = tmp_path / "out" / "g001_markers-200" / "seed-3"
+    blocked = tmp_path / "out" / "markers-200" / "seed-3"
     blocked.mkdir(parents=True)
     (blocked / "notes.txt").write_text("not a run")
     result = run_here("sweep", str(file), "--out", str(tmp_path / "out"))

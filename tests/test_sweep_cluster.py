@@ -108,7 +108,7 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
                                       "--scheduler", address], stdout=log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
         started.append(sweep)
-        members = [out / "g001" / f"seed-{seed}" for seed in SWEEP["seeds"]]
+        members = [out / "base" / f"seed-{seed}" for seed in SWEEP["seeds"]]
 
         def running_member():
             for member in members:
@@ -127,7 +127,7 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
         text = (tmp_path / "sweep.log").read_text()
         assert f"scheduler {address} with 2 workers; dashboard: http://127.0.0.1:" in text
         assert "3 of 3 members done" in text and "0 failed" in text
-        resumed = re.search(rf"g001/{victim.name} resumed from its checkpoint at (\d+) elements", text)
+        resumed = re.search(rf"base/{victim.name} resumed from its checkpoint at (\d+) elements", text)
         assert resumed, text
         assert int(resumed.group(1)) >= saved >= 10  # no more lost than what came after the last checkpoint
     finally:
@@ -136,6 +136,6 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
     for member in members:
         assert json.loads((member / "report.json").read_text())["counts"]["elements"] == 60
     reference = tmp_path / "reference"
-    result = run_cli("run", str(out / "g001" / f"{victim.name}.yaml"), "--out", str(reference), timeout=TIMEOUT)
+    result = run_cli("run", str(out / "base" / f"{victim.name}.yaml"), "--out", str(reference), timeout=TIMEOUT)
     assert result.returncode == 0, result.stderr
     assert same_bed(victim, reference)

@@ -72,7 +72,7 @@ def measure(ctx: Context) -> dict[str, Any]:
         from packbed.sweep_run import prepare
 
         prepare(load_sweep(file, ctx.plugins), tmp / "members")
-        pipelines = sorted((tmp / "members" / "g001").glob("seed-*.yaml"))
+        pipelines = sorted((tmp / "members" / "base").glob("seed-*.yaml"))
         _timed([*PACKBED, "run", str(pipelines[0]), "--out", str(tmp / "warm"), "--quiet"])  # kernels loaded once
         plain = []
         for index, pipeline in enumerate(pipelines):
@@ -91,7 +91,7 @@ def measure(ctx: Context) -> dict[str, Any]:
             if any(s["status"] != "done" for s in status.values()):
                 raise RuntimeError(f"sweep on {workers} workers: not every member finished")
             for i, pipeline in enumerate(pipelines):  # a member is the bed of the plain run
-                a = np.load(out / "g001" / pipeline.stem / "bed.npz")
+                a = np.load(out / "base" / pipeline.stem / "bed.npz")
                 b = np.load(tmp / "plain" / str(i) / "bed.npz")
                 if not all(np.array_equal(a[k], b[k]) for k in a.files):
                     raise RuntimeError(f"{pipeline.stem}: the sweep's bed differs from the plain run's")
