@@ -38,6 +38,7 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_plugins.axial",
     "packbed_plugins.centres",
     "packbed_plugins.overlap",
+    "packbed_plugins.contacts",
     "packbed_plugins.exporters",
     "packbed_plugins.contact",
 )

@@ -3,7 +3,9 @@
 Each quantity reads one analyser's result from ``report.json``: the global
 porosity curve eps(h) (``geometric``), the radial profile (``radial``), the
 top view and radial distribution of centres (``centres``), the overlap
-histogram (``overlap``) and the axial profile (``axial``). Several runs go
+histogram (``overlap``), the axial profile (``axial``) and, from
+``contacts``, the coordination number (its table: the contact list), the
+orientation and their radial profiles. Several runs go
 into one plot per quantity, one series each, labelled by pipeline name and
 seed. A quantity whose analyser did not run is left out.
 
@@ -207,6 +209,93 @@ def draw_axial(fig, series: list[Series]) -> None:
     _legend(ax, series, loc="lower left")
 
 
+def draw_coordination(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for s in series:
+        c = s.result["coordination"]
+        line = None
+        for zone, style in (("interior", "-"), ("wall_zone", "--")):
+            counts = np.asarray(c["distribution"][zone], dtype=float)
+            if not counts.sum():
+                continue
+            edges = np.arange(len(counts) + 1) - 0.5
+            label = None
+            if line is None:
+                fmt = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
+                label = f"{s.label}: mean {fmt(c['mean'])} (interior {fmt(c['interior'])}, wall zone {fmt(c['wall_zone'])})"
+            line = ax.stairs(counts / counts.sum(), edges, lw=1.5, ls=style, label=label,
+                             color=None if line is None else line.get_edgecolor())
+    ax.set_xlabel("coordination number (element–element contacts of an element)")
+    ax.set_ylabel("share of elements")
+    ax.set_xlim(left=-0.5)
+    ax.grid(alpha=0.3)
+    tolerance = _joined(s.param("tolerance") for s in series)
+    zone = _joined(s.param("wall_zone") for s in series)
+    _title(ax, "Coordination number (solid: interior, dashed: wall zone)",
+           f"contact: gap below {tolerance} Dp; wall zone: centre within {zone} Dp of the wall")
+    _legend(ax, series)
+
+
+def draw_orientation(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for s in series:
+        o = s.result["orientation"]
+        edges = np.asarray(o["histogram"]["edges"])
+        counts = np.asarray(o["histogram"]["counts"], dtype=float)
+        if counts.sum():
+            ax.stairs(counts / counts.sum(), edges, lw=1.5, label=f"{s.label}: S = {o['order_parameter']:.3f}")
+    edges = np.radians(np.linspace(0.0, 90.0, 19))
+    ax.stairs(np.cos(edges[:-1]) - np.cos(edges[1:]), np.degrees(edges), color="0.4", ls="--", lw=1,
+              label="isotropic (S = 0)")
+    ax.set_xlabel("angle θ of the element axis to the column axis / degrees")
+    ax.set_ylabel("share of elements")
+    ax.set_xlim(0, 90)
+    ax.grid(alpha=0.3)
+    _title(ax, "Orientation of the elements", "nematic order parameter S = <(3 cos²θ − 1)/2>")
+    _legend(ax, series)
+
+
+def draw_contacts_radial(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    order = ax.twinx()
+    for s in series:
+        r = s.result["radial"]
+        xi = 0.5 * (np.asarray(r["xi_lo"]) + np.asarray(r["xi_hi"]))
+        as_float = lambda key: np.array([np.nan if v is None else v for v in r[key]], dtype=float)  # noqa: E731
+        (line,) = ax.plot(xi, as_float("coordination"), "-o", ms=2.5, lw=1.2,
+                          label=f"{s.label}: mean {s.result['coordination']['mean'] or float('nan'):.2f}, "
+                                f"S = {s.result['orientation']['order_parameter'] or float('nan'):.3f}")
+        order.plot(xi, as_float("order_parameter"), "--s", ms=2.5, lw=1.0, color=line.get_color())
+    ax.set_ylabel("mean coordination number (solid)")
+    order.set_ylabel("order parameter S (dashed)")
+    order.axhline(0.0, color="0.6", lw=0.8, ls=":")
+    ax.set_xlabel("distance of the centre from the wall ξ = (Rc − r) / Dp")
+    ax.set_xlim(left=0)
+    ax.grid(alpha=0.3)
+    _mark_axis(ax, series)
+    widths = _joined(s.param("bin_width") for s in series)
+    _title(ax, "Coordination number and orientation against the distance from the wall",
+           f"rings {widths} Dp wide by the centre's distance from the wall")
+    _legend(ax, series)
+
+
+def _contact_rows(result: dict[str, Any]) -> Iterable[Sequence[Any]]:
+    c = result["contacts"]
+    kinds = {-1: "wall", -2: "base"}
+    return zip(c["element"], (kinds.get(o, o) for o in c["other"]), c["gap"], c["x"], c["y"], c["z"],
+               c["nx"], c["ny"], c["nz"])
+
+
+def _contacts_profile_rows(result: dict[str, Any]) -> Iterable[Sequence[Any]]:
+    r = result["radial"]
+    return zip(r["xi_lo"], r["xi_hi"], r["elements"], r["coordination"], r["order_parameter"], r["wall_contacts"])
+
+
+def _orientation_rows(result: dict[str, Any]) -> Iterable[Sequence[Any]]:
+    theta = result["orientation"]["theta"]
+    return zip(range(len(theta)), theta, result["coordination"]["per_element"])
+
+
 def _has(key: str) -> Callable[[dict[str, Any]], bool]:
     return lambda result: result.get(key) is not None
 
@@ -227,6 +316,14 @@ QUANTITIES: tuple[Quantity, ...] = (
     Quantity("axial_porosity", "axial", ("run", "z_lo", "z_hi", "porosity", "stderr", "points"),
              lambda r: zip(r["z_lo"], r["z_hi"], r["porosity"], r["stderr"], r["points"]),
              draw_axial, _has("porosity"), size=(6.0, 7.0)),
+    # the contact list is the table of the coordination plot
+    Quantity("contacts", "contacts", ("run", "element", "other", "gap", "x", "y", "z", "nx", "ny", "nz"),
+             _contact_rows, draw_coordination, _has("contacts")),
+    Quantity("orientation", "contacts", ("run", "element", "theta_deg", "coordination"),
+             _orientation_rows, draw_orientation, _has("orientation")),
+    Quantity("contacts_radial", "contacts",
+             ("run", "xi_lo", "xi_hi", "elements", "coordination", "order_parameter", "wall_contacts"),
+             _contacts_profile_rows, draw_contacts_radial, _has("radial")),
 )
 
 

@@ -13,7 +13,8 @@ from conftest import SMALL, merged, run_cli
 from packbed.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-STEMS = ("porosity_height", "radial_porosity", "centres_top", "centres_radial", "overlap", "axial_porosity")
+STEMS = ("porosity_height", "radial_porosity", "centres_top", "centres_radial", "overlap", "axial_porosity",
+         "contacts", "orientation", "contacts_radial")
 
 #: Every analyser that has a plot, each with settings that keep a 20-element run well under a second.
 ANALYSERS = [
@@ -23,6 +24,7 @@ ANALYSERS = [
     {"analyser": "axial", "thickness": 0.25, "points_per_slice": 2_000},
     "centres",
     {"analyser": "overlap", "points": 5_000, "elements": 8},
+    {"analyser": "contacts", "points": 1_000, "top_margin": 0.0},
 ]
 
 
@@ -59,7 +61,7 @@ def test_report_writes_a_plot_and_a_table_per_quantity_into_the_run_dir(run_dirs
     result = CliRunner().invoke(main, ["report", str(run_dir)])
     assert result.exit_code == 0, result.output
     assert "packbed run 'tiny'  seed 1" in result.output and "radial eps" in result.output
-    assert f"6 plots and 6 tables in {run_dir}" in result.output
+    assert f"{len(STEMS)} plots and {len(STEMS)} tables in {run_dir}" in result.output
     for stem in STEMS:
         png, table = run_dir / f"{stem}.png", run_dir / f"{stem}.csv"
         assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 10_000, stem
@@ -73,6 +75,9 @@ def test_report_writes_a_plot_and_a_table_per_quantity_into_the_run_dir(run_dirs
     assert [int(r["element"]) for r in read_csv(run_dir / "overlap.csv")] == analysers["overlap"]["elements"]
     assert len(read_csv(run_dir / "axial_porosity.csv")) == len(analysers["axial"]["z"])
     assert len(read_csv(run_dir / "porosity_height.csv")) == len(analysers["geometric"]["curve"]["h"])
+    contacts = read_csv(run_dir / "contacts.csv")
+    assert [float(r["gap"]) for r in contacts] == analysers["contacts"]["contacts"]["gap"] and contacts
+    assert len(read_csv(run_dir / "orientation.csv")) == analysers["contacts"]["elements_total"]
 
 
 def test_no_plots_prints_the_table_only(run_dirs, tmp_path):

@@ -1,0 +1,24 @@
+# The bed of docs/cfd.md: equilateral cylinders in a Dc = 5 column, filled to 10 Dp,
+# with the contacts analyser (coordination, orientation) beside the porosities.
+name: cfd_cylinders
+seed: 3
+column:
+  diameter: 5.0
+particles:
+  - shape: cylinder
+    diameter: 1.0
+    height: 1.0
+    markers: 750
+stages:
+  - name: gravity
+    forces: [gravity]
+settle:
+  preset: fast
+stop:
+  fill_height: 10.0
+analysers:
+  - geometric
+  - analyser: montecarlo
+    points: 500000
+    z_min: 1.0
+  - contacts
