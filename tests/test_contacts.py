@@ -84,16 +84,15 @@ def test_wall_and_base_contacts(plugins):
     assert np.hypot(*c.point[p[(2, WALL)], :2]) == pytest.approx(rc - 0.0015, abs=1e-6)
 
 
-def test_a_kernel_without_outside_distance_still_gives_overlaps(plugins, tmp_path):
+def test_a_kernel_without_outside_distance_still_gives_overlaps(plugins, monkeypatch):
     """The test cube's kernel returns -1 outside and has no surface kernel: overlaps are found, gaps are not."""
-    import importlib.util
+    import importlib
     from pathlib import Path
 
     from packbed.manager import load_plugins
 
-    spec = importlib.util.spec_from_file_location("fixture_cube", Path(__file__).parent / "plugins" / "fixture_cube.py")
-    fixture_cube = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(fixture_cube)
+    monkeypatch.syspath_prepend(str(Path(__file__).parent / "plugins"))  # importable, as numba's cache needs
+    fixture_cube = importlib.import_module("fixture_cube")
     cubes = load_plugins((fixture_cube,), entry_points=False)
     table = [{"shape": "fixture_cube", "half": 0.4}]
     ctx = hand_context(cubes, 8.0, table, [[0, 0, 1], [0.8 - 0.03, 0, 1], [0, 0, 1.8 + 0.005]])
