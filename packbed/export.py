@@ -255,7 +255,8 @@ def find_exporter(plugins: Any, fmt: str | None, out: Path | None) -> Any:
         if out is None:
             raise PackbedError(f"--format: give a format ({', '.join(plugins.exporters)}) or an --out file with a known suffix")
         for name in plugins.exporters:
-            if plugins.exporters.get(name).suffix.lower() == out.suffix.lower():
+            suffix = plugins.exporters.get(name).suffix.lower()
+            if suffix and suffix == out.suffix.lower():  # a directory format (suffix "") is never guessed
                 return plugins.exporters.get(name)
         raise PackbedError(f"--out: no export format writes '{out.suffix}' files; give --format ({', '.join(plugins.exporters)})")
     try:
@@ -291,7 +292,7 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
             report = None  # per-element extras only; the bed itself is complete without them
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
-    out = out or run_dir / f"bed{exporter.suffix}"
+    out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
     try:
         info = exporter(bed, shapes, out, report=report, **options) or {}
     except OSError as exc:

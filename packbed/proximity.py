@@ -26,8 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import prange
 
-from packbed.kernels._jit import JIT_OPTIONS
 from numba import njit
+
+from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels.layout import element_params
 
 #: ``other`` of a contact with the column wall and with the column base.
 WALL = -1
@@ -64,17 +66,23 @@ def _signed(kernels, surfaces, has_surface, kind, params, centre, rot, px, py, p
 
 
 @njit(**JIT_OPTIONS)
-def _one_way(s, t, points, counts, kernels, surfaces, has_surface, kinds, params, centres, rots, out):
-    """Deepest point of body s's surface in body t: signed depth; ``out`` = point (world) and t's normal there."""
+def _one_way(s, t, points, counts, groups, kernels, surfaces, has_surface, bed, out):
+    """Deepest point of body s's surface in body t: signed depth; ``out`` = point (world) and t's normal there.
+
+    ``bed`` is a layout.Solids; ``points[groups[e]]`` are element e's surface points (local frame).
+    """
+    kinds, centres, rots = bed.kinds, bed.centres, bed.rots
     ks, kt = kinds[s], kinds[t]
+    gs = groups[s]
+    ps, pt = element_params(bed, s), element_params(bed, t)
     best = -1e300
     bl0, bl1, bl2 = 0.0, 0.0, 0.0
-    for m in range(counts[ks]):
-        lx, ly, lz = points[ks, m, 0], points[ks, m, 1], points[ks, m, 2]
+    for m in range(counts[gs]):
+        lx, ly, lz = points[gs, m, 0], points[gs, m, 1], points[gs, m, 2]
         px = centres[s, 0] + rots[s, 0, 0] * lx + rots[s, 0, 1] * ly + rots[s, 0, 2] * lz
         py = centres[s, 1] + rots[s, 1, 0] * lx + rots[s, 1, 1] * ly + rots[s, 1, 2] * lz
         pz = centres[s, 2] + rots[s, 2, 0] * lx + rots[s, 2, 1] * ly + rots[s, 2, 2] * lz
-        d = _signed(kernels, surfaces, has_surface, kt, params[t], centres[t], rots[t], px, py, pz)[0]
+        d = _signed(kernels, surfaces, has_surface, kt, pt, centres[t], rots[t], px, py, pz)[0]
         if d > best:
             best = d
             bl0, bl1, bl2 = lx, ly, lz
@@ -82,7 +90,7 @@ def _one_way(s, t, points, counts, kernels, surfaces, has_surface, kinds, params
     px = centres[s, 0] + rots[s, 0, 0] * lx + rots[s, 0, 1] * ly + rots[s, 0, 2] * lz
     py = centres[s, 1] + rots[s, 1, 0] * lx + rots[s, 1, 1] * ly + rots[s, 1, 2] * lz
     pz = centres[s, 2] + rots[s, 2, 0] * lx + rots[s, 2, 1] * ly + rots[s, 2, 2] * lz
-    depth, nx, ny, nz = _signed(kernels, surfaces, has_surface, kt, params[t], centres[t], rots[t], px, py, pz)
+    depth, nx, ny, nz = _signed(kernels, surfaces, has_surface, kt, pt, centres[t], rots[t], px, py, pz)
     if has_surface[ks]:
         # climb over s's own surface towards t: step against t's normal, back onto s, keep what is deeper
         step = 0.05
@@ -92,11 +100,11 @@ def _one_way(s, t, points, counts, kernels, surfaces, has_surface, kinds, params
             ux = -(rots[s, 0, 0] * nx + rots[s, 1, 0] * ny + rots[s, 2, 0] * nz)
             uy = -(rots[s, 0, 1] * nx + rots[s, 1, 1] * ny + rots[s, 2, 1] * nz)
             uz = -(rots[s, 0, 2] * nx + rots[s, 1, 2] * ny + rots[s, 2, 2] * nz)
-            sx, sy, sz = surfaces[ks](lx + step * ux, ly + step * uy, lz + step * uz, params[s])
+            sx, sy, sz = surfaces[ks](lx + step * ux, ly + step * uy, lz + step * uz, ps)
             qx = centres[s, 0] + rots[s, 0, 0] * sx + rots[s, 0, 1] * sy + rots[s, 0, 2] * sz
             qy = centres[s, 1] + rots[s, 1, 0] * sx + rots[s, 1, 1] * sy + rots[s, 1, 2] * sz
             qz = centres[s, 2] + rots[s, 2, 0] * sx + rots[s, 2, 1] * sy + rots[s, 2, 2] * sz
-            d2, mx, my, mz = _signed(kernels, surfaces, has_surface, kt, params[t], centres[t], rots[t], qx, qy, qz)
+            d2, mx, my, mz = _signed(kernels, surfaces, has_surface, kt, pt, centres[t], rots[t], qx, qy, qz)
             if d2 > depth:
                 lx, ly, lz, px, py, pz = sx, sy, sz, qx, qy, qz
                 depth, nx, ny, nz = d2, mx, my, mz
@@ -108,14 +116,14 @@ def _one_way(s, t, points, counts, kernels, surfaces, has_surface, kinds, params
 
 
 @njit(parallel=True, **JIT_OPTIONS)
-def _pair_contacts(pairs, points, counts, kernels, surfaces, has_surface, kinds, params, centres, rots, out):
+def _pair_contacts(pairs, points, counts, groups, kernels, surfaces, has_surface, bed, out):
     """``out[p]`` = (gap, point xyz, normal xyz from the first body to the second) for each pair."""
     for p in prange(pairs.shape[0]):
         i, j = pairs[p, 0], pairs[p, 1]
         a = np.empty(6)
         b = np.empty(6)
-        d_ij = _one_way(i, j, points, counts, kernels, surfaces, has_surface, kinds, params, centres, rots, a)
-        d_ji = _one_way(j, i, points, counts, kernels, surfaces, has_surface, kinds, params, centres, rots, b)
+        d_ij = _one_way(i, j, points, counts, groups, kernels, surfaces, has_surface, bed, a)
+        d_ji = _one_way(j, i, points, counts, groups, kernels, surfaces, has_surface, bed, b)
         # p lies on one body's surface, depth d (signed) in the other, whose outward normal there is m;
         # the other's surface point nearest p is p + d m, so the approach's middle is p + d m / 2
         if d_ij >= d_ji:
@@ -191,14 +199,16 @@ def _push_out(surfaces, kind, params, centre, rot, lx, ly, lz, radial, best):
 
 
 @njit(parallel=True, **JIT_OPTIONS)
-def _extremes(points, counts, surfaces, has_surface, kinds, params, centres, rots, n, out):
+def _extremes(points, counts, groups, surfaces, has_surface, bed, n, out):
     """Per element: (largest radius, its point xyz, lowest z, its point xyz) of its surface."""
+    kinds, centres, rots = bed.kinds, bed.centres, bed.rots
     for e in prange(n):
         k = kinds[e]
+        ge = groups[e]
         r_best, z_best = -1.0, 1e300
         r_m, z_m = 0, 0
-        for m in range(counts[k]):
-            lx, ly, lz = points[k, m, 0], points[k, m, 1], points[k, m, 2]
+        for m in range(counts[ge]):
+            lx, ly, lz = points[ge, m, 0], points[ge, m, 1], points[ge, m, 2]
             px = centres[e, 0] + rots[e, 0, 0] * lx + rots[e, 0, 1] * ly + rots[e, 0, 2] * lz
             py = centres[e, 1] + rots[e, 1, 0] * lx + rots[e, 1, 1] * ly + rots[e, 1, 2] * lz
             pz = centres[e, 2] + rots[e, 2, 0] * lx + rots[e, 2, 1] * ly + rots[e, 2, 2] * lz
@@ -209,10 +219,10 @@ def _extremes(points, counts, surfaces, has_surface, kinds, params, centres, rot
                 z_best, z_m = pz, m
         for slot in range(2):
             m = r_m if slot == 0 else z_m
-            lx, ly, lz = points[k, m, 0], points[k, m, 1], points[k, m, 2]
+            lx, ly, lz = points[ge, m, 0], points[ge, m, 1], points[ge, m, 2]
             value = math.sqrt(r_best) if slot == 0 else -z_best
             if has_surface[k]:
-                value, lx, ly, lz = _push_out(surfaces, k, params[e], centres[e], rots[e], lx, ly, lz, slot == 0, value)
+                value, lx, ly, lz = _push_out(surfaces, k, element_params(bed, e), centres[e], rots[e], lx, ly, lz, slot == 0, value)
             out[e, 4 * slot] = value if slot == 0 else -value
             out[e, 4 * slot + 1] = centres[e, 0] + rots[e, 0, 0] * lx + rots[e, 0, 1] * ly + rots[e, 0, 2] * lz
             out[e, 4 * slot + 2] = centres[e, 1] + rots[e, 1, 0] * lx + rots[e, 1, 1] * ly + rots[e, 1, 2] * lz
@@ -244,7 +254,7 @@ class Contacts:
 
 
 def surface_points(shapes, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every kind's surface points, stacked ``(K, M, 3)`` with their counts (kinds may give fewer than asked)."""
+    """Every shape's surface points, stacked ``(S, M, 3)`` with their counts (shapes may give fewer than asked)."""
     sets = [np.ascontiguousarray(shape.markers(count), dtype=np.float64) for shape in shapes]
     width = max(len(s) for s in sets)
     stacked = np.zeros((len(sets), width, 3))
@@ -258,18 +268,26 @@ def find_contacts(geometry, tolerance: float, points: int = DEFAULT_POINTS, wall
     """Every pair of elements of ``geometry`` (a BedGeometry), and element–wall/–base, with gap < ``tolerance``."""
     g = geometry
     n = g.n
-    stacked, counts = surface_points(g.shapes, points)
+    # one set of surface points per distinct shape: the kinds', then each drawn variant's
+    distinct: dict[int, int] = {}
+    group_shapes = []
+    groups = np.zeros(n, dtype=np.int64)
+    for e in range(n):
+        shape = g.shape_of(e)
+        if id(shape) not in distinct:
+            distinct[id(shape)] = len(group_shapes)
+            group_shapes.append(shape)
+        groups[e] = distinct[id(shape)]
+    stacked, counts = surface_points(group_shapes, points) if n else (np.zeros((1, 1, 3)), np.zeros(1, np.int64))
     has_surface = np.array([type(s).surface_kernel is not None for s in g.shapes]
                            + [False] * (len(g.surfaces) - len(g.shapes)), dtype=np.bool_)
+    solids = g.solids()
     centres = np.ascontiguousarray(g.centres[:n])
-    rots = np.ascontiguousarray(g.rots[:n])
-    kinds = np.ascontiguousarray(g.kinds[:n])
-    params = np.ascontiguousarray(g.params[:n])
     pairs = _candidate_pairs(centres, np.ascontiguousarray(g.brad[:n]), float(tolerance), n) if n > 1 \
         else np.zeros((0, 2), np.int64)
     found = np.zeros((len(pairs), 7))
     if len(pairs):
-        _pair_contacts(pairs, stacked, counts, g.kernels, g.surfaces, has_surface, kinds, params, centres, rots, found)
+        _pair_contacts(pairs, stacked, counts, groups, g.kernels, g.surfaces, has_surface, solids, found)
     keep = found[:, 0] < tolerance
     element = [pairs[keep, 0]]
     other = [pairs[keep, 1]]
@@ -278,7 +296,7 @@ def find_contacts(geometry, tolerance: float, points: int = DEFAULT_POINTS, wall
     normal = [found[keep, 4:7]]
     if n and (wall or base):
         ext = np.zeros((n, 8))
-        _extremes(stacked, counts, g.surfaces, has_surface, kinds, params, centres, rots, n, ext)
+        _extremes(stacked, counts, groups, g.surfaces, has_surface, solids, n, ext)
         rc = g.column_radius
         if wall:
             near = np.flatnonzero(rc - ext[:, 0] < tolerance)

@@ -13,6 +13,11 @@ name). Options, shared by all formats:
     thickness of the column wall and base, outward of r = Rc and below z = 0.
 ``report`` (dict)
     the run's ``report.json``; VTU takes per-element overlap from it.
+``treat`` (str), ``region`` (``solid`` or ``fluid``), ``inlet_length``, ``outlet_length``, ``contact_tolerance``
+    write a contact-treated region instead of separate bodies (:mod:`packbed.cfd.region`): the
+    treated particles united (``solid``) or the column interior minus them (``fluid``), one closed
+    manifold with named patches (STL: one named solid per patch; OBJ: groups; PLY, VTU: a per-face
+    ``patch`` index).
 
 Return a dict describing what was written (bodies, faces, fields).
 """
@@ -29,6 +34,40 @@ from packbed.export import WALL_THICKNESS, add_column, atomic_path, bed_mesh, el
 from packbed.plugin import hookimpl
 
 OPTIONS = ("with_column", "column_height", "wall_thickness", "report")
+REGION_OPTIONS = ("treat", "region", "inlet_length", "outlet_length", "contact_tolerance")
+
+
+def wants_region(options: dict[str, Any]) -> bool:
+    return options.get("region") is not None or options.get("treat") not in (None, "", "none")
+
+
+def build_region(bed: Any, shapes: Any, options: dict[str, Any]):
+    """The treated solid or fluid region the options ask for (a :class:`packbed.cfd.region.PatchedSurface`)."""
+    from packbed.cfd.region import CONTACT_TOLERANCE, INLET_LENGTH, OUTLET_LENGTH, fluid_region, solid_region
+    from packbed.cfd.treatment import parse_treatment
+
+    if options.get("with_column"):
+        raise PackbedError("--with-column: not with --region/--treat (the fluid region has the column wall as its patch 'wall')")
+    treatment = parse_treatment(options.get("treat"))
+    region = options.get("region") or "solid"
+    if region not in ("solid", "fluid"):
+        raise PackbedError(f"--region: {region!r} is not a region; allowed: solid, fluid")
+    tolerance = options.get("contact_tolerance")
+    tolerance = CONTACT_TOLERANCE if tolerance is None else float(tolerance)
+    if not tolerance > 0:
+        raise PackbedError(f"--contact-tol: must be > 0 Dp, got {tolerance:g}")
+    if region == "solid":
+        return solid_region(bed, shapes, treatment, tolerance=tolerance)
+    inlet = options.get("inlet_length")
+    outlet = options.get("outlet_length")
+    return fluid_region(bed, shapes, treatment, tolerance=tolerance,
+                        inlet_length=INLET_LENGTH if inlet is None else float(inlet),
+                        outlet_length=OUTLET_LENGTH if outlet is None else float(outlet))
+
+
+def region_info(bed: Any, surface: Any, region: str) -> dict[str, Any]:
+    return {"elements": len(bed), "faces": len(surface.faces), "region": region, "patches": list(surface.names),
+            **surface.info}
 
 
 class _Exporter:
@@ -36,10 +75,22 @@ class _Exporter:
     suffix: str
     description: str
 
-    def mesh(self, bed: Any, shapes: Any, options: dict[str, Any]):
-        unknown = sorted(set(options) - set(OPTIONS))
+    def export_region(self, bed: Any, shapes: Any, path: str | Path, options: dict[str, Any]) -> dict[str, Any]:
+        from packbed.cfd.writers import WRITERS
+
+        self.check(options)
+        surface = build_region(bed, shapes, options)
+        WRITERS[self.name](surface, Path(path))
+        return region_info(bed, surface, options.get("region") or "solid")
+
+    def check(self, options: dict[str, Any]) -> None:
+        known = OPTIONS + REGION_OPTIONS
+        unknown = sorted(set(options) - set(known))
         if unknown:
-            raise PackbedError(f"export {self.name}: unknown option(s) {', '.join(unknown)}; known: {', '.join(OPTIONS)}")
+            raise PackbedError(f"export {self.name}: unknown option(s) {', '.join(unknown)}; known: {', '.join(known)}")
+
+    def mesh(self, bed: Any, shapes: Any, options: dict[str, Any]):
+        self.check(options)
         mesh = bed_mesh(bed, shapes)
         if options.get("with_column"):
             mesh = add_column(
@@ -59,6 +110,8 @@ class TrimeshExporter(_Exporter):
         self.export_kwargs = export_kwargs
 
     def __call__(self, bed: Any, shapes: Any, path: str | Path, **options: Any) -> dict[str, Any]:
+        if wants_region(options):
+            return self.export_region(bed, shapes, path, options)
         mesh = self.mesh(bed, shapes, options)
         surface = mesh.trimesh()
         fields: list[str] = []
@@ -84,6 +137,8 @@ class VtuExporter(_Exporter):
     def __call__(self, bed: Any, shapes: Any, path: str | Path, **options: Any) -> dict[str, Any]:
         import meshio
 
+        if wants_region(options):
+            return self.export_region(bed, shapes, path, options)
         mesh = self.mesh(bed, shapes, options)
         cells = face_fields(mesh, element_fields(bed, options.get("report")))
         grid = meshio.Mesh(
@@ -95,12 +150,50 @@ class VtuExporter(_Exporter):
                 "fields": list(cells)}
 
 
+class OpenFoamExporter:
+    """A case directory for blockMesh + snappyHexMesh + simpleFoam (:mod:`packbed.cfd.openfoam`)."""
+
+    name = "openfoam"
+    suffix = ""  # a directory: never chosen from --out's suffix
+    default_name = "openfoam"
+    description = "OpenFOAM v1912 case directory: fluid region STL, blockMesh/snappyHexMesh/simpleFoam dictionaries"
+    OPTIONS = ("treat", "region", "inlet_length", "outlet_length", "contact_tolerance", "cells_per_dp", "refinement",
+               "reynolds", "velocity", "iterations", "with_column", "report")
+
+    def __call__(self, bed: Any, shapes: Any, path: str | Path, **options: Any) -> dict[str, Any]:
+        from packbed.cfd.openfoam import CaseSettings, write_case
+        from packbed.cfd.region import CONTACT_TOLERANCE, INLET_LENGTH, OUTLET_LENGTH
+        from packbed.cfd.treatment import parse_treatment
+
+        unknown = sorted(set(options) - set(self.OPTIONS))
+        if unknown:
+            raise PackbedError(f"export openfoam: unknown option(s) {', '.join(unknown)}; known: {', '.join(self.OPTIONS)}")
+        if options.get("with_column"):
+            raise PackbedError("--with-column: not with --format openfoam (the case meshes the fluid region, whose wall is the column)")
+        if options.get("region") not in (None, "fluid"):
+            raise PackbedError(f"--region: openfoam meshes the fluid region; got {options['region']!r}")
+        defaults = CaseSettings()
+        settings = CaseSettings(**{key: options[key] if options.get(key) is not None else getattr(defaults, key)
+                                   for key in ("cells_per_dp", "refinement", "reynolds", "velocity", "iterations")})
+        pick = lambda key, default: default if options.get(key) is None else float(options[key])  # noqa: E731
+        info = write_case(bed, shapes, Path(path), parse_treatment(options.get("treat")), settings,
+                          inlet_length=pick("inlet_length", INLET_LENGTH),
+                          outlet_length=pick("outlet_length", OUTLET_LENGTH),
+                          tolerance=pick("contact_tolerance", CONTACT_TOLERANCE))
+        return {"elements": len(bed), "region": "fluid", **info,
+                "next_steps": [f"mesh and solve: {Path(path)}/Allrun (OpenFOAM v1912: apt-get install openfoam)"]}
+
+    def __repr__(self) -> str:
+        return "<exporter openfoam (case directory)>"
+
+
 EXPORTERS = (
     TrimeshExporter("stl", ".stl", "binary STL surface, one closed body per element"),
     # no vertex normals: a cylinder's rim vertices are shared by cap and side, smoothing would round its edges
     TrimeshExporter("obj", ".obj", "Wavefront OBJ surface, one closed body per element", include_normals=False),
     TrimeshExporter("ply", ".ply", "binary PLY surface; face properties element_id, kind"),
     VtuExporter(),
+    OpenFoamExporter(),
 )
 
 

@@ -1,0 +1,56 @@
+"""Meshed for real: the exported OpenFOAM case goes through blockMesh, snappyHexMesh and checkMesh.
+
+Runs where OpenFOAM v1912 is installed (Debian: ``apt-get install openfoam``;
+``.ci/run`` installs it when it may) and is skipped, saying so, elsewhere.
+Cheap on purpose: a Dc = 4 column of 30 cylinders (about 3 Dp high) at 4
+background cells per Dp, one refinement level at the particles (about 15,000
+cells, some 10 s of meshing per treatment on one core).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from conftest import SMALL, merged
+from packbed.cfd.openfoam import failed_checks, openfoam_env, run_tool
+
+ENV = openfoam_env()
+
+pytestmark = [
+    pytest.mark.openfoam,
+    pytest.mark.skipif(ENV is None, reason="OpenFOAM (blockMesh, snappyHexMesh, checkMesh) is not installed; "
+                                           "Debian: apt-get install openfoam"),
+]
+
+
+@pytest.fixture(scope="module")
+def run_dir(plugins, tmp_path_factory):
+    from packbed.pipeline import build_pipeline
+    from packbed.runner import execute
+
+    data = merged(SMALL, name="foam", seed=4, stop={"max_elements": 30}, settle={"preset": "fast"})
+    out = tmp_path_factory.mktemp("foam") / "run"
+    execute(build_pipeline(data, "foam.yaml", lambda key: None, plugins), plugins, out)
+    return out
+
+
+@pytest.mark.parametrize("treat", ["shrink:0.99", "caps:0.02", "bridges:0.2"])
+def test_each_treatment_meshes_and_passes_checkmesh(run_dir, tmp_path, treat):
+    from click.testing import CliRunner
+
+    from packbed.cli import main
+
+    case = tmp_path / "case"
+    result = CliRunner().invoke(main, ["export", str(run_dir), "--format", "openfoam", "--out", str(case),
+                                       "--treat", treat, "--cells-per-dp", "4"])
+    assert result.exit_code == 0, result.output
+    run_tool(case, ENV, "blockMesh")
+    snappy = run_tool(case, ENV, "snappyHexMesh", "-overwrite")
+    assert "Finished meshing without any errors" in snappy
+    report = run_tool(case, ENV, "checkMesh")
+    assert failed_checks(report) == 0, report[-3000:]
+    boundary = (case / "constant/polyMesh/boundary").read_text()
+    for patch in ("fluid_inlet", "fluid_outlet", "fluid_wall", "fluid_particles"):
+        assert patch in boundary, patch
+    cells = int(report.split("cells:", 1)[1].split()[0])
+    assert 2_000 < cells < 200_000
