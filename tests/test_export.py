@@ -306,7 +306,7 @@ def test_a_failing_exporter_leaves_no_file(mixed_run, tmp_path, monkeypatch):
     "args, message",
     [
         (["{missing}", "--format", "stl"], "no such run directory"),
-        (["{run}", "--format", "stp"], "--format: unknown export format 'stp'; known: obj, ply, stl, vtu (did you mean 'stl'?)"),
+        (["{run}", "--format", "stp"], "--format: unknown export format 'stp'; known: obj, openfoam, ply, stl, vtu (did you mean 'stl'?)"),
         (["{run}", "--out", "bed.xyz"], "--out: no export format writes '.xyz' files"),
         (["{run}"], "--format: give a format"),
         (["{empty}", "--format", "stl"], "no bed file here"),
