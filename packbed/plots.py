@@ -211,7 +211,7 @@ def draw_axial(fig, series: list[Series]) -> None:
 
 def draw_coordination(fig, series: list[Series]) -> None:
     ax = fig.add_subplot()
-    for s in series:
+    for index, s in enumerate(series):
         c = s.result["coordination"]
         line = None
         for zone, style in (("interior", "-"), ("wall_zone", "--")):
@@ -223,8 +223,7 @@ def draw_coordination(fig, series: list[Series]) -> None:
             if line is None:
                 fmt = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
                 label = f"{s.label}: mean {fmt(c['mean'])} (interior {fmt(c['interior'])}, wall zone {fmt(c['wall_zone'])})"
-            line = ax.stairs(counts / counts.sum(), edges, lw=1.5, ls=style, label=label,
-                             color=None if line is None else line.get_edgecolor())
+            line = ax.stairs(counts / counts.sum(), edges, lw=1.5, ls=style, label=label, color=f"C{index}")
     ax.set_xlabel("coordination number (element–element contacts of an element)")
     ax.set_ylabel("share of elements")
     ax.set_xlim(left=-0.5)

@@ -1,4 +1,4 @@
-# The bed of docs/cfd.md: equilateral cylinders in a Dc = 5 column, filled to 10 Dp,
+# The bed of docs/cfd.md: equilateral cylinders in a Dc = 5 column, filled to 9 Dp,
 # with the contacts analyser (coordination, orientation) beside the porosities.
 name: cfd_cylinders
 seed: 3
@@ -15,7 +15,7 @@ stages:
 settle:
   preset: fast
 stop:
-  fill_height: 10.0
+  fill_height: 9.0
 analysers:
   - geometric
   - analyser: montecarlo
