@@ -107,7 +107,7 @@ def slice_figure(cuts: list[tuple[str, Path]], out: Path, rc: float) -> None:
 
     from packbed.plots import save_figure
 
-    fig = Figure(figsize=(4.2 * len(cuts) + 1.0, 9.0), layout="constrained")
+    fig = Figure(figsize=(4.6 * len(cuts) + 1.0, 6.4), layout="constrained")
     axes = fig.subplots(1, 2 * len(cuts))
     for index, (label, path) in enumerate(cuts):
         points, polys, p = read_cut(path)
@@ -240,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     figure = args.docs / "cfd_slice.png"
     slice_figure([(f"{label}, {cells:g} cells/Dp", next((case / "postProcessing" / "cut").rglob("yNormal.vtk")))
                   for label, (case, cells, _) in cases.items()], figure, rc)
-    command = "python scripts/cfd_study.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    given = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--reuse"]
+    command = ("python scripts/cfd_study.py " + " ".join(given)).strip()
     write_page(args.docs / "cfd.md", command.strip(), report, info, rows, correlations, eps_fluid, eps_bed, eps_err,
                d_v, d_s, (z_b, z_t), args, figure.name)
     (args.runs / "results.json").write_text(json.dumps(
@@ -257,7 +258,8 @@ def write_page(path: Path, command: str, report: dict, info: dict, rows, correla
     lines = [
         "# Particle-resolved CFD of a packbed bed",
         "",
-        f"Made by `{command}` (OpenFOAM v1912 from Debian's `openfoam` package; "
+        f"Made by `{command}`" + (", this page rewritten from its solved cases by the same command with `--reuse`"
+                                  if args.reuse else "") + " (OpenFOAM v1912 from Debian's `openfoam` package; "
         f"{platform.machine()}, 2 cores shared with other jobs, so the times below are wall-clock under load).",
         "",
         "## The bed and the case",
@@ -305,12 +307,23 @@ def write_page(path: Path, command: str, report: dict, info: dict, rows, correla
         "",
         f"Fine over coarse: {fine / coarse:.3f}.",
         "",
+        "## Reading the result",
+        "",
+        f"The pressure drop is not mesh-converged: the fine mesh gives {fine / coarse:.2f} of the coarse one. The "
+        "slice shows why: on the coarse mesh snappyHexMesh's castellation drops the cells of narrow passages "
+        "between particles (white where the fine mesh still has fluid), which closes channels and raises the "
+        "pressure drop; the fine mesh keeps more of them. A third, finer mesh was not affordable on this shared "
+        "machine, so the two ratios to each correlation bracket rather than measure the converged value"
+        + ("; the Eisfeld–Schnitzlein value lies between the two meshes." if min(coarse, fine) <= correlations[
+            "Eisfeld–Schnitzlein (cylinders), d = d_v"] <= max(coarse, fine) else "."),
+        "",
         "## Slice through the axis (y = 0)",
         "",
         f"![mesh and pressure on the plane y = 0]({figure})",
         "",
-        "Left of each pair: the cells cut by the plane; right: the pressure in them. White gaps are particles "
-        "(and the bridges joining their contacts).",
+        "Left of each pair: the cells cut by the plane (as OpenFOAM's cuttingPlane sampler writes them, each cut "
+        "face split into triangles); right: the pressure in them. White: particles (and the bridges joining their "
+        "contacts) cut by the plane.",
         "",
     ]
     path.write_text("\n".join(lines))
