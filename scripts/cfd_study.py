@@ -313,8 +313,8 @@ def write_page(path: Path, command: str, report: dict, info: dict, rows, correla
         "slice shows why: on the coarse mesh snappyHexMesh's castellation drops the cells of narrow passages "
         "between particles (white where the fine mesh still has fluid), which closes channels and raises the "
         "pressure drop; the fine mesh keeps more of them. A third, finer mesh was not affordable on this shared "
-        "machine, so the two ratios to each correlation bracket rather than measure the converged value"
-        + ("; the Eisfeld–Schnitzlein value lies between the two meshes." if min(coarse, fine) <= correlations[
+        "machine, so the ratios to the correlations are those of these two meshes, not of a converged solution"
+        + ("; the Eisfeld–Schnitzlein value lies between the two meshes' values." if min(coarse, fine) <= correlations[
             "Eisfeld–Schnitzlein (cylinders), d = d_v"] <= max(coarse, fine) else "."),
         "",
         "## Slice through the axis (y = 0)",
