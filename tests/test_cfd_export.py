@@ -196,3 +196,24 @@ def test_openfoam_case_files(plugins, run_dir, tmp_path):
     proc = run_cli("export", str(run_dir), "--format", "openfoam", "--out", str(foreign))
     assert proc.returncode == 2 and "no packbed OpenFOAM case" in proc.stderr
     assert (foreign / "notes.txt").read_text() == "keep"
+
+
+def test_drawn_parameters_have_their_own_contacts_and_bodies(plugins, build, tmp_path):
+    """Cylinders whose heights are drawn per element: contacts and the fluid region use each element's own shape."""
+    from packbed.runner import execute
+
+    data = merged(SMALL, stop={"max_elements": 15}, settle={"preset": "fast"},
+                  particles=[{"shape": "cylinder", "diameter": 1.0, "markers": 750,
+                              "height": {"distribution": "uniform", "min": 0.5, "max": 2.0}}],
+                  analysers=[{"analyser": "contacts", "points": 1500, "top_margin": 0.0}])
+    report = execute(build(data), plugins, tmp_path / "drawn")
+    result = report["analysers"]["contacts"]
+    # every element rests on something, and no contact is reported wider than the tolerance
+    per = np.array(result["coordination"]["per_element"])
+    resting = per + np.bincount([e for e, o in zip(result["contacts"]["element"], result["contacts"]["other"]) if o < 0],
+                                minlength=len(per))
+    assert resting.min() >= 1 and max(result["contacts"]["gap"]) < 0.01
+    bed = Bed.load(tmp_path / "drawn" / "bed.npz")
+    fluid = fluid_region(bed, bed.shapes(plugins), parse_treatment("none"))
+    assert watertight(fluid)
+    assert abs(fluid.info["porosity_change"]) < 4 * fluid.info["porosity_bed_stderr"] + 0.003
