@@ -366,6 +366,8 @@ def describe_region(path: Path, info: dict) -> str:
     treated = f"  contacts closer than {info['contact_tolerance']:g} Dp: {info['contacts_found']}, treated {info['contacts_treated']}"
     if "contacts_left_closed" in info:
         treated += f", still closed after shrinking {info['contacts_left_closed']}"
+    if info.get("contacts_left_untreated"):
+        treated += f", left untreated {info['contacts_left_untreated']} (a cap would take over 10 % of a particle)"
     lines.append(treated)
     bodies = info.get("fluid_bodies", info.get("solid_bodies"))
     lines.append(f"  mesh quality: smallest angle {q['min_angle_deg']:.3g} deg ({q['triangles_under_1deg']} triangles "

@@ -103,6 +103,8 @@ def test_fluid_region_of_a_settled_bed_is_closed_with_four_patches(plugins, run_
         if spec == "none":
             assert abs(info["porosity_change"]) < tolerance
         assert (info["contacts_treated"] == 0) == (spec == "none") and info["contacts_found"] > 0
+        if spec.startswith("caps"):  # every contact is capped, or its refusal counted
+            assert info["contacts_treated"] + info["contacts_left_untreated"] == info["contacts_found"]
     assert porosity["shrink:0.97"] > porosity["none"] + 0.01  # 9 % less solid volume
     assert porosity["caps:0.03"] > porosity["none"]
     assert porosity["bridges:0.2"] < porosity["none"]

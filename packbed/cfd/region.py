@@ -35,6 +35,8 @@ INLET_LENGTH = 1.0
 OUTLET_LENGTH = 1.0
 #: Monte Carlo points for the bed's porosity in the region the exported porosity is measured in.
 POROSITY_POINTS = 400_000
+#: A cap may take at most this share of a particle's volume; a cut that would take more is refused.
+MAX_CAP_SHARE = 0.1
 #: Sections of a bridge's circle.
 BRIDGE_SECTIONS = 24
 
@@ -119,17 +121,31 @@ def treated_particles(bed: Any, shapes: Sequence[Any], treatment: Treatment,
         info["contacts_left_closed"] = int(np.count_nonzero(contacts.gap + pull <= 0))
     elif treatment.kind == "caps":
         gap = treatment.value
+        whole = [solid.volume() for solid in solids]
+        refused = 0
+
+        def cut(e: int, normal, offset: float) -> bool:
+            # a cap takes a sliver; where contacts crowd one spot from opposite sides their planes can
+            # cross inside the particle and take most of it: such a cut is refused, and counted
+            trimmed = solids[e].trim_by_plane(tuple(float(x) for x in normal), float(offset))
+            if trimmed.is_empty() or trimmed.volume() < (1.0 - MAX_CAP_SHARE) * whole[e]:
+                return False
+            solids[e] = trimmed
+            return True
+
         for c in range(len(contacts)):
             e, o = int(contacts.element[c]), int(contacts.other[c])
             n, p = contacts.normal[c], contacts.point[c]
             if o == WALL:
                 # keep x·n <= Rc - gap: the cap is GAP from the wall
-                solids[e] = solids[e].trim_by_plane(tuple(-n), -(rc - gap))
+                done = cut(e, -n, -(rc - gap))
             else:
                 mid = float(p @ n)
-                solids[e] = solids[e].trim_by_plane(tuple(-n), -(mid - 0.5 * gap))
-                solids[o] = solids[o].trim_by_plane(tuple(n), mid + 0.5 * gap)
-        info["contacts_treated"] = len(contacts)
+                done = cut(e, -n, -(mid - 0.5 * gap))
+                done = cut(o, n, mid + 0.5 * gap) and done
+            refused += not done
+        info["contacts_treated"] = len(contacts) - refused
+        info["contacts_left_untreated"] = refused
     elif treatment.kind == "bridges":
         m3d = _manifold3d()
         radius = 0.5 * treatment.value
