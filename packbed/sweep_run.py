@@ -12,8 +12,11 @@ whose task resumes the member from its last checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -83,6 +86,25 @@ def prepare(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
     return jobs
 
 
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Worker processes started inside inherit an ignored SIGINT.
+
+    Ctrl-C reaches the whole foreground process group: the members' runs catch
+    it and write their last checkpoint (the runner sets its own handler), and
+    the sweep closes the cluster; the workers themselves should not die of it
+    halfway, with a traceback each.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class Cluster:
     """A ``distributed.Client`` on a fresh LocalCluster or on the scheduler at ``address``; closes both."""
 
@@ -97,9 +119,10 @@ class Cluster:
                 self.client = Client(address, timeout="20s")
             else:
                 # one single-threaded worker process per core: a member is one process and keeps its core busy
-                self.cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                                            processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                            silence_logs=logging.ERROR)
+                with _workers_ignore_ctrl_c():
+                    self.cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                                                processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                                silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()

@@ -139,3 +139,34 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
     result = run_cli("run", str(out / "base" / f"{victim.name}.yaml"), "--out", str(reference), timeout=TIMEOUT)
     assert result.returncode == 0, result.stderr
     assert same_bed(victim, reference)
+
+
+def test_ctrl_c_stops_the_sweep_with_every_running_member_checkpointed(tmp_path):
+    """SIGINT to the whole foreground group, as Ctrl-C in a terminal: exit 130, no worker traceback, and the
+    running member leaves a checkpoint for the rerun (no member process outlives the sweep)."""
+    write_yaml(tmp_path / "base.yaml", dict(BASE, stop={"fill_height": None, "max_elements": 400}))
+    sweep_file = write_yaml(tmp_path / "sweep.yaml", dict(SWEEP, seeds=[31]))
+    member = tmp_path / "out" / "base" / "seed-31"
+    sweep = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", str(sweep_file), "--out",
+                              str(tmp_path / "out"), "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             stdin=subprocess.DEVNULL, text=True, start_new_session=True)
+    try:
+        wait_for(lambda: elements_saved(member) >= 5, "the member's first checkpoints")
+        os.killpg(sweep.pid, signal.SIGINT)
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        kill_group(sweep)
+    assert sweep.returncode == 130, err
+    assert "Traceback" not in err and "rerun the same command to resume" in err
+    assert elements_saved(member) >= 5 and not (member / "report.json").exists()
+    import fcntl
+
+    def lock_free() -> bool:  # no member process left holding it (one may take a moment to write its checkpoint)
+        with open(member.parent / f".{member.name}.lock") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return True
+            except BlockingIOError:
+                return False
+
+    wait_for(lock_free, "the member's lock to be released", timeout=60)
