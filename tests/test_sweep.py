@@ -290,3 +290,22 @@ def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):
     result = run_here("sweep", str(file), "--out", str(tmp_path / "out"))
     assert result.returncode == 2 and "seed-3: exists and is not a packbed run directory" in result.stderr
     assert not (tmp_path / "out" / "sweep.json").exists()
+
+
+def test_ensemble_statistics_use_student_t_and_the_common_range_of_the_curves():
+    from packbed.ensemble import curve_stats, stats
+
+    one = stats([0.4])
+    assert one["n"] == 1 and one["mean"] == 0.4 and math.isnan(one["sd"]) and math.isnan(one["ci_hi"])
+    values = [0.40, 0.42, 0.44, 0.43, 0.41]
+    s = stats(values + [None, float("nan")])  # unfinished members count as missing, not as zero
+    assert s["n"] == 5 and s["mean"] == pytest.approx(0.42)
+    half = 2.7764451051977987 * np.std(values, ddof=1) / math.sqrt(5)  # t(0.975, 4)
+    assert (s["ci_lo"], s["ci_hi"]) == (pytest.approx(0.42 - half), pytest.approx(0.42 + half))
+    # eps(h) of two members that stopped at different heights: averaged where both have points
+    short = (np.arange(1.0, 3.01, 0.5), np.array([0.6, 0.5, 0.45, 0.44, 0.43]))
+    long = (np.arange(1.0, 4.01, 0.5), np.array([0.7, 0.6, 0.55, 0.54, 0.53, 0.52, 0.51]))
+    curve = curve_stats([short, long])
+    assert curve["x"].tolist() == [1.0, 1.5, 2.0, 2.5, 3.0]
+    assert curve["mean"] == pytest.approx([0.65, 0.55, 0.5, 0.49, 0.48])
+    assert (curve["n"] == 2).all() and curve["ci_hi"][0] - curve["mean"][0] == pytest.approx(12.7062047 * 0.0707107 / 1.41421356, rel=1e-5)
