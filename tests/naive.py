@@ -304,6 +304,112 @@ def explicit_settle(
 
 
 # --------------------------------------------------------------------------
+# the pieces of one settle step (twins of kernels/neighbours, freefall, assembly, step)
+# --------------------------------------------------------------------------
+
+
+def neighbour_lists(centre, radius: float, skin: float, centres: np.ndarray, brad: np.ndarray):
+    """``(listed, active)``: indices of frozen elements whose bounding sphere comes within ``2 skin``
+    of the mover's (the Verlet list), and of those that meet it now; every element tried."""
+    distance = np.linalg.norm(np.asarray(centres, dtype=float) - np.asarray(centre, dtype=float), axis=1)
+    listed = np.nonzero(distance < radius + brad + 2.0 * skin)[0]
+    active = np.nonzero(distance < radius + brad)[0]
+    return listed, active
+
+
+def _ray_to_sphere(points: np.ndarray, u: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """Distance along unit ``u`` from each point to the sphere (0 inside, inf when missed or behind)."""
+    w = points - centre
+    c = (w * w).sum(axis=1) - radius * radius
+    b = w @ u
+    disc = b * b - c
+    out = np.where(disc >= 0.0, -b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+    out = np.where(b >= 0.0, np.inf, out)
+    return np.where(c <= 0.0, 0.0, out)
+
+
+def _ray_to_container(points: np.ndarray, u: np.ndarray, column_radius: float) -> np.ndarray:
+    """Distance along unit ``u`` from each point to the base (z = 0) or the wall, whichever comes first."""
+    t = np.full(len(points), np.inf)
+    if u[2] < 0.0:
+        t = np.minimum(t, points[:, 2] / -u[2])
+    horizontal = u[0] ** 2 + u[1] ** 2
+    if horizontal > 0.0:
+        b = points[:, :2] @ u[:2]
+        c = (points[:, :2] ** 2).sum(axis=1) - column_radius**2
+        t = np.minimum(t, (-b + np.sqrt(np.maximum(b * b - horizontal * c, 0.0))) / horizontal)
+    return t
+
+
+def free_path(centre, quat, markers, direction, column_radius: float, lookahead: float, reach: float,
+              centres: np.ndarray, brad: np.ndarray) -> float:
+    """How far the element may translate along unit ``direction`` before a marker can touch anything.
+
+    First the element's bounding sphere (radius ``reach``) against the container
+    and the frozen elements' bounding spheres; if those already touch, each marker
+    against the container and the bounding spheres. Capped at ``lookahead``; 0 if blocked.
+    """
+    u = np.asarray(direction, dtype=float)
+    c = np.asarray(centre, dtype=float)[None, :]
+    # the bounding sphere's lowest point meets the base, its centre a wall shrunk by its radius
+    coarse = [_ray_to_container(c - [0.0, 0.0, reach], u, column_radius - reach)]
+    coarse += [_ray_to_sphere(c, u, centre_j, reach + r_j) for centre_j, r_j in zip(centres, brad)]
+    best = min(lookahead, float(min(t.min() for t in coarse)))
+    if best > 0.0:
+        return best
+    points = c + rotate(quat, markers)
+    fine = [_ray_to_container(points, u, column_radius)]
+    fine += [_ray_to_sphere(points, u, centre_j, r_j) for centre_j, r_j in zip(centres, brad)]
+    return max(min(lookahead, float(min(t.min() for t in fine))), 0.0)
+
+
+def contact_assembly(centre, quat, markers, uniform, stiffness: float, column_radius: float,
+                     frozen: list[Element] = (), frozen_edges: list[np.ndarray] = (), mover: Solid | None = None,
+                     field=None, field_scale: float = 0.0) -> dict:
+    """F, M and the 6x6 contact stiffness K = k sum J J^T, J = [n ; a x n], at one pose (SPEC section 2).
+
+    Marker contacts as :func:`contacts` gives them; ``frozen_edges[e]``: element
+    e's edge markers (its frame), each inside the mover (solid ``mover``) pushing
+    the mover out along the mover's outward normal there, reversed. ``field(p)``
+    gives a field force at world point p, ``field_scale`` of it acting on each marker.
+    """
+    arms, depth, normal = contacts(centre, quat, markers, column_radius, frozen)
+    arms, depth, normal = list(arms), list(depth), list(normal)
+    for element, edges in zip(frozen, frozen_edges):
+        if mover is None or len(edges) == 0:
+            continue
+        world = element.centre + rotate(element.quat, edges)
+        d, n_local = mover.penetration((world - centre) @ matrix(quat))
+        for i in np.nonzero(d > 0.0)[0]:
+            arms.append(world[i] - centre)
+            depth.append(d[i])
+            normal.append(-(matrix(quat) @ n_local[i]))
+    arms, depth, normal = np.array(arms).reshape(-1, 3), np.array(depth), np.array(normal).reshape(-1, 3)
+    reactions = stiffness * depth[:, None] * normal
+    force = np.asarray(uniform, dtype=float) + reactions.sum(axis=0)
+    moment = np.cross(arms, reactions).sum(axis=0)
+    if field is not None:
+        marker_arms = rotate(quat, markers)
+        pushes = np.array([field(p) for p in centre + marker_arms]) * field_scale
+        force = force + pushes.sum(axis=0)
+        moment = moment + np.cross(marker_arms, pushes).sum(axis=0)
+    J = np.hstack([normal, np.cross(arms, normal)])
+    return {"force": force, "moment": moment, "K": stiffness * J.T @ J, "contacts": len(depth),
+            "max_depth": float(depth.max()) if len(depth) else 0.0}
+
+
+def semi_implicit_step(K: np.ndarray, force: np.ndarray, moment: np.ndarray, h: float, cf: float, cm: float) -> np.ndarray:
+    """dq solving (C^-1 + h K) dq = h [F ; M], C = diag(C_F I, C_M I) (docs/engine.md)."""
+    A = np.diag([1.0 / cf] * 3 + [1.0 / cm] * 3) + h * np.asarray(K, dtype=float)
+    return np.linalg.solve(A, h * np.concatenate([force, moment]))
+
+
+def at_rest(force: np.ndarray, moment: np.ndarray, dt: float, cf: float, cm: float, eps_s: float, eps_phi: float) -> bool:
+    """The published rest test: the explicit step's |ds| and |dphi| both below their thresholds."""
+    return bool(np.linalg.norm(cf * dt * np.asarray(force)) < eps_s and np.linalg.norm(cm * dt * np.asarray(moment)) < eps_phi)
+
+
+# --------------------------------------------------------------------------
 # point clouds
 # --------------------------------------------------------------------------
 

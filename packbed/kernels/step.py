@@ -1,0 +1,95 @@
+"""The semi-implicit step in the six rigid-body coordinates, its size, its travel cap, and the rest test.
+
+The update solves (C^-1 + h K) dq = h [F ; M] with C = diag(C_F, C_M) and K
+the contacts' stiffness (docs/engine.md, "The step"); the matrix is
+symmetric positive definite, so the step is stable whatever k, h or the
+contact count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from packbed.kernels._jit import jit
+
+
+@jit
+def solve_spd6(A, b, x):
+    """Solve A x = b for a symmetric positive definite 6x6 A given by its upper triangle (Cholesky)."""
+    L = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            s = A[j, i]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            if i == j:
+                L[i, i] = math.sqrt(s) if s > 0.0 else 1e-300
+            else:
+                L[i, j] = s / L[j, j]
+    y = np.zeros(6)
+    for i in range(6):
+        s = b[i]
+        for p in range(i):
+            s -= L[i, p] * y[p]
+        y[i] = s / L[i, i]
+    for i in range(5, -1, -1):
+        s = y[i]
+        for p in range(i + 1, 6):
+            s -= L[p, i] * x[p]
+        x[i] = s / L[i, i]
+
+
+@jit
+def step_size(cfg, f_norm, m_norm):
+    """The nominal step, or for the adaptive step the one that moves a marker about ``max_disp`` (at
+    most ``max_step_factor`` nominal steps, never below one)."""
+    h = cfg.dt
+    if cfg.adaptive:
+        # an adaptive step may carry a marker this far into a new contact: no deeper than the depth at
+        # which that contact alone carries the stage load, or stiff contacts chatter (k = 1e5 and up)
+        adaptive_travel = min(cfg.max_disp, cfg.load_travel)
+        explicit = cfg.cf * f_norm + cfg.cm * m_norm * cfg.bounding_radius
+        if explicit > 0.0:
+            h = min(max(cfg.dt, adaptive_travel / explicit), cfg.max_step_factor * cfg.dt)
+    return h
+
+
+@jit
+def semi_implicit_step(K, gen, h, cf, cm, dq):
+    """``dq`` = the step of length ``h`` for generalised force ``gen`` = [F ; M] and stiffness ``K``
+    (upper triangle; overwritten with the step's matrix)."""
+    for a in range(6):
+        for b in range(a, 6):
+            K[a, b] *= h
+    for a in range(3):
+        K[a, a] += 1.0 / cf
+        K[a + 3, a + 3] += 1.0 / cm
+    rhs = np.empty(6)
+    for a in range(6):
+        rhs[a] = h * gen[a]
+    solve_spd6(K, rhs, dq)
+
+
+@jit
+def cap_travel(dq, radius, max_travel):
+    """Shorten ``dq`` so no marker (within ``radius`` of the centre) travels more than ``max_travel``;
+    True if it was shortened."""
+    travel = math.sqrt(dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2]) + radius * math.sqrt(
+        dq[3] * dq[3] + dq[4] * dq[4] + dq[5] * dq[5]
+    )
+    if travel > max_travel:
+        # a step longer than a thin wall or the marker spacing could carry markers through a
+        # neighbour unseen; shorten it (the published parameters never come near this)
+        scale = max_travel / travel
+        for a in range(6):
+            dq[a] *= scale
+        return True
+    return False
+
+
+@jit
+def at_rest(f_norm, m_norm, cfg):
+    """The rest test, in force terms: C_F dt |F| < eps_s and C_M dt |M| < eps_phi (dt the nominal step)."""
+    return cfg.cf * cfg.dt * f_norm < cfg.eps_s and cfg.cm * cfg.dt * m_norm < cfg.eps_phi

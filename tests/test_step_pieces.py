@@ -1,0 +1,172 @@
+"""Each compiled piece of a settle step against its NumPy twin (tests/naive.py), on whole arrays.
+
+The neighbour list, the free path of a fall, the contact assembly (F, M and
+the 6x6 stiffness K), the semi-implicit step and the rest test are compiled
+functions of their own (packbed/kernels/); here each is called directly at
+many poses among frozen elements and compared with a twin that shares no code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import naive
+from packbed.kernels.assembly import assemble_contacts
+from packbed.kernels.exact import new_kept, new_pair_seeds
+from packbed.kernels.freefall import free_path
+from packbed.kernels.neighbours import active_neighbours, new_neighbour_list, refresh_neighbours
+from packbed.kernels.rotation import quat_to_matrix
+from packbed.kernels.step import at_rest, cap_travel, semi_implicit_step, step_size
+
+C4_STAGES = [
+    {"name": "gravity", "forces": ["gravity"]},
+    {"name": "press", "forces": ["gravity", {"force": "centrifugal", "magnitude": 1.0}]},
+]
+
+
+def crowded(small_run, n_frozen: int = 14, seed: int = 11, **settle):
+    """A run with ``n_frozen`` cylinders frozen at random poses low in a Dc = 4 column, and their twins."""
+    run = small_run(settle={"step": "fixed", **settle}, stages=C4_STAGES)
+    rng = np.random.default_rng(seed)
+    frozen = []
+    for _ in range(n_frozen):
+        centre = np.array([*rng.uniform(-1.3, 1.3, 2), rng.uniform(0.5, 2.0)])
+        quat = naive.random_unit_quats(rng, 1)[0]
+        run.geometry.add(0, centre, quat)
+        frozen.append(naive.Element(naive.cylinder(), centre, quat))
+    return run, frozen, rng
+
+
+def rotation(quat) -> np.ndarray:
+    R = np.empty((3, 3))
+    quat_to_matrix(np.ascontiguousarray(quat, dtype=np.float64), R)
+    return R
+
+
+def test_neighbour_list_matches_every_element_tried(small_run):
+    run, frozen, rng = crowded(small_run)
+    g = run.geometry
+    cfg = run._settings[0][0]
+    for _ in range(60):
+        centre = np.array([*rng.uniform(-1.5, 1.5, 2), rng.uniform(0.0, 3.0)])
+        neighbours, rebuilt = refresh_neighbours(centre, cfg["bounding_radius"], cfg["skin"], g.frozen(),
+                                                 new_neighbour_list(4))  # too small: it must grow
+        assert rebuilt
+        n_active = active_neighbours(centre, cfg["bounding_radius"], g.frozen(), neighbours)
+        listed, active = naive.neighbour_lists(centre, cfg["bounding_radius"], cfg["skin"], g.centres[: g.n],
+                                               g.brad[: g.n])
+        np.testing.assert_array_equal(np.sort(neighbours.near[: neighbours.count[0]]), listed)
+        np.testing.assert_array_equal(np.sort(neighbours.active[:n_active]), active)
+        # within a skin of the build it is kept; a skin away it is rebuilt
+        again, rebuilt = refresh_neighbours(centre + [0.5 * cfg["skin"], 0.0, 0.0], cfg["bounding_radius"],
+                                            cfg["skin"], g.frozen(), neighbours)
+        assert not rebuilt and again.count[0] == neighbours.count[0]
+        _, rebuilt = refresh_neighbours(centre + [1.01 * cfg["skin"], 0.0, 0.0], cfg["bounding_radius"], cfg["skin"],
+                                        g.frozen(), neighbours)
+        assert rebuilt
+
+
+def test_free_path_matches_twin(small_run):
+    run, frozen, rng = crowded(small_run)
+    g = run.geometry
+    cfg = run._settings[0][0]
+    markers = run.markers[0]
+    paths = []
+    for _ in range(60):
+        centre = np.array([*rng.uniform(-1.2, 1.2, 2), rng.uniform(0.6, 5.0)])
+        quat = naive.random_unit_quats(rng, 1)[0]
+        direction = rng.normal(size=3) * [0.3, 0.3, 1.0] - [0.0, 0.0, 1.0]
+        direction /= np.linalg.norm(direction)
+        got = free_path(centre, rotation(quat), markers, *direction, cfg, g.frozen(), np.empty(4096, dtype=np.int64))
+        want = naive.free_path(centre, quat, markers, direction, cfg["column_radius"], cfg["lookahead"],
+                               cfg["bounding_radius"], g.centres[: g.n], g.brad[: g.n])
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
+        paths.append(want)
+    paths = np.array(paths)
+    assert (paths == 0).sum() > 5 and (paths > 0).sum() > 20  # blocked and free poses both tested
+
+
+@pytest.mark.parametrize("stage_index, edge_check", [(0, False), (0, True), (1, True)])
+def test_contact_assembly_matches_twin(small_run, stage_index, edge_check):
+    """F, M and every entry of K (upper triangle), with edge markers and a field force."""
+    run, frozen, rng = crowded(small_run, edge_check=edge_check)
+    g = run.geometry
+    stage = run.stages[stage_index]
+    settings = run._settings[0].copy()
+    settings[0]["n_fields"] = stage.n_fields
+    cfg = settings[0]
+    element = run.kind_elements[0]
+    edges = [g.edge_store[s: s + n] for s, n in zip(g.edge_start[: g.n], g.edge_len[: g.n])]
+    assert all(len(e) > 0 for e in edges)  # stored always, tested by the kernel with edge_check only
+    if not edge_check:
+        edges = []
+    field = None
+    if stage.n_fields:
+        field = lambda p: np.array([p[0], p[1], 0.0]) / np.hypot(p[0], p[1])  # noqa: E731  F_CF = 1
+    touching = 0
+    for _ in range(40):
+        centre = np.array([*rng.uniform(-1.4, 1.4, 2), rng.uniform(0.3, 2.5)])
+        quat = naive.random_unit_quats(rng, 1)[0]
+        R = rotation(quat)
+        neighbours, _ = refresh_neighbours(centre, cfg["bounding_radius"], cfg["skin"], g.frozen(), new_neighbour_list(256))
+        n_active = active_neighbours(centre, cfg["bounding_radius"], g.frozen(), neighbours)
+        near_base = centre[2] - cfg["bounding_radius"] < 0.0
+        near_wall = np.hypot(centre[0], centre[1]) + cfg["bounding_radius"] > cfg["column_radius"]
+        K, gen = np.zeros((6, 6)), np.zeros(6)
+        contacts, exact, deepest = assemble_contacts(centre, R, element.mover, g.frozen(), stage.forces, cfg,
+                                                     neighbours, n_active, near_base, near_wall,
+                                                     new_pair_seeds(256), new_kept(), K, gen)
+        want = naive.contact_assembly(centre, quat, element.markers, stage.uniform, cfg["stiffness"],
+                                      cfg["column_radius"], frozen, edges, naive.cylinder(), field, cfg["field_scale"])
+        assert contacts == want["contacts"] and exact == 0
+        assert deepest == pytest.approx(want["max_depth"], abs=1e-12)
+        np.testing.assert_allclose(gen[:3], want["force"], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(gen[3:], want["moment"], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(K, np.triu(want["K"]), rtol=1e-10, atol=1e-9)
+        touching += want["contacts"] > 0
+    assert touching > 20
+
+
+def test_semi_implicit_step_matches_twin():
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        J = rng.normal(size=(rng.integers(0, 12), 6))
+        K_full = rng.uniform(10.0, 1e4) * J.T @ J
+        force, moment = rng.normal(size=3), rng.normal(size=3)
+        h, cf, cm = rng.uniform(1e-4, 1e-1), rng.uniform(0.2, 5.0), rng.uniform(0.2, 5.0)
+        dq = np.zeros(6)
+        semi_implicit_step(np.triu(K_full), np.concatenate([force, moment]), h, cf, cm, dq)
+        np.testing.assert_allclose(dq, naive.semi_implicit_step(K_full, force, moment, h, cf, cm), rtol=1e-9, atol=1e-14)
+
+
+def test_travel_cap_and_step_size(small_run):
+    run = small_run(settle={"step": "adaptive"})
+    cfg = run._settings[0].copy()[0]
+    cfg["load_travel"] = 1.0
+    dq = np.array([0.3, 0.0, 0.4, 0.0, 0.0, 0.0])
+    assert cap_travel(dq, 0.5, 0.1)
+    np.testing.assert_allclose(dq, [0.06, 0.0, 0.08, 0.0, 0.0, 0.0], rtol=1e-14)
+    assert not cap_travel(dq, 0.5, 0.2)
+    # the adaptive step moves a marker max_disp, within [dt, max_step_factor dt]
+    f = 3.0
+    h = step_size(cfg, f, 0.0)
+    assert h == pytest.approx(min(max(cfg["dt"], cfg["max_disp"] / (cfg["cf"] * f)), cfg["max_step_factor"] * cfg["dt"]))
+    assert step_size(cfg, 1e-12, 0.0) == cfg["max_step_factor"] * cfg["dt"]
+    assert step_size(cfg, 1e12, 0.0) == cfg["dt"]
+
+
+def test_rest_test_matches_twin(small_run):
+    run = small_run(settle={"step": "fixed"})
+    cfg = run._settings[0][0]
+    rng = np.random.default_rng(8)
+    band = cfg["eps_s"] / (cfg["cf"] * cfg["dt"])
+    verdicts = []
+    for _ in range(200):
+        force, moment = rng.normal(size=3), rng.normal(size=3)
+        force *= rng.uniform(0.5, 1.5) * band / np.linalg.norm(force)
+        moment *= rng.uniform(0.2, 1.2) * band / np.linalg.norm(moment)
+        got = at_rest(np.linalg.norm(force), np.linalg.norm(moment), cfg)
+        assert got == naive.at_rest(force, moment, cfg["dt"], cfg["cf"], cfg["cm"], cfg["eps_s"], cfg["eps_phi"])
+        verdicts.append(got)
+    assert 20 < sum(verdicts) < 180
