@@ -197,7 +197,7 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
     worst_overlap = worst_container = worst_force = worst_residual = 0.0
     crossings = moving = sliding = unsupported = over_bound = outside = 0
     weight = float(np.linalg.norm(last.uniform))
-    climbs = bool(pipeline.contact and pipeline.contact.kernel_settings()["climb"])
+    climbs = bool(pipeline.contact and type(pipeline.contact).contact_function is not None)
     for i in range(n):
         kind = int(bed.kinds[i])
         bound = bounds[kind]

@@ -14,10 +14,10 @@ from packbed import distributions as dist
 from packbed.bed import Bed
 from packbed.errors import PackbedError
 from packbed.geometry import BedGeometry
-from packbed.contact import ContactModel
+from packbed.contact import ContactModel, compile_contact
 from packbed.kernels import settle as K
 from packbed.kernels.fields import no_field
-from packbed.kernels.layout import Mover, Stage, new_settings, new_stats
+from packbed.kernels.layout import ContactSeam, Mover, Stage, new_memory, new_pair_seeds, new_settings, new_stats
 from packbed.kernels.rotation import quat_to_matrix, random_quaternion
 from packbed.patches import patch_markers
 from packbed.pipeline import Pipeline
@@ -128,12 +128,14 @@ class Run:
         # drawn value (the cap meshes a shape: too slow to compute for each element)
         self._drawn_caps = [min(travel_cap(shape, p.markers) for shape in [p.shape, *p.corner_shapes])
                             if p.distributions else None for p in pipeline.particles]
+        self.contact_model = self.pipeline.contact or ContactModel()  # none named: the markers alone
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
         self.kind_elements = [ElementShape(self.shapes[kind], {}, self.patches[kind], self._settings[kind],
                                            self._mover(kind, self.patches[kind], self.geometry.kind_params(kind)))
                               for kind in range(len(self.shapes))]
         self._variants: OrderedDict[tuple, ElementShape] = OrderedDict()
         self._stats = new_stats()
+        self.contact = self._compile_contact()
         self._rot = np.empty((3, 3))
 
     # ---- set-up ------------------------------------------------------------
@@ -146,6 +148,14 @@ class Run:
     def _mover(kind: int, patches: Any, params: np.ndarray) -> Mover:
         return Mover(patches.markers, patches.start, patches.centre, patches.radius, kind,
                      np.ascontiguousarray(params, dtype=np.float64).ravel())
+
+    def _compile_contact(self) -> ContactSeam:
+        """The contact model's function compiled for this scene's types, and its parameters."""
+        params = np.ascontiguousarray(self.contact_model.kernel_params(), dtype=np.float64).ravel()
+        mover = self.kind_elements[0].mover
+        samples = (np.zeros(3), np.zeros((3, 3)), mover, self.geometry.frozen(), np.zeros(1, dtype=np.int64), 0,
+                   new_pair_seeds(1), new_memory(1), params, self._settings[0], np.zeros((6, 6)), np.zeros(6))
+        return ContactSeam(compile_contact(self.contact_model, samples), params)
 
     @staticmethod
     def _compile_stage(stage: Any) -> CompiledStage:
@@ -214,11 +224,12 @@ class Run:
         v["edge_check"] = bool(s["edge_check"])
         cap = travel_cap(shape, n_markers) if cap is None else cap
         v["max_travel"] = cap
-        contact = (self.pipeline.contact or ContactModel()).kernel_settings()  # none named: the markers alone
-        v["exact"] = contact["climb"] != 0.0
-        v["exact_tol"] = contact["tolerance"]
-        # a climb starts four travel caps long (about a marker spacing), from seeds no further than that outside
-        v["exact_band"] = 4.0 * cap
+        model = self.contact_model
+        v["track_seeds"] = bool(model.track_seeds)
+        v["contact_memory"] = int(model.memory)
+        # a seed counts no further than four travel caps (about a marker spacing) outside: the exact model
+        # climbs from there, with a first step that long
+        v["seed_band"] = 4.0 * cap
         return record
 
     # ---- one element -----------------------------------------------------
@@ -255,7 +266,7 @@ class Run:
                      element: ElementShape | None = None) -> None:
         element = element or self.kind_elements[kind]
         self._stats[:] = 0
-        K.settle(centre, quat, element.mover, self.geometry.frozen(), stage.forces, settings, self._stats)
+        K.settle(centre, quat, element.mover, self.geometry.frozen(), stage.forces, self.contact, settings, self._stats)
 
     def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, element: ElementShape | None = None) -> dict[str, Any]:
         """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place.
@@ -293,7 +304,7 @@ class Run:
                     "steps": int(st["steps"]),
                     "free_fall_steps": float(st["skipped"]) + dropped,
                     "contacts": int(st["contacts"]),
-                    "exact_contacts": int(st["exact_contacts"]),  # contacts at points the exact model found
+                    "exact_contacts": int(st["exact_contacts"]),  # the contact model's own (the exact model's kept points)
                     "max_depth": float(st["max_depth"]),
                     "force": float(st["force"]),
                     "moment": float(st["moment"]),

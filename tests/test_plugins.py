@@ -328,13 +328,20 @@ def test_contact_model_plugin_selects_the_kernel(small_run, build):
     from packbed.pipeline import build_pipeline
     from packbed.schema import Param
 
+    from packbed_plugins.contact_exact import MAX_KEPT, exact_contact
+
     class Coarse(ContactModel):
+        """The exact model's contact function under another name, with a coarser tolerance."""
+
         name = "fixture_coarse"
         requires_surface_kernel = True
+        contact_function = exact_contact
+        track_seeds = True
+        memory = MAX_KEPT
         params = {"miss": Param(float, 5e-3, gt=0)}
 
-        def kernel_settings(self):
-            return {"climb": 1.0, "tolerance": self.values["miss"]}
+        def kernel_params(self):
+            return np.array([self.values["miss"]])
 
     class Plugin:
         __name__ = "fixture_contact"
@@ -349,5 +356,70 @@ def test_contact_model_plugin_selects_the_kernel(small_run, build):
                   stop={"max_elements": 3, "fill_height": None})
     run = Run(build_pipeline(data, "contact.yaml", lambda key: None, plugins), plugins)
     settings = run._settings_for(0)
-    assert settings[0]["exact"] and settings[0]["exact_tol"] == 2e-3
+    assert settings[0]["track_seeds"] and settings[0]["contact_memory"] == MAX_KEPT
+    np.testing.assert_array_equal(run.contact.params, [2e-3])
+    assert run.contact.model[0].py_func is exact_contact
     assert len(run.fill()) == 3
+
+
+def test_third_party_contact_model_runs_its_own_compiled_function(installed):
+    """A contact model from an installed package, with no edit of packbed: its compiled function is
+    called at every step with its parameters, and what it adds to F, M and K is exactly its contacts."""
+    from packbed.engine import Run
+    from packbed.kernels.assembly import assemble_contacts
+    from packbed.kernels.layout import new_memory, new_pair_seeds
+    from packbed.kernels.neighbours import active_neighbours, new_neighbour_list, refresh_neighbours
+    from packbed.kernels.rotation import quat_to_matrix
+    from packbed.pipeline import build_pipeline
+
+    installed("fixture_contact", "stiff_contact")
+    plugins = load_plugins()
+    assert plugins.contact_models.source("fixture_stiff") == "stiff_contact"
+    runs = {}
+    for name, model in (("markers", "markers"), ("stiff", {"model": "fixture_stiff", "factor": 9.0})):
+        data = merged(SMALL, particles=[{"shape": "sphere", "diameter": 1.0, "markers": 300}],
+                      settle={"step": "adaptive", "contact": model}, stop={"max_elements": 12, "fill_height": None})
+        runs[name] = Run(build_pipeline(data, "stiff.yaml", lambda key: None, plugins), plugins)
+    np.testing.assert_array_equal(runs["stiff"].contact.params, [9.0])
+    rng = np.random.default_rng(2)
+    for run in runs.values():
+        for centre in ([0.0, 0.0, 0.5], [1.05, 0.0, 0.5], [0.5, 0.9, 0.5]):
+            run.geometry.add(0, np.array(centre), np.array([1.0, 0.0, 0.0, 0.0]))
+    felt = 0
+    for _ in range(30):
+        centre = np.array([*rng.uniform(-0.3, 1.2, 2), rng.uniform(1.2, 1.5)])
+        R = np.empty((3, 3))
+        quat_to_matrix(np.array([1.0, 0.0, 0.0, 0.0]), R)
+        out = {}
+        for name, run in runs.items():
+            g, settings, stage = run.geometry, run._settings[0], run.stages[0]
+            radius = settings[0]["bounding_radius"]
+            neighbours, _ = refresh_neighbours(centre, radius, settings[0]["skin"], g.frozen(), new_neighbour_list(64))
+            n_active = active_neighbours(centre, radius, g.frozen(), neighbours)
+            K, gen, seeds = np.zeros((6, 6)), np.zeros(6), new_pair_seeds(64)
+            memory = new_memory(max(settings[0]["contact_memory"], 1))
+            found = assemble_contacts(centre, R, run.kind_elements[0].mover, g.frozen(), stage.forces, settings,
+                                      neighbours, n_active, False, False, seeds, run.contact, memory, K, gen)
+            out[name] = (found, K, gen, seeds, neighbours.active[:n_active].copy(), memory)
+        (found0, K0, gen0, _, _, _), (found1, K1, gen1, seeds, active, memory) = out["markers"], out["stiff"]
+        extra_gen, extra_K, contacts = np.zeros(6), np.zeros((6, 6)), 0
+        for m, j in enumerate(active):
+            if seeds.seed_depth[m] <= 0.0:
+                continue
+            arm = seeds.seed_point[m]
+            normal = centre + arm - runs["stiff"].geometry.centres[j]
+            normal /= np.linalg.norm(normal)
+            reaction = 9.0 * 100.0 * seeds.seed_depth[m] * normal
+            extra_gen += np.concatenate([reaction, np.cross(arm, reaction)])
+            J = np.concatenate([normal, np.cross(arm, normal)])
+            extra_K += 9.0 * 100.0 * np.triu(np.outer(J, J))
+            contacts += 1
+        assert found0[0] == found1[0] and found0[1] == 0 and found1[1] == contacts == memory.count[0]
+        np.testing.assert_allclose(gen1 - gen0, extra_gen, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(K1 - K0, extra_K, rtol=1e-9, atol=1e-7)
+        felt += contacts > 0
+    assert felt > 5
+    # and a whole fill runs with it, its contacts reported per stage
+    run = Run(runs["stiff"].pipeline, plugins)
+    assert len(run.fill()) == 12
+    assert max(stage["exact_contacts"] for record in run.state.records for stage in record["stages"]) > 0

@@ -13,7 +13,7 @@ import pytest
 
 import naive
 from packbed.kernels.assembly import assemble_contacts
-from packbed.kernels.exact import new_kept, new_pair_seeds
+from packbed.kernels.layout import new_memory, new_pair_seeds
 from packbed.kernels.freefall import free_path
 from packbed.kernels.neighbours import active_neighbours, new_neighbour_list, refresh_neighbours
 from packbed.kernels.rotation import quat_to_matrix
@@ -97,6 +97,7 @@ def test_contact_assembly_matches_twin(small_run, stage_index, edge_check):
     settings[0]["n_fields"] = stage.n_fields
     cfg = settings[0]
     element = run.kind_elements[0]
+    assert run.contact.model[0].py_func.__name__ == "no_contact"  # the markers alone: the model adds nothing
     edges = [g.edge_store[s: s + n] for s, n in zip(g.edge_start[: g.n], g.edge_len[: g.n])]
     assert all(len(e) > 0 for e in edges)  # stored always, tested by the kernel with edge_check only
     if not edge_check:
@@ -114,9 +115,9 @@ def test_contact_assembly_matches_twin(small_run, stage_index, edge_check):
         near_base = centre[2] - cfg["bounding_radius"] < 0.0
         near_wall = np.hypot(centre[0], centre[1]) + cfg["bounding_radius"] > cfg["column_radius"]
         K, gen = np.zeros((6, 6)), np.zeros(6)
-        contacts, exact, deepest = assemble_contacts(centre, R, element.mover, g.frozen(), stage.forces, cfg,
+        contacts, exact, deepest = assemble_contacts(centre, R, element.mover, g.frozen(), stage.forces, settings,
                                                      neighbours, n_active, near_base, near_wall,
-                                                     new_pair_seeds(256), new_kept(), K, gen)
+                                                     new_pair_seeds(256), run.contact, new_memory(1), K, gen)
         want = naive.contact_assembly(centre, quat, element.markers, stage.uniform, cfg["stiffness"],
                                       cfg["column_radius"], frozen, edges, naive.cylinder(), field, cfg["field_scale"])
         assert contacts == want["contacts"] and exact == 0

@@ -3,8 +3,8 @@
 F and M (about the centre) sum the uniform force, the field forces on the
 markers and the reactions ``k * depth * n`` of every marker inside the base,
 the wall or a frozen neighbour; with ``edge_check`` the neighbours' edge
-markers inside the mover push back too, and the exact contact model adds the
-points it keeps. K = sum over contacts of k J J^T, J = [n ; a x n] (upper
+markers inside the mover push back too, and the contact model adds its own
+contacts (the exact model: the points it keeps). K = sum over contacts of k J J^T, J = [n ; a x n] (upper
 triangle), the linearisation the semi-implicit step takes.
 """
 
@@ -17,26 +17,28 @@ import numpy as np
 from packbed.kernels._jit import jit
 from packbed.kernels.contact import add_contact as _add_contact
 from packbed.kernels.contact import push
-from packbed.kernels.exact import discover, kept_contacts
 
 
 @jit
-def assemble_contacts(c, R, mover, bed, stage, cfg, neighbours, n_active, near_base, near_wall, seeds, kept, K, gen):
+def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact,
+                      memory, K, gen):
     """``gen`` = [F ; M] and ``K`` (upper triangle) of the mover at centre ``c``, rotation ``R``;
-    returns (contacts, exact-model contacts, deepest contact).
+    returns (contacts, the contact model's contacts, deepest contact).
 
     ``neighbours.active[:n_active]`` are the frozen elements whose bounding sphere
     meets the mover's, ``near_base``/``near_wall`` whether it reaches the container.
-    With ``cfg.exact``, ``seeds`` gets each pair's deepest marker and edge marker,
-    and the exact model's points in ``kept`` add their contacts (kernels/exact.py).
+    With ``settings[0].track_seeds``, ``seeds`` gets each pair's deepest marker and
+    edge marker; then the contact model (``contact``, a layout.ContactSeam, with
+    its ``memory``) adds its own contacts (packbed/contact.py).
     """
+    cfg = settings[0]
     k = cfg.stiffness
     column_radius = cfg.column_radius
     radius = cfg.bounding_radius
     field_scale = cfg.field_scale
     n_fields = cfg.n_fields
     edge_check = cfg.edge_check
-    exact = cfg.exact
+    exact = cfg.track_seeds
     markers, patch_start, patch_centre, patch_radius = mover.markers, mover.patch_start, mover.patch_centre, mover.patch_radius
     self_kind, self_params = mover.kind, mover.params
     kernels, kinds = bed.kernels, bed.kinds
@@ -168,12 +170,10 @@ def assemble_contacts(c, R, mover, bed, stage, cfg, neighbours, n_active, near_b
                         push(k, depth, nwx, nwy, nwz, ax, ay, az, K, gen)
                         n_contacts += 1
                         max_depth = max(max_depth, depth)
-        if exact:
-            found_contacts, deepest = kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen)
-            n_exact += found_contacts
-            max_depth = max(max_depth, deepest)
-            deepest = discover(c, R, mover, bed, active, n_active, seeds, cfg.exact_band, cfg.exact_tol, kept)
-            max_depth = max(max_depth, deepest)
+        found_contacts, deepest = contact.model[0](c, R, mover, bed, active, n_active, seeds, memory, contact.params,
+                                                   settings, K, gen)
+        n_exact += found_contacts
+        max_depth = max(max_depth, deepest)
     else:  # nothing to touch and no field: the uniform force alone
         gen[0], gen[1], gen[2], gen[3], gen[4], gen[5] = fx, fy, fz, mx, my, mz
     return n_contacts, n_exact, max_depth

@@ -42,9 +42,9 @@ SETTINGS = np.dtype(
         ("edge_check", np.bool_),  # also test frozen neighbours' edge markers against the mover
         ("max_travel", np.float64),  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
         ("load_travel", np.float64),  # stage load / k: the depth at which a new contact carries the whole load
-        ("exact", np.bool_),  # exact contact model: add each neighbour pair's deepest surface points to the markers
-        ("exact_band", np.float64),  # exact model: climb from the best marker if it lies no further than this outside
-        ("exact_tol", np.float64),  # exact model: depth the markers may miss before a found point is kept
+        ("track_seeds", np.bool_),  # the contact model wants each pair's deepest marker and edge marker (PairSeeds)
+        ("seed_band", np.float64),  # a seed no further than this outside counts (4 travel caps, about a marker spacing)
+        ("contact_memory", np.int64),  # points per body the contact model may keep in one settle call
     ],
     align=True,
 )
@@ -62,7 +62,7 @@ STATS = np.dtype(
         ("moment", np.float64),  # |M| at the end
         ("sim_time", np.float64),  # model time elapsed (sum of step sizes)
         ("travel_capped", np.int64),  # steps shortened to the travel cap
-        ("exact_contacts", np.int64),  # exact-model contacts in the last step
+        ("exact_contacts", np.int64),  # the contact model's own contacts in the last step
     ],
     align=True,
 )
@@ -143,6 +143,46 @@ class Mover(NamedTuple):
     params: np.ndarray
 
 
+class PairSeeds(NamedTuple):
+    """Per active neighbour m, the step's best seeds for a contact model (depths start at -inf each step).
+
+    ``seed_depth[m]``/``seed_point[m]``: the mover's deepest marker in neighbour m
+    (signed depth; the mover's frame); ``edge_depth``/``edge_point``: the
+    neighbour's deepest edge marker in the mover (the neighbour's frame).
+    Filled by the contact assembly when ``settings.track_seeds`` is set; a
+    model may raise them (a point of its own that lies deeper).
+    """
+
+    seed_depth: np.ndarray
+    seed_point: np.ndarray
+    edge_depth: np.ndarray
+    edge_point: np.ndarray
+
+
+class ContactMemory(NamedTuple):
+    """A contact model's memory over one settle call (all steps of one element in one stage).
+
+    ``mover[:]``/``frozen[:]``: points kept on the mover (its frame) and on
+    neighbour ``owner[x]`` (its frame), ``settings.contact_memory`` rows each;
+    ``count``: how many the model has kept of each (it may use them as ring
+    buffers); ``scratch``: 16 floats of work space.
+    """
+
+    mover: np.ndarray
+    frozen: np.ndarray
+    owner: np.ndarray
+    count: np.ndarray
+    scratch: np.ndarray
+
+
+class ContactSeam(NamedTuple):
+    """The scene's contact model as the kernel calls it: ``model[0]`` is its compiled function
+    (packbed.contact.CONTACT_FUNCTION_DOC has its signature) and ``params`` its parameters."""
+
+    model: tuple
+    params: np.ndarray
+
+
 class Stage(NamedTuple):
     """A stage's forces: the uniform part (on the centroid) and the field forces ``fields[f]``
     with parameters ``field_params[f]`` (the first ``settings.n_fields`` of them are real)."""
@@ -156,3 +196,14 @@ class Stage(NamedTuple):
 def element_params(bed, j):
     """Frozen element j's kernel parameters (``bed``: a Frozen or Solids): its block of the store, no copy."""
     return bed.param_store[bed.param_start[j]:bed.param_start[j] + bed.param_len[j]]
+
+
+@njit(**JIT_OPTIONS)
+def new_pair_seeds(n):
+    return PairSeeds(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
+
+
+@njit(**JIT_OPTIONS)
+def new_memory(n):
+    return ContactMemory(np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=np.int64),
+                         np.zeros(2, dtype=np.int64), np.empty(16))

@@ -33,7 +33,6 @@ import numpy as np
 
 from packbed.kernels._jit import jit
 from packbed.kernels.assembly import assemble_contacts
-from packbed.kernels.exact import new_kept, new_pair_seeds
 from packbed.kernels.freefall import free_fall_travel, markers_clear
 from packbed.kernels.neighbours import INITIAL_SIZE, active_neighbours, invalidate, new_neighbour_list, refresh_neighbours
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
@@ -45,31 +44,30 @@ from packbed.kernels.layout import (  # noqa: F401
     STATUS_FALL_ENDED,
     STATUS_NONFINITE,
     STATUS_REST,
+    ContactSeam,
     Frozen,
     Mover,
     Stage,
+    new_memory,
+    new_pair_seeds,
     new_settings,
     new_stats,
 )
 
 
 @jit
-def settle(c, q, mover, bed, stage, settings, stats):
+def settle(c, q, mover, bed, stage, contact, settings, stats):
     """Move one element (centre ``c``, quaternion ``q``, both updated in place) until rest or the step cap.
 
     ``mover`` (layout.Mover) is the moving element, ``bed`` (layout.Frozen) the
-    frozen elements, ``stage`` (layout.Stage) the forces; ``settings`` and
-    ``stats`` are one-element records (layout.SETTINGS, layout.STATS).
-    Frozen element j is tested with its kind's penetration kernel and its own
-    parameters; with ``settings.edge_check`` its edge markers are tested
-    against the mover too. ``bed.surfaces[kind]`` is a kind's nearest-surface
-    kernel, used by the exact contact model (``settings.exact``): for every
-    neighbour it climbs from the mover's deepest marker to the deepest point
-    of the mover's surface in the neighbour, and from there (or from the
-    neighbour's deepest edge marker) to the deepest point of the neighbour's
-    surface in the mover; a point the markers miss by more than
-    ``settings.exact_tol`` is kept as a marker of its body for the rest of
-    the call (packbed/kernels/exact.py).
+    frozen elements, ``stage`` (layout.Stage) the forces, ``contact``
+    (layout.ContactSeam) the contact model's compiled function and parameters;
+    ``settings`` and ``stats`` are one-element records (layout.SETTINGS,
+    layout.STATS). Frozen element j is tested with its kind's penetration
+    kernel and its own parameters; with ``settings.edge_check`` its edge
+    markers are tested against the mover too; then the contact model adds its
+    own contacts (packbed/contact.py; the exact model's in
+    plugins/packbed_plugins/contact_exact.py).
     """
     cfg = settings[0]
     out = stats[0]
@@ -83,7 +81,7 @@ def settle(c, q, mover, bed, stage, settings, stats):
 
     neighbours = new_neighbour_list(INITIAL_SIZE)
     seeds = new_pair_seeds(INITIAL_SIZE)
-    kept = new_kept()  # the exact model's found points, kept as markers of the mover and of its neighbours
+    memory = new_memory(max(cfg.contact_memory, 1))  # the contact model's, for this call
     R = np.empty((3, 3))
     K = np.zeros((6, 6))
     gen = np.zeros(6)
@@ -131,7 +129,7 @@ def settle(c, q, mover, bed, stage, settings, stats):
             break
 
         n_contacts, n_exact, max_depth = assemble_contacts(
-            c, R, mover, bed, stage, cfg, neighbours, n_active, near_base, near_wall, seeds, kept, K, gen
+            c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact, memory, K, gen
         )
         f_norm = math.sqrt(gen[0] * gen[0] + gen[1] * gen[1] + gen[2] * gen[2])
         m_norm = math.sqrt(gen[3] * gen[3] + gen[4] * gen[4] + gen[5] * gen[5])

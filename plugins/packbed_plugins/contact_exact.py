@@ -1,4 +1,4 @@
-"""The exact contact model's search (settle.contact: exact): each pair's deepest surface points.
+"""The exact contact model (settle.contact: exact): markers, plus each pair's deepest surface points.
 
 The markers feel an overlap only where one lies. For every neighbour of the
 moving element, :func:`discover` climbs from the deepest marker over the
@@ -12,13 +12,15 @@ the pose, as the semi-implicit step assumes (docs/engine.md).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any
 
 import numpy as np
 
+from packbed.contact import ContactModel
 from packbed.kernels._jit import jit
 from packbed.kernels.contact import push
 from packbed.kernels.layout import element_params
+from packbed.schema import Param
 
 #: Most points kept per stage, on the mover and on its neighbours each (ring buffers: the oldest,
 #: left behind by a sliding contact, make room).
@@ -29,46 +31,6 @@ NORMAL_PROBE = 1e-4
 
 #: A climb ends when its step is below this share of the tolerance.
 CLIMB_RESOLUTION = 1e-3
-
-
-class PairSeeds(NamedTuple):
-    """Per active neighbour m, the step's best seeds for a climb (depths start at -inf each step).
-
-    ``seed_depth[m]``/``seed_point[m]``: the mover's deepest marker or kept point in
-    neighbour m (signed depth; the mover's frame); ``edge_depth``/``edge_point``: the
-    neighbour's deepest edge marker or kept point in the mover (the neighbour's frame).
-    """
-
-    seed_depth: np.ndarray
-    seed_point: np.ndarray
-    edge_depth: np.ndarray
-    edge_point: np.ndarray
-
-
-class Kept(NamedTuple):
-    """The points found so far in one settle call, kept as markers (ring buffers of MAX_KEPT each).
-
-    ``mover``: points of the mover (its frame); ``frozen``/``owner``: points of
-    neighbour ``owner[x]`` (its frame); ``count``: points found so far, the mover's
-    and the neighbours'; ``found``: the last climb's point and normal (scratch).
-    """
-
-    mover: np.ndarray
-    frozen: np.ndarray
-    owner: np.ndarray
-    count: np.ndarray
-    found: np.ndarray
-
-
-@jit
-def new_pair_seeds(n):
-    return PairSeeds(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
-
-
-@jit
-def new_kept():
-    return Kept(np.empty((MAX_KEPT, 3)), np.empty((MAX_KEPT, 3)), np.empty(MAX_KEPT, dtype=np.int64),
-                np.zeros(2, dtype=np.int64), np.empty(6))
 
 
 @jit
@@ -152,8 +114,8 @@ def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
     self_kind, self_params = mover.kind, mover.params
     seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
     kept_frozen, kept_owner = kept.frozen, kept.owner
-    n_kept = min(kept.count[0], MAX_KEPT)
-    n_kept_frozen = min(kept.count[1], MAX_KEPT)
+    n_kept = min(kept.count[0], kept.mover.shape[0])
+    n_kept_frozen = min(kept.count[1], kept.frozen.shape[0])
     kept_mover = kept.mover
     contacts = 0
     deepest = 0.0
@@ -206,13 +168,13 @@ def _to_local(centre, rot, px, py, pz):
 def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
     """Climb every pair to its deepest points; keep those the markers miss by more than ``tolerance``.
 
-    ``seeds`` (PairSeeds) start the climbs from no further than ``band`` outside;
-    found points go to ``kept`` (Kept). Returns the deepest depth found.
+    ``seeds`` (layout.PairSeeds) start the climbs from no further than ``band`` outside;
+    found points go to ``kept`` (layout.ContactMemory). Returns the deepest depth found.
     """
     kernels, surfaces, kinds, centres, rots = bed.kernels, bed.surfaces, bed.kinds, bed.centres, bed.rots
     self_kind, self_params = mover.kind, mover.params
     seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
-    kept_mover, kept_frozen, kept_owner, kept_count, found = kept.mover, kept.frozen, kept.owner, kept.count, kept.found
+    kept_mover, kept_frozen, kept_owner, kept_count, found = kept.mover, kept.frozen, kept.owner, kept.count, kept.scratch
     climb_tol = CLIMB_RESOLUTION * tolerance
     deepest = 0.0
     for m in range(n_active):
@@ -226,7 +188,7 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
             depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, pj, centres[j],
                           rots[j], seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band, climb_tol, found)
             if depth > felt + tolerance:
-                slot = kept_count[0] % MAX_KEPT
+                slot = kept_count[0] % kept_mover.shape[0]
                 kept_mover[slot, 0], kept_mover[slot, 1], kept_mover[slot, 2] = _to_local(c, R, found[0], found[1], found[2])
                 kept_count[0] += 1
                 deepest = max(deepest, depth)
@@ -249,10 +211,45 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
             depth = climb(surfaces, kj, pj, centres[j], rots[j], kernels, self_kind, self_params,
                           c, R, ex, ey, ez, band, climb_tol, found)
             if depth > felt + tolerance:
-                slot = kept_count[1] % MAX_KEPT
+                slot = kept_count[1] % kept_frozen.shape[0]
                 kept_frozen[slot, 0], kept_frozen[slot, 1], kept_frozen[slot, 2] = _to_local(
                     centres[j], rots[j], found[0], found[1], found[2])
                 kept_owner[slot] = j
                 kept_count[1] += 1
                 deepest = max(deepest, depth)
     return deepest
+
+
+def exact_contact(c, R, mover, bed, active, n_active, seeds, memory, params, settings, K, gen):
+    """The exact model's contact function (packbed.contact's seam): the kept points' contacts, then
+    a climb per pair for new ones. ``params[0]``: the tolerance."""
+    cfg = settings[0]
+    found, deepest = kept_contacts(cfg.stiffness, c, R, mover, bed, active, n_active, seeds, memory, K, gen)
+    climbed = discover(c, R, mover, bed, active, n_active, seeds, cfg.seed_band, params[0], memory)
+    return found, max(deepest, climbed)
+
+
+class ExactContact(ContactModel):
+    """Markers, plus the overlap between them.
+
+    For every neighbour the kernel climbs from the mover's deepest marker over
+    the mover's surface to the deepest point of that surface in the neighbour,
+    and from there over the neighbour's surface to the deepest point of it in
+    the mover (the shapes' closed-form depth and nearest-surface kernels, so a
+    ring's bore is void). A point the markers miss by more than ``tolerance``
+    becomes a marker of its body for the rest of the stage, so an edge can no
+    longer sink between markers. docs/engine.md has the details.
+    """
+
+    name = "exact"
+    requires_surface_kernel = True
+    contact_function = exact_contact
+    track_seeds = True
+    memory = MAX_KEPT
+    params = {
+        "tolerance": Param(float, 1e-4, gt=0, le=0.01,
+                           help="depth the markers may miss before the deepest point becomes a marker, in Dp"),
+    }
+
+    def kernel_params(self) -> Any:
+        return np.array([float(self.values["tolerance"])])
