@@ -16,7 +16,9 @@ from packbed.errors import PackbedError
 from packbed.geometry import BedGeometry
 from packbed.contact import ContactModel, compile_contact
 from packbed.kernels import settle as K
+from packbed.kernels.cache import typed
 from packbed.kernels.fields import no_field
+from packbed.plugin import FIELD_FORCE_SIGNATURE
 from packbed.kernels.layout import ContactSeam, Mover, Stage, new_memory, new_pair_seeds, new_settings, new_stats
 from packbed.kernels.rotation import quat_to_matrix, random_quaternion
 from packbed.patches import patch_markers
@@ -165,7 +167,8 @@ class Run:
             if force.uniform:
                 uniform += np.asarray(force.total(), dtype=float)
             else:
-                kernels.append(type(force).field_kernel)  # class access: no bound method
+                label = f"force '{force.name}' ({type(force).__module__}.{type(force).__qualname__})"
+                kernels.append(typed(type(force).field_kernel, FIELD_FORCE_SIGNATURE, label))  # class access: no bound method
                 params.append(np.asarray(force.kernel_params(), dtype=float).ravel())
         n_fields = len(kernels)
         slots = max(MIN_FIELD_SLOTS, 1 << max(n_fields - 1, 0).bit_length())
@@ -225,6 +228,7 @@ class Run:
         cap = travel_cap(shape, n_markers) if cap is None else cap
         v["max_travel"] = cap
         model = self.contact_model
+        v["contact_function"] = type(model).contact_function is not None
         v["track_seeds"] = bool(model.track_seeds)
         v["contact_memory"] = int(model.memory)
         # a seed counts no further than four travel caps (about a marker spacing) outside: the exact model

@@ -7,6 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from packbed.kernels.cache import typed
 from packbed.kernels.layout import Frozen, Solids
 from packbed.kernels.rotation import quat_to_matrix
 from packbed.kernels.surface import no_surface
@@ -25,6 +26,10 @@ def padded(items: Sequence[Any]) -> tuple:
     """``items`` as a tuple of :func:`kernel_slots` length, padded with its first item (never called there)."""
     items = list(items)
     return tuple(items + [items[0]] * (kernel_slots(len(items)) - len(items)))
+
+
+def _label(shape: Any) -> str:
+    return f"shape '{getattr(shape, 'name', '?')}' ({type(shape).__module__}.{type(shape).__qualname__})"
 
 
 class BedGeometry:
@@ -50,10 +55,14 @@ class BedGeometry:
         self.shapes = list(shapes)
         self.column_radius = float(column_radius)
         self._edge_markers = edge_markers
+        from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
+
         # class access: a numba dispatcher read off an instance becomes a bound method
-        self.kernels = padded([type(shape).kernel for shape in self.shapes])
+        self.kernels = padded([typed(type(shape).kernel, PENETRATION_SIGNATURE, _label(shape))
+                               for shape in self.shapes])
         # shapes without a surface kernel cannot use the exact contact model (the pipeline refuses it)
-        self.surfaces = padded([type(shape).surface_kernel or no_surface for shape in self.shapes])
+        self.surfaces = padded([typed(type(shape).surface_kernel or no_surface, SURFACE_SIGNATURE, _label(shape))
+                                for shape in self.shapes])
         self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes], dtype=np.float64)
         self.kind_volume = np.array([shape.volume() for shape in self.shapes], dtype=np.float64)
         largest = float(self.kind_brad.max()) if max_bounding_radius is None else float(max_bounding_radius)

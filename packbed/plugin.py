@@ -21,6 +21,11 @@ from __future__ import annotations
 import pluggy
 from numba import types
 
+from packbed.kernels import cache as _cache
+
+# a plugin imports this before it decorates its kernels: their cache is keyed on its whole package
+_cache.install()
+
 PROJECT = "packbed"
 ENTRY_POINT_GROUP = "packbed"
 

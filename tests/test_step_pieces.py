@@ -137,7 +137,7 @@ def test_semi_implicit_step_matches_twin():
         force, moment = rng.normal(size=3), rng.normal(size=3)
         h, cf, cm = rng.uniform(1e-4, 1e-1), rng.uniform(0.2, 5.0), rng.uniform(0.2, 5.0)
         dq = np.zeros(6)
-        semi_implicit_step(np.triu(K_full), np.concatenate([force, moment]), h, cf, cm, dq)
+        semi_implicit_step(np.triu(K_full), np.concatenate([force, moment]), h, cf, cm, dq, np.empty((7, 6)))
         np.testing.assert_allclose(dq, naive.semi_implicit_step(K_full, force, moment, h, cf, cm), rtol=1e-9, atol=1e-14)
 
 

@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 
-from packbed.kernels._jit import jit
+from packbed.kernels._jit import jit_inline
 from packbed.kernels.contact import add_contact as _add_contact
 from packbed.kernels.contact import push
 
 
-@jit
+@jit_inline
 def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact,
                       memory, K, gen):
     """``gen`` = [F ; M] and ``K`` (upper triangle) of the mover at centre ``c``, rotation ``R``;
@@ -170,10 +170,11 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
                         push(k, depth, nwx, nwy, nwz, ax, ay, az, K, gen)
                         n_contacts += 1
                         max_depth = max(max_depth, depth)
-        found_contacts, deepest = contact.model[0](c, R, mover, bed, active, n_active, seeds, memory, contact.params,
-                                                   settings, K, gen)
-        n_exact += found_contacts
-        max_depth = max(max_depth, deepest)
+        if cfg.contact_function:  # the markers alone need no call
+            found_contacts, deepest = contact.model[0](c, R, mover, bed, active, n_active, seeds, memory,
+                                                       contact.params, settings, K, gen)
+            n_exact += found_contacts
+            max_depth = max(max_depth, deepest)
     else:  # nothing to touch and no field: the uniform force alone
         gen[0], gen[1], gen[2], gen[3], gen[4], gen[5] = fx, fy, fz, mx, my, mz
     return n_contacts, n_exact, max_depth

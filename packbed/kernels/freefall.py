@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from packbed.kernels._jit import jit
+from packbed.kernels._jit import jit, jit_inline
 from packbed.kernels.grid import gather_box
 
 
@@ -92,7 +92,7 @@ def free_path(c, R, markers, ux, uy, uz, cfg, bed, scratch):
     return best
 
 
-@jit
+@jit_inline
 def markers_clear(c, R, markers, column_radius):
     """True if no marker lies on or below the base or on or beyond the wall."""
     for i in range(markers.shape[0]):
@@ -105,7 +105,7 @@ def markers_clear(c, R, markers, column_radius):
     return True
 
 
-@jit
+@jit_inline
 def free_fall_travel(c, R, markers, dirx, diry, dirz, nominal, cfg, bed, scratch):
     """How far to jump along the unit force direction: the free path (adaptive step) or its whole
     number of nominal steps of length ``nominal`` (fixed step); 0 when not even one step is free."""

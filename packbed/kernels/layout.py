@@ -42,6 +42,7 @@ SETTINGS = np.dtype(
         ("edge_check", np.bool_),  # also test frozen neighbours' edge markers against the mover
         ("max_travel", np.float64),  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
         ("load_travel", np.float64),  # stage load / k: the depth at which a new contact carries the whole load
+        ("contact_function", np.bool_),  # the contact model has a contact function to call at every step
         ("track_seeds", np.bool_),  # the contact model wants each pair's deepest marker and edge marker (PairSeeds)
         ("seed_band", np.float64),  # a seed no further than this outside counts (4 travel caps, about a marker spacing)
         ("contact_memory", np.int64),  # points per body the contact model may keep in one settle call

@@ -34,7 +34,14 @@ import numpy as np
 from packbed.kernels._jit import jit
 from packbed.kernels.assembly import assemble_contacts
 from packbed.kernels.freefall import free_fall_travel, markers_clear
-from packbed.kernels.neighbours import INITIAL_SIZE, active_neighbours, invalidate, new_neighbour_list, refresh_neighbours
+from packbed.kernels.neighbours import (
+    INITIAL_SIZE,
+    active_neighbours,
+    invalidate,
+    neighbours_stale,
+    new_neighbour_list,
+    rebuild_neighbours,
+)
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
 from packbed.kernels.step import at_rest, cap_travel, semi_implicit_step, step_size
 
@@ -86,6 +93,7 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     K = np.zeros((6, 6))
     gen = np.zeros(6)
     dq = np.zeros(6)
+    work = np.empty((7, 6))  # the step's factorisation
 
     steps = 0
     skipped = 0.0
@@ -100,8 +108,8 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
 
     while True:
         quat_to_matrix(q, R)
-        neighbours, rebuilt = refresh_neighbours(c, radius, cfg.skin, bed, neighbours)
-        if rebuilt:
+        if neighbours_stale(c, cfg.skin, neighbours):
+            neighbours = rebuild_neighbours(c, radius, cfg.skin, bed, neighbours)
             rebuilds += 1
             if seeds.seed_depth.shape[0] < neighbours.near.shape[0]:
                 seeds = new_pair_seeds(neighbours.near.shape[0])
@@ -144,7 +152,7 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
             break
 
         h = step_size(cfg, f_norm, m_norm)
-        semi_implicit_step(K, gen, h, cf, cfg.cm, dq)
+        semi_implicit_step(K, gen, h, cf, cfg.cm, dq, work)
         if cap_travel(dq, radius, cfg.max_travel):
             out.travel_capped += 1
         c[0] += dq[0]

@@ -12,13 +12,15 @@ import math
 
 import numpy as np
 
-from packbed.kernels._jit import jit
+from packbed.kernels._jit import jit, jit_inline
 
 
-@jit
-def solve_spd6(A, b, x):
-    """Solve A x = b for a symmetric positive definite 6x6 A given by its upper triangle (Cholesky)."""
-    L = np.zeros((6, 6))
+@jit_inline
+def solve_spd6(A, b, x, work):
+    """Solve A x = b for a symmetric positive definite 6x6 A given by its upper triangle (Cholesky).
+
+    ``work`` (7, 6): the factor and the forward solution (no allocation at every step)."""
+    L = work
     for i in range(6):
         for j in range(i + 1):
             s = A[j, i]
@@ -28,7 +30,7 @@ def solve_spd6(A, b, x):
                 L[i, i] = math.sqrt(s) if s > 0.0 else 1e-300
             else:
                 L[i, j] = s / L[j, j]
-    y = np.zeros(6)
+    y = work[6]
     for i in range(6):
         s = b[i]
         for p in range(i):
@@ -41,7 +43,7 @@ def solve_spd6(A, b, x):
         x[i] = s / L[i, i]
 
 
-@jit
+@jit_inline
 def step_size(cfg, f_norm, m_norm):
     """The nominal step, or for the adaptive step the one that moves a marker about ``max_disp`` (at
     most ``max_step_factor`` nominal steps, never below one)."""
@@ -56,23 +58,23 @@ def step_size(cfg, f_norm, m_norm):
     return h
 
 
-@jit
-def semi_implicit_step(K, gen, h, cf, cm, dq):
+@jit_inline
+def semi_implicit_step(K, gen, h, cf, cm, dq, work):
     """``dq`` = the step of length ``h`` for generalised force ``gen`` = [F ; M] and stiffness ``K``
-    (upper triangle; overwritten with the step's matrix)."""
+    (upper triangle). ``K`` is overwritten with the step's matrix, ``gen`` with the right-hand side
+    h [F ; M]; ``work`` is (7, 6) scratch."""
     for a in range(6):
         for b in range(a, 6):
             K[a, b] *= h
     for a in range(3):
         K[a, a] += 1.0 / cf
         K[a + 3, a + 3] += 1.0 / cm
-    rhs = np.empty(6)
     for a in range(6):
-        rhs[a] = h * gen[a]
-    solve_spd6(K, rhs, dq)
+        gen[a] = h * gen[a]
+    solve_spd6(K, gen, dq, work)
 
 
-@jit
+@jit_inline
 def cap_travel(dq, radius, max_travel):
     """Shorten ``dq`` so no marker (within ``radius`` of the centre) travels more than ``max_travel``;
     True if it was shortened."""
@@ -89,7 +91,7 @@ def cap_travel(dq, radius, max_travel):
     return False
 
 
-@jit
+@jit_inline
 def at_rest(f_norm, m_norm, cfg):
     """The rest test, in force terms: C_F dt |F| < eps_s and C_M dt |M| < eps_phi (dt the nominal step)."""
     return cfg.cf * cfg.dt * f_norm < cfg.eps_s and cfg.cm * cfg.dt * m_norm < cfg.eps_phi

@@ -1,0 +1,133 @@
+"""numba's on-disk cache, made safe for kernels spread over several files and plugins.
+
+numba keys a cached function on its own source file alone: edit a helper in
+another file (``kernels/contact.py`` for the settle loop, ``_distance.py`` for
+a shape) and the next run loads the stale machine code. The locators here
+replace that stamp with a hash of every file the function may call into:
+packbed's kernel files, and every ``.py`` file of the function's own top-level
+package (a plugin's helpers live in its package). Any edit there recompiles
+on the next run; nothing else changes (same cache folders as numba's own).
+
+:func:`install` puts them first in numba's locator list; packbed.plugin and
+packbed.kernels._jit call it on import, before any kernel is decorated.
+:func:`typed` makes sure a plugin's kernel reaches the engine as a compiled
+function of its declared signature, so the engine's cached kernels never
+hold a reference to a plugin module (one uninstalled later would break them).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+PACKBED = Path(__file__).resolve().parents[1]
+
+#: packbed files whose code the compiled kernels (packbed's and plugins') may call into
+PACKBED_KERNEL_FILES = ("kernels", "contact.py", "plugin.py")
+
+
+@lru_cache(maxsize=None)
+def _file_digest(path: str, mtime: float, size: int) -> bytes:
+    with open(path, "rb") as handle:
+        return hashlib.sha256(handle.read()).digest()
+
+
+def _tree_files(root: Path) -> list[Path]:
+    if root.is_file():
+        return [root]
+    return sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def digest_of(paths: list[Path]) -> str:
+    """SHA-256 over the files' names and contents (re-read only when a file's mtime or size changes)."""
+    total = hashlib.sha256()
+    for path in paths:
+        try:
+            st = os.stat(path)
+        except OSError:
+            continue
+        total.update(str(path).encode())
+        total.update(_file_digest(str(path), st.st_mtime, st.st_size))
+    return total.hexdigest()
+
+
+def package_root(source: Path) -> Path:
+    """The top-level package directory holding ``source`` (``source`` itself for a lone module)."""
+    folder = source.parent
+    if not (folder / "__init__.py").exists():
+        return source
+    while (folder.parent / "__init__.py").exists():
+        folder = folder.parent
+    return folder
+
+
+def source_stamp(source: str) -> str:
+    """What a cached function's machine code depends on: packbed's kernel files and its own package."""
+    files = [path for name in PACKBED_KERNEL_FILES for path in _tree_files(PACKBED / name)]
+    own = package_root(Path(source).resolve())
+    if own != PACKBED:
+        files += _tree_files(own)
+    else:
+        files.append(Path(source).resolve())
+    return digest_of(files)
+
+
+_installed = False
+
+
+def install() -> None:
+    """Put the package-stamped locators before numba's own (idempotent)."""
+    global _installed
+    if _installed:
+        return
+    from numba.core import caching
+
+    class _PackageStamp:
+        def get_source_stamp(self):
+            return source_stamp(self._py_file)
+
+    class PackageUserProvidedLocator(_PackageStamp, caching.UserProvidedCacheLocator):
+        pass
+
+    class PackageInTreeLocator(_PackageStamp, caching.InTreeCacheLocator):
+        pass
+
+    class PackageUserWideLocator(_PackageStamp, caching.UserWideCacheLocator):
+        pass
+
+    ours = [PackageUserProvidedLocator, PackageInTreeLocator, PackageUserWideLocator]
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.60s
+    impl._locator_classes[:0] = ours
+    _installed = True
+
+
+_RECOMPILED: dict[tuple[Any, Any], Any] = {}
+
+
+def typed(kernel: Any, signature: Any, what: str) -> Any:
+    """``kernel`` as a numba function compiled for ``signature`` alone (recompiled from its Python
+    function if it was decorated without that exact signature); ``what`` names it in errors."""
+    from numba import njit
+    from numba.core.registry import CPUDispatcher
+
+    from packbed.errors import PluginError
+
+    if isinstance(kernel, CPUDispatcher) and len(kernel.nopython_signatures) == 1:
+        compiled = kernel.nopython_signatures[0]
+        if compiled.args == signature.args and compiled.return_type == signature.return_type:
+            return kernel
+    python = getattr(kernel, "py_func", kernel)
+    if not callable(python):
+        raise PluginError(f"{what}: the kernel is not a function ({type(kernel).__name__})")
+    key = (python, signature)
+    if key not in _RECOMPILED:
+        try:
+            _RECOMPILED[key] = njit(signature, cache=True, nogil=True)(python)
+        except Exception as exc:  # a typing error: name the plugin's kernel, not numba's internals
+            first = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+            raise PluginError(f"{what}: its kernel {getattr(python, '__qualname__', python)} does not compile "
+                              f"for {signature}: {first}") from None
+    return _RECOMPILED[key]
