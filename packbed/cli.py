@@ -287,6 +287,59 @@ def plugins() -> None:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
 
 
+@main.command("check-shape")
+@click.argument("name")
+@click.argument("values", nargs=-1, metavar="[KEY=VALUE ...]")
+@click.option("--markers", type=click.IntRange(min=8), default=750, show_default=True, help="markers per element")
+@click.option("--rim-density", type=click.FloatRange(min=1.0), default=1.0, show_default=True,
+              help="marker density on sharp edges relative to the faces")
+def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: float) -> None:
+    """Check the shape NAME (with parameters KEY=VALUE, values in YAML) against the plugin contract.
+
+    Checks the kernel's signature, the depth on the markers, the sign of the
+    depth along lines through the shape, the normal against a finite
+    difference of the depth, the mesh (watertight, its volume that of
+    volume()), the bounding radius and the surface kernel (docs/plugins.md).
+    Prints each failure on one line and exits 2 if any check fails.
+    """
+    import yaml
+
+    from packbed.manager import get_plugins
+    from packbed.registry import UnknownName
+    from packbed.testing import CHECKS, check_shape as run_checks, plugin_of
+
+    plugins = get_plugins()
+    try:
+        cls = plugins.shapes.get(name)
+    except UnknownName as exc:
+        fail(str(exc))
+    given = {}
+    for item in values:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            fail(f"parameter {item!r}: write KEY=VALUE (known keys of {name}: {', '.join(cls.params) or 'none'})")
+        try:
+            given[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            fail(f"parameter {key}: {text!r} is not a YAML value")
+    from packbed.schema import check_params
+
+    checked = check_params(cls.params, given, name)
+    for key, param in cls.params.items():
+        if param.type is Path and checked.get(key) is not None:
+            checked[key] = str(Path(checked[key]).expanduser().resolve())
+    try:
+        shape = cls(**checked)
+    except ValueError as exc:
+        fail(f"{name}: {getattr(exc, 'param', '') and exc.param + ': '}{exc}")
+    failures = run_checks(shape, plugins=plugins, markers=markers, rim_density=rim_density)
+    for line in failures:
+        click.echo(f"packbed: {terminal_safe(line)}", err=True)
+    if failures:
+        sys.exit(2)
+    click.echo(f"shape '{name}' (plugin '{plugin_of(shape, plugins)}'): passed {', '.join(CHECKS)}")
+
+
 @main.command()
 @click.argument("run_dir", type=click.Path(path_type=Path))
 @click.option("--format", "fmt", default=None, metavar="FORMAT",

@@ -30,6 +30,8 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_shapes.cylinder",
     "packbed_shapes.raschig_ring",
     "packbed_shapes.sphere",
+    "packbed_shapes.extrusion",
+    "packbed_shapes.mesh",
     "packbed_plugins.gravity",
     "packbed_plugins.centrifugal",
     "packbed_plugins.geometric",

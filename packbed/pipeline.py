@@ -175,6 +175,12 @@ class _Loader:
 
     def instantiate(self, cls, given, key, reserved=()):
         values = self.params(cls.params, given, key, reserved=reserved)
+        for name, param in cls.params.items():  # files are named relative to the pipeline file
+            if param.type is Path and values.get(name) is not None:
+                path = Path(self.file).parent / Path(values[name]).expanduser()
+                if not path.is_file():
+                    raise self.error(f"{key}.{name}", f"no such file: {path}")
+                values[name] = str(path.resolve())
         try:
             return cls(**values)
         except ParamError as exc:
@@ -226,6 +232,14 @@ class _Loader:
         self.number(shape, "bounding_radius", key)
         self.array(shape, "markers", key, (particle.markers, 3), particle.markers, particle.rim_density)
         self.array(shape, "markers", key, (256, 3), 256)  # what narrowest_width asks
+        # the contract itself (docs/plugins.md): a wrong sign, bound or marker set would run to exit 0 with overlaps
+        from packbed.testing import check_shape
+
+        failures = check_shape(shape, plugins=self.plugins, markers=particle.markers,
+                               rim_density=particle.rim_density, quick=True)
+        if failures:
+            more = f" (and {len(failures) - 1} more)" if len(failures) > 1 else ""
+            raise self.error(key, f"{failures[0]}{more}; 'packbed check-shape {shape.name}' runs every check")
 
     def shape_with_distributions(self, cls, given: dict, key: str) -> tuple[Any, dict[str, Any], list[Any]]:
         """A particle's nominal shape, its distributions and the shapes at every corner of their box.

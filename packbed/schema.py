@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from packbed.errors import PipelineError
@@ -49,7 +50,8 @@ class Param:
     def allowed(self) -> str:
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
-        words = {float: "a finite number", int: "an integer", bool: "true or false", str: "a string"}
+        words = {float: "a finite number", int: "an integer", bool: "true or false", str: "a string",
+                 Path: "a file name (relative to the pipeline file)", object: "a value"}
         bounds = [f"{op} {value:g}" for op, value in ((">", self.gt), (">=", self.ge), ("<", self.lt), ("<=", self.le))
                   if value is not None]
         text = words.get(self.type, self.type.__name__) + (" " + " and ".join(bounds) if bounds else "")
@@ -88,6 +90,10 @@ class Param:
             ):
                 raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
             return value
+        if self.type is Path:  # a file: the pipeline loader resolves it against the pipeline's folder
+            if not isinstance(value, (str, Path)) or not str(value):
+                raise ValueError(f"must be a file name (a string), got {shown(value)}")
+            return str(value)
         if not isinstance(value, self.type):
             raise ValueError(f"must be {self.allowed()}, got {shown(value)}")
         return value

@@ -10,8 +10,8 @@ from numba import njit
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param
 from packbed.shape import Shape
-from packbed_shapes._distance import annulus_surface, outside_distance
-from packbed_shapes._surface import cylinder_markers
+from packbed.toolkit.distance import annulus_surface, outside_distance
+from packbed.toolkit.markers import cylinder_markers
 
 
 @njit(PENETRATION_SIGNATURE, cache=True, nogil=True)

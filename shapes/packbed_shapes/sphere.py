@@ -10,7 +10,7 @@ from numba import njit
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param
 from packbed.shape import Shape
-from packbed_shapes._surface import GOLDEN_ANGLE
+from packbed.toolkit.markers import GOLDEN_ANGLE
 
 
 @njit(PENETRATION_SIGNATURE, cache=True, nogil=True)

@@ -1,8 +1,11 @@
 """Deterministic, area-uniform marker layouts on cylinder-like surfaces.
 
-Shared by the solid cylinder and the Raschig ring: a lateral grid, sunflower
-caps and evenly spaced rim circles, so that the edges, where overlaps hide,
-always carry markers.
+What the solid cylinder and the Raschig ring use: a lateral grid
+(:func:`lateral`), sunflower caps (:func:`annulus`) and evenly spaced rim
+circles (:func:`rim`), so that the edges, where overlaps hide, always carry
+markers; :func:`cylinder_markers` puts them together with an edge band. For
+any other surface see :mod:`packbed.toolkit.surface` (markers on a triangle
+mesh, projected onto the exact surface).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import numpy as np
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
 
-def _split(total: int, weights: list[float]) -> list[int]:
+def split_counts(total: int, weights: list[float]) -> list[int]:
     """Integer counts proportional to ``weights`` summing to ``total`` (largest remainder)."""
     weights_arr = np.asarray(weights, dtype=float)
     raw = total * weights_arr / weights_arr.sum()
@@ -25,6 +28,7 @@ def _split(total: int, weights: list[float]) -> list[int]:
 
 
 def rim(radius: float, z: float, count: int, phase: float = 0.0) -> np.ndarray:
+    """``count`` points evenly spaced on the circle of ``radius`` at height ``z``, the first at angle ``phase``."""
     theta = phase + 2.0 * math.pi * np.arange(count) / max(count, 1)
     return np.column_stack([radius * np.cos(theta), radius * np.sin(theta), np.full(count, z)])
 
@@ -37,7 +41,7 @@ def lateral(radius: float, z_lo: float, z_hi: float, count: int) -> np.ndarray:
     circumference = 2.0 * math.pi * radius
     n_z = max(1, round(math.sqrt(count * height / circumference)))
     points = []
-    for row, n_row in enumerate(_split(count, [1.0] * n_z)):
+    for row, n_row in enumerate(split_counts(count, [1.0] * n_z)):
         theta = 2.0 * math.pi * (np.arange(n_row) + 0.5 * (row % 2)) / max(n_row, 1)
         z = z_lo + height * (row + 0.5) / n_z
         points.append(np.column_stack([radius * np.cos(theta), radius * np.sin(theta), np.full(n_row, z)]))
@@ -101,7 +105,7 @@ def cylinder_markers(
         math.pi * (cap_hi**2 - cap_lo**2),
         math.pi * (cap_hi**2 - cap_lo**2),
     ]
-    outer_n, inner_n, top_n, bottom_n = _split(count - n_rims, face_areas)
+    outer_n, inner_n, top_n, bottom_n = split_counts(count - n_rims, face_areas)
     parts = []
     for r, n in zip(rim_radii, per_rim):
         parts += [rim(r, 0.5 * height, n), rim(r, -0.5 * height, n, phase=math.pi / n)]

@@ -1,0 +1,272 @@
+"""Any closed triangle mesh (STL, OBJ, PLY) as a particle: ``shape: mesh, file: particle.stl``.
+
+The mesh is read with trimesh, moved so its centroid is the origin (its z
+axis stays the shape's axis) and sized by ``scale`` or ``diameter``. It is
+refused before the run, in one line naming the file, if it is open, wound
+inconsistently, inside out or self-intersecting.
+
+Depth and normal come from a signed-distance grid sampled at load
+(:mod:`packbed.toolkit.sdf`): exact distances to the mesh at the nodes
+within a band of the surface, interpolated trilinearly with their gradient,
+so a query costs eight node reads whatever the mesh's size. Concave meshes
+are fine. The grid spacing (``grid_spacing``, 0.01 Dp by default) sets how
+faithfully sharp edges are kept: the sampled surface rounds them by about a
+third of a spacing. Markers: area-uniform on the mesh's faces, with its sharp
+edges (faces meeting at more than 30 degrees) lined with markers.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.schema import Param, ParamError
+from packbed.shape import Shape
+from packbed.toolkit.sdf import grid_depth, mesh_distance, signed_distance_grid
+from packbed.toolkit.surface import area_candidates, mesh_markers
+
+#: Most grid nodes one mesh kind may take (32 bytes each: 128 MiB).
+MAX_NODES = 4_000_000
+
+
+@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+def mesh_penetration(x, y, z, params):
+    depth, nx, ny, nz = grid_depth(x, y, z, params, 0)
+    if nx == 0.0 and ny == 0.0 and nz == 0.0:  # deep inside, where the band's clamp leaves no gradient
+        r = math.sqrt(x * x + y * y + z * z)
+        if r > 0.0:
+            return depth, x / r, y / r, z / r
+        return depth, 0.0, 0.0, 1.0
+    return depth, nx, ny, nz
+
+
+@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+def mesh_surface(x, y, z, params):
+    # one step along the distance gradient lands on the sampled surface (exactly, where the distance is exact)
+    depth, nx, ny, nz = mesh_penetration(x, y, z, params)
+    return x + depth * nx, y + depth * ny, z + depth * nz
+
+
+class MeshError(ValueError):
+    """A mesh file that is no closed solid."""
+
+
+def load_solid(file: str):
+    """The mesh in ``file``, checked to be one closed, outward-wound solid without self-intersections."""
+    import trimesh
+
+    try:
+        mesh = trimesh.load(file, force="mesh", process=True)
+    except Exception as exc:
+        raise MeshError(f"{file}: cannot read a triangle mesh ({' '.join(str(exc).split())[:160] or type(exc).__name__})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise MeshError(f"{file}: holds no triangles")
+    mesh.remove_unreferenced_vertices()
+    if not mesh.is_watertight:
+        from collections import Counter
+
+        edges = Counter(map(tuple, np.sort(mesh.edges, axis=1).tolist()))
+        open_edges = sum(1 for count in edges.values() if count == 1)
+        shared = sum(1 for count in edges.values() if count > 2)
+        what = f"{open_edges} edges with one face" if open_edges else f"{shared} edges with more than two faces"
+        raise MeshError(f"{file}: the mesh is open ({what}); packbed needs a closed surface")
+    if not mesh.is_winding_consistent:
+        raise MeshError(f"{file}: the faces are wound inconsistently (some normals point in, some out)")
+    if mesh.volume <= 0.0:
+        raise MeshError(f"{file}: the mesh is inside out (its faces wind inward; volume {mesh.volume:.4g})")
+    crossing = self_intersections(mesh)
+    if crossing:
+        raise MeshError(f"{file}: the mesh intersects itself (faces {crossing[0]} and {crossing[1]} cross)")
+    return mesh
+
+
+def self_intersections(mesh) -> tuple[int, int] | None:
+    """A pair of faces that share no vertex but cross, or None (boxes swept along x, then exact tests)."""
+    tri = np.ascontiguousarray(np.asarray(mesh.triangles, dtype=np.float64))
+    faces = np.ascontiguousarray(np.asarray(mesh.faces, dtype=np.int64))
+    order = np.argsort(tri[:, :, 0].min(axis=1))
+    pair = _sweep(tri, faces, np.ascontiguousarray(order))
+    return None if pair[0] < 0 else (int(pair[0]), int(pair[1]))
+
+
+@njit(inline="always", cache=True, nogil=True)
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True, nogil=True)
+def _segment_hits_triangle(p, q, a, b, c):
+    """Whether segment pq passes through the inside of triangle abc (touching does not count)."""
+    e1 = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+    e2 = (c[0] - a[0], c[1] - a[1], c[2] - a[2])
+    d = (q[0] - p[0], q[1] - p[1], q[2] - p[2])
+    h = _cross(d[0], d[1], d[2], e2[0], e2[1], e2[2])
+    det = e1[0] * h[0] + e1[1] * h[1] + e1[2] * h[2]
+    if abs(det) < 1e-14:
+        return False
+    s = (p[0] - a[0], p[1] - a[1], p[2] - a[2])
+    u = (s[0] * h[0] + s[1] * h[1] + s[2] * h[2]) / det
+    if u <= 1e-9 or u >= 1 - 1e-9:
+        return False
+    qv = _cross(s[0], s[1], s[2], e1[0], e1[1], e1[2])
+    v = (d[0] * qv[0] + d[1] * qv[1] + d[2] * qv[2]) / det
+    if v <= 1e-9 or u + v >= 1 - 1e-9:
+        return False
+    t = (e2[0] * qv[0] + e2[1] * qv[1] + e2[2] * qv[2]) / det
+    return 1e-9 < t < 1 - 1e-9
+
+
+@njit(cache=True, nogil=True)
+def _sweep(tri, faces, order):
+    n = tri.shape[0]
+    lo = np.empty((n, 3))
+    hi = np.empty((n, 3))
+    for f in range(n):
+        for a in range(3):
+            lo[f, a] = min(tri[f, 0, a], tri[f, 1, a], tri[f, 2, a])
+            hi[f, a] = max(tri[f, 0, a], tri[f, 1, a], tri[f, 2, a])
+    out = np.array([-1, -1])
+    for ii in range(n):
+        f = order[ii]
+        for jj in range(ii + 1, n):
+            g = order[jj]
+            if lo[g, 0] > hi[f, 0]:
+                break
+            if lo[g, 1] > hi[f, 1] or hi[g, 1] < lo[f, 1] or lo[g, 2] > hi[f, 2] or hi[g, 2] < lo[f, 2]:
+                continue
+            shared = False
+            for a in range(3):
+                for b in range(3):
+                    if faces[f, a] == faces[g, b]:
+                        shared = True
+            if shared:
+                continue
+            for e in range(3):
+                if (_segment_hits_triangle(tri[f, e], tri[f, (e + 1) % 3], tri[g, 0], tri[g, 1], tri[g, 2])
+                        or _segment_hits_triangle(tri[g, e], tri[g, (e + 1) % 3], tri[f, 0], tri[f, 1], tri[f, 2])):
+                    out[0], out[1] = f, g
+                    return out
+    return out
+
+
+class MeshShape(Shape):
+    name = "mesh"
+    params = {
+        "file": Param(Path, None, help="STL, OBJ or PLY file of one closed solid, relative to the pipeline file"),
+        "scale": Param(float, None, gt=0, optional=True, help="factor from the file's units to Dp"),
+        "diameter": Param(float, None, gt=0, optional=True,
+                          help="size it so the circle about its z axis holding it has this diameter, in Dp"),
+        "grid_spacing": Param(float, 0.01, gt=0, help="spacing of the signed-distance grid, in Dp"),
+    }
+    kernel = mesh_penetration
+    surface_kernel = mesh_surface
+    axisymmetric = False
+
+    def validate(self) -> None:
+        if self.values["file"] is None:
+            raise ParamError("file", "is needed: the mesh file to read")
+        if self.values["scale"] is not None and self.values["diameter"] is not None:
+            raise ParamError("diameter", "give scale or diameter, not both")
+        try:
+            mesh = load_solid(self.values["file"])
+        except MeshError as exc:
+            raise ParamError("file", str(exc)) from None
+        mesh.apply_translation(-mesh.center_mass)
+        if self.values["diameter"] is not None:
+            width = 2.0 * float(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]).max())
+            mesh.apply_scale(self.values["diameter"] / width)
+        elif self.values["scale"] is not None:
+            mesh.apply_scale(self.values["scale"])
+        self.solid = mesh
+        h = self.values["grid_spacing"]
+        nodes = np.prod(np.ceil(mesh.extents / h + 2.0 * self.band / h + 6.0))
+        if nodes > MAX_NODES:
+            raise ParamError("grid_spacing", f"{h:g} gives a grid of {nodes:.3g} nodes for this mesh (at most "
+                                             f"{MAX_NODES:.3g}); give a larger grid_spacing")
+
+    @property
+    def band(self) -> float:
+        """Half-width of the exact band: deep enough for any overlap the engine allows, at least six spacings."""
+        return max(10.0 * self.values["grid_spacing"], 0.05 * float(np.linalg.norm(self.solid.vertices, axis=1).max()))
+
+    @property
+    def surface_tolerance(self) -> float:
+        # the trilinear surface departs from the mesh by up to about a third of a spacing at sharp edges
+        return 0.35 * self.values["grid_spacing"]
+
+    @cached_property
+    def _params(self) -> np.ndarray:
+        return signed_distance_grid(self.solid, self.values["grid_spacing"], self.band)
+
+    def kernel_params(self) -> np.ndarray:
+        return self._params
+
+    def volume(self) -> float:
+        return float(self.solid.volume)
+
+    def bounding_radius(self) -> float:
+        return float(np.linalg.norm(self.solid.vertices, axis=1).max())
+
+    def mesh(self):
+        return self.solid.copy()
+
+    def _markers(self, count: int, rim_density: float):
+        cache = self.__dict__.setdefault("_marker_cache", {})
+        key = (count, float(rim_density))
+        if key not in cache:
+            cache[key] = mesh_markers(self.solid, count, rim_density)
+        return cache[key]
+
+    def markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        return self._markers(count, rim_density)[0].copy()
+
+    def edge_markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
+        points, n_edges = self._markers(count, rim_density)
+        return np.ascontiguousarray(points[:n_edges])
+
+    @cached_property
+    def _thinnest(self) -> float:
+        """The thinnest wall: the 2nd percentile of the inward ray lengths from area-uniform surface points."""
+        points, normals = area_candidates(self.solid, 256)
+        tri = np.asarray(self.solid.triangles)
+        lengths = []
+        for p, n in zip(points, normals):
+            start = p - 1e-9 * n
+            hits = _ray_lengths(tri, start, -n)
+            if len(hits):
+                lengths.append(hits.min())
+        return float(np.percentile(lengths, 2)) if lengths else float(self.solid.extents.min())
+
+    def min_feature(self) -> float:
+        return self._thinnest
+
+
+def _ray_lengths(tri: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-14
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - tri[:, 0]
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-7)
+    return t[hit]
+
+
+def marker_distance(shape: MeshShape, points: np.ndarray) -> np.ndarray:
+    """How far points lie from the shape's mesh (exact, brute force)."""
+    return mesh_distance(np.ascontiguousarray(points, dtype=np.float64),
+                         np.ascontiguousarray(np.asarray(shape.solid.triangles, dtype=np.float64)))
+
+
+@hookimpl
+def packbed_register_shapes(registry):
+    registry.add(MeshShape)
