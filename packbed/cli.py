@@ -274,7 +274,7 @@ def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
 
 @main.command()
 def plugins() -> None:
-    """List the loaded plugins and what each registered."""
+    """List the loaded plugins and what each registered, and the plugins that failed to load with their errors."""
     from packbed.manager import get_plugins
 
     loaded = get_plugins()
@@ -285,6 +285,8 @@ def plugins() -> None:
             provided.setdefault(registry.source(name), []).append(f"{kind} {name}")
     for info in loaded.loaded:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
+    for failed in loaded.failed:
+        click.echo(f"{failed.name:<32} {failed.source:<24} FAILED: {terminal_safe(failed.error)}")
 
 
 @main.command("check-shape")

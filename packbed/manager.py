@@ -1,11 +1,19 @@
 """Builds the plugin manager: built-ins from an explicit tuple, third parties by entry point.
 
+A plugin that fails to import, to register or to pass pluggy's hook check
+does not stop packbed: it is set aside (``Plugins.failed``, listed by
+``packbed plugins`` with its error) and only a pipeline that names something
+no loaded plugin provides is refused, with the failed plugins named.
+Objects passed in ``extra`` (the caller's own code) still raise.
+
 Environment switches:
 
 ``PACKBED_DISABLE_PLUGINS``
     comma-separated plugin names (built-in module names or entry-point names) not to load.
 ``PACKBED_TRACE_HOOKS``
     set to ``1`` to print every hook call to stderr.
+``PACKBED_DEBUG``
+    set to ``1`` to raise a failing plugin's exception (with its traceback) instead of setting it aside.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_shapes.sphere",
     "packbed_shapes.extrusion",
     "packbed_shapes.mesh",
+    "packbed_shapes.composite",
     "packbed_plugins.gravity",
     "packbed_plugins.centrifugal",
     "packbed_plugins.geometric",
@@ -54,6 +63,13 @@ class PluginInfo:
 
 
 @dataclass
+class FailedPlugin:
+    name: str
+    source: str
+    error: str
+
+
+@dataclass
 class Plugins:
     """The loaded plugin manager and the registries its hooks filled."""
 
@@ -64,6 +80,11 @@ class Plugins:
     exporters: Registry = field(default_factory=lambda: Registry("export format"))
     contact_models: Registry = field(default_factory=lambda: Registry("contact model"))
     loaded: list[PluginInfo] = field(default_factory=list)
+    failed: list[FailedPlugin] = field(default_factory=list)
+
+    @property
+    def registries(self) -> tuple[Registry, ...]:
+        return (self.shapes, self.forces, self.analysers, self.exporters, self.contact_models)
 
     @property
     def hook(self) -> Any:
@@ -82,12 +103,23 @@ def _register(pm: pluggy.PluginManager, plugins: Plugins, obj: Any, info: Plugin
     plugins.loaded.append(info)
 
 
+def _debug() -> bool:
+    return os.environ.get("PACKBED_DEBUG") == "1"
+
+
 def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> Plugins:
     """Build a fresh plugin manager; ``extra`` objects are registered after the built-ins."""
     pm = pluggy.PluginManager(PROJECT)
     pm.add_hookspecs(hookspecs)
     plugins = Plugins(manager=pm)
     disabled = _disabled()
+    sources: dict[str, str] = {}
+
+    def set_aside(name: str, source: str, error: str) -> None:
+        plugins.failed.append(FailedPlugin(name, source, error))
+        if pm.has_plugin(name):
+            pm.unregister(name=name)
+        plugins.loaded = [info for info in plugins.loaded if info.name != name]
 
     for module_name in BUILTIN_PLUGINS:
         if module_name in disabled:
@@ -95,8 +127,12 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
         try:
             module = importlib.import_module(module_name)
         except Exception as exc:
-            raise PluginError(f"built-in plugin '{module_name}' failed to import: {exc}") from None
+            if _debug():
+                raise
+            set_aside(module_name, "builtin", f"failed to import: {_one_line(exc)}")
+            continue
         _register(pm, plugins, module, PluginInfo(module_name, "builtin", module_name))
+        sources[module_name] = "builtin"
 
     if entry_points:
         for ep in sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
@@ -105,18 +141,27 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
             dist = f"{ep.dist.name} {ep.dist.version}" if ep.dist else "unknown distribution"
             try:
                 obj = ep.load()
+                _register(pm, plugins, obj, PluginInfo(ep.name, dist, ep.value))
             except Exception as exc:
-                raise PluginError(f"plugin '{ep.name}' ({dist}) failed to load: {exc}") from None
-            _register(pm, plugins, obj, PluginInfo(ep.name, dist, ep.value))
+                if _debug():
+                    raise
+                set_aside(ep.name, dist, f"failed to load: {_one_line(exc)}")
+                continue
+            sources[ep.name] = dist
 
     for index, obj in enumerate(extra):
         name = getattr(obj, "__name__", None) or f"extra-{index}"
         _register(pm, plugins, obj, PluginInfo(name, "passed in", name))
 
-    try:
-        pm.check_pending()  # a misspelt hook name fails here, loudly
-    except pluggy.PluginValidationError as exc:  # the plugin's fault, not packbed's: name it, exit 2
-        raise PluginError(f"plugin '{pm.get_name(exc.plugin)}': {exc}") from None
+    while True:  # a misspelt hook name fails here, loudly: the plugin is set aside, the rest checked again
+        try:
+            pm.check_pending()
+            break
+        except pluggy.PluginValidationError as exc:  # the plugin's fault, not packbed's: name it
+            name = pm.get_name(exc.plugin)
+            if name not in sources or _debug():
+                raise PluginError(f"plugin '{name}': {exc}") from None
+            set_aside(name, sources[name], str(exc))
     if os.environ.get("PACKBED_TRACE_HOOKS") == "1":
         pm.trace.root.setwriter(sys.stderr.write)
         pm.enable_tracing()
@@ -129,14 +174,32 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
         (plugins.contact_models, pm.hook.packbed_register_contact_models),
     ):
         for impl in hook.get_hookimpls():
+            if any(failed.name == impl.plugin_name for failed in plugins.failed):
+                continue
             registry.current_source = impl.plugin_name
             try:
                 impl.function(registry)
-            except PluginError:
-                raise
             except Exception as exc:
-                raise PluginError(f"plugin '{impl.plugin_name}' failed in {hook.name}: {exc}") from None
+                message = str(exc) if isinstance(exc, PluginError) else \
+                    f"plugin '{impl.plugin_name}' failed in {hook.name}: {_one_line(exc)}"
+                if impl.plugin_name not in sources or _debug():
+                    if isinstance(exc, PluginError):
+                        raise
+                    raise PluginError(message) from None
+                set_aside(impl.plugin_name, sources[impl.plugin_name],
+                          message.removeprefix(f"plugin '{impl.plugin_name}' "))
+                for other in plugins.registries:  # what it registered before it failed goes too
+                    other.remove_source(impl.plugin_name)
+    if plugins.failed:
+        note = "; ".join(f"'{f.name}' ({f.error})" for f in plugins.failed)
+        for registry in plugins.registries:
+            registry.note = f"plugins that failed to load (one may provide it): {note}"
     return plugins
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 300 else text[:296] + " ..."
 
 
 _cached: Plugins | None = None

@@ -25,6 +25,7 @@ class Registry(Generic[T]):
         self._items: dict[str, T] = {}
         self._sources: dict[str, str] = {}
         self.current_source = "<unknown>"
+        self.note = ""  # said with every unknown name: e.g. which plugins failed to load
 
     def add(self, item: T) -> T:
         name = getattr(item, "name", None)
@@ -48,7 +49,13 @@ class Registry(Generic[T]):
         known = ", ".join(sorted(self._items)) or "none"
         message = f"unknown {self.kind} {name!r}; known: {known}"
         close = difflib.get_close_matches(str(name), list(self._items), n=1)
-        return message + (f" (did you mean '{close[0]}'?)" if close else "")
+        message += f" (did you mean '{close[0]}'?)" if close else ""
+        return message + (f"; {self.note}" if self.note else "")
+
+    def remove_source(self, source: str) -> None:
+        """Forget everything ``source`` registered (a plugin that failed part-way)."""
+        for name in [name for name, where in self._sources.items() if where == source]:
+            del self._items[name], self._sources[name]
 
     def source(self, name: str) -> str:
         return self._sources[name]

@@ -178,8 +178,19 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
     # -- markers -----------------------------------------------------------
     def on_surface() -> None:
         for name in ("markers", "edges"):
-            depth = _evaluate(kernel, state[name], params)[:, 0]
+            result = _evaluate(kernel, state[name], params)
+            depth = result[:, 0]
             off = np.abs(depth) > tol
+            # a kernel may answer "outside" with -1 and no normal: there the mesh says how far off a marker is
+            unknown = off & (depth < 0) & (np.abs(result[:, 1:]).sum(axis=1) == 0)
+            if unknown.any() and "mesh" in state:
+                from packbed.toolkit.sdf import mesh_distance
+
+                tri = np.ascontiguousarray(np.asarray(state["mesh"].triangles, dtype=np.float64))
+                far = mesh_distance(np.ascontiguousarray(state[name][unknown]), tri)
+                depth = depth.copy()
+                depth[unknown] = -far
+                off = np.abs(depth) > max(tol, 1e-3 * size)  # the mesh's chords stand off curved faces
             if off.any():
                 what = "markers" if name == "markers" else "edge markers"
                 worst = float(depth[np.argmax(np.abs(depth))])
@@ -187,7 +198,6 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
                 fail("markers", f"{int(off.sum())} of {len(depth)} {what} are off the surface, up to {abs(worst):.3g} "
                                 f"{side} (allowed {tol:.2g})")
 
-    run("markers", on_surface)
 
     # -- bounding ----------------------------------------------------------
     def bounding() -> None:
@@ -211,6 +221,7 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
         state["mesh"] = mesh
 
     run("mesh", mesh_check)
+    run("markers", on_surface)
     run("bounding", bounding)
     if "mesh" not in state:
         return failures

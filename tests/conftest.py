@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+FIXTURES_DIR = Path(__file__).resolve().parent / "plugins"
 
 #: A column and stop rule small enough that a whole fill takes well under a second
 #: once the kernels are compiled (adaptive step, ~5 ms per element).
@@ -87,3 +88,15 @@ def run_cli(*args: str, cwd: Path | None = None, env: dict[str, str] | None = No
         text=True,
         timeout=timeout,
     )
+
+
+def install_fixture(root: Path, module: str, entry: str, dist: str = "fixture-dist", version: str = "0.1") -> Path:
+    """``tests/plugins/<module>.py`` and a dist-info announcing ``entry = module`` under ``root`` (for PYTHONPATH)."""
+    import shutil
+
+    shutil.copy(FIXTURES_DIR / f"{module}.py", root / f"{module}.py")
+    info = root / f"{dist.replace('-', '_')}-{version}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+    (info / "entry_points.txt").write_text(f"[packbed]\n{entry} = {module}\n")
+    return root

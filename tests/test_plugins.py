@@ -106,40 +106,72 @@ def test_disable_plugins_blocks_builtin(monkeypatch):
     assert "centrifugal" not in plugins.forces and "gravity" in plugins.forces
 
 
-def test_failing_register_hook_is_named(installed):
+def test_failing_register_hook_sets_the_plugin_aside(installed):
     installed("fixture_broken", "broken_plugin")
-    with pytest.raises(PluginError) as info:
+    plugins = load_plugins()
+    (failed,) = plugins.failed
+    assert failed.name == "broken_plugin" and failed.source == "fixture-dist 0.1"
+    assert "packbed_register_shapes" in failed.error and "the fixture plugin cannot start" in failed.error
+    assert "broken_plugin" not in {info.name for info in plugins.loaded}
+    assert "cylinder" in plugins.shapes  # the others load as ever
+    # a name nobody provides says which plugins failed
+    with pytest.raises(KeyError) as info:
+        plugins.shapes.get("fixture_cube")
+    assert "failed to load" in str(info.value) and "broken_plugin" in str(info.value)
+
+
+def test_debug_raises_the_failing_plugins_error(installed, monkeypatch):
+    installed("fixture_broken", "broken_plugin")
+    monkeypatch.setenv("PACKBED_DEBUG", "1")
+    with pytest.raises(PluginError, match="broken_plugin.*the fixture plugin cannot start"):
         load_plugins()
-    message = str(info.value)
-    assert "broken_plugin" in message and "packbed_register_shapes" in message
-    assert "the fixture plugin cannot start" in message
 
 
-def test_failing_plugin_stops_the_cli_in_one_line(tmp_path):
+def test_failing_plugin_is_listed_and_blocks_only_pipelines_that_use_it(tmp_path):
     root = install(tmp_path, "fixture_broken", "broken_plugin")
-    result = run_cli("plugins", env={"PYTHONPATH": str(root)})
+    env = {"PYTHONPATH": str(root)}
+    result = run_cli("plugins", env=env)
+    assert result.returncode == 0, result.stderr
+    line = next(line for line in result.stdout.splitlines() if line.startswith("broken_plugin"))
+    assert "fixture-dist 0.1" in line
+    assert "FAILED: failed in packbed_register_shapes: the fixture plugin cannot start" in line
+    runs = tmp_path / "runs"
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("column: {diameter: 4.0}\nparticles: [{shape: sphere, markers: 64}]\nsettle: {preset: fast}\n"
+                  "stop: {max_elements: 3, fill_height: null}\nanalysers: []\n")
+    assert run_cli("run", str(ok), "--out", str(runs / "ok"), "--quiet", env=env).returncode == 0
+    uses = tmp_path / "uses.yaml"
+    uses.write_text("particles: [{shape: broken_shape}]\n")
+    result = run_cli("run", str(uses), "--out", str(runs / "uses"), env=env)
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines() == [
-        "packbed: error: plugin 'broken_plugin' failed in packbed_register_shapes: the fixture plugin cannot start"
-    ]
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "unknown shape 'broken_shape'" in lines[0]
+    assert "'broken_plugin' (failed in packbed_register_shapes: the fixture plugin cannot start)" in lines[0]
 
 
-def test_misspelt_hook_fails_check_pending(installed):
+def test_misspelt_hook_sets_the_plugin_aside(installed):
     installed("fixture_misspelt", "misspelt_plugin")
-    with pytest.raises(PluginError) as info:
-        load_plugins()
-    message = str(info.value)
-    assert message.startswith("plugin 'misspelt_plugin': unknown hook 'packbed_register_shape'")
-    assert isinstance(info.value.__context__, pluggy.PluginValidationError)  # what check_pending raised
+    plugins = load_plugins()
+    (failed,) = plugins.failed
+    assert failed.name == "misspelt_plugin"
+    assert failed.error.startswith("unknown hook 'packbed_register_shape'")
+    assert "fixture_ball" not in plugins.shapes and "sphere" in plugins.shapes
 
 
-def test_misspelt_hook_stops_the_cli_in_one_line(tmp_path):
+def test_misspelt_hook_is_listed_as_failed(tmp_path):
     root = install(tmp_path, "fixture_misspelt", "misspelt_plugin")
     result = run_cli("plugins", env={"PYTHONPATH": str(root)})
-    assert result.returncode == 2  # the plugin's fault, not an internal error
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1
-    assert lines[0].startswith("packbed: error: plugin 'misspelt_plugin': unknown hook 'packbed_register_shape'")
+    assert result.returncode == 0, result.stderr  # the plugin's fault: listed, not an internal error
+    line = next(line for line in result.stdout.splitlines() if line.startswith("misspelt_plugin"))
+    assert "FAILED: unknown hook 'packbed_register_shape'" in line
+
+
+def test_plugin_that_cannot_import_is_listed_as_failed(installed, tmp_path):
+    root = installed("fixture_cube", "my_shape")
+    (root / "fixture_cube.py").write_text("import no_such_module_anywhere\n")
+    plugins = load_plugins()
+    (failed,) = plugins.failed
+    assert failed.name == "my_shape" and "failed to load" in failed.error and "no_such_module_anywhere" in failed.error
 
 
 def test_misspelt_hook_in_extra_object():

@@ -1,0 +1,105 @@
+"""packbed.testing.check_shape, 'packbed check-shape' and the run's validation: shipped shapes pass, broken ones are named.
+
+The broken shapes are in tests/plugins/fixture_bad_shapes.py, each a unit
+cylinder wrong in one way.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+
+import pytest
+
+from conftest import FIXTURES_DIR, SMALL, install_fixture, merged, run_cli, write_yaml
+from packbed.testing import CHECKS, check_shape
+
+sys.path.insert(0, str(FIXTURES_DIR))
+import fixture_bad_shapes as bad  # noqa: E402
+
+SHIPPED = {
+    "cylinder": {}, "raschig_ring": {}, "sphere": {},
+    "trilobe": {"height": 2.0}, "quadrilobe": {}, "multihole_cylinder": {}, "star": {}, "ribbed_ring": {},
+    "extrusion": {"outline": [[0, 0], [1, 0], [1, 0.4, 0.5], [0, 0.4]], "holes": [{"circle": [0.3, 0.2, 0.1]}],
+                  "height": 0.5},
+    "composite": {},
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_shapes_pass_every_check(plugins, name):
+    shape = plugins.shapes.get(name)(**SHIPPED[name])
+    assert check_shape(shape, plugins=plugins) == []
+
+
+def test_mesh_shape_passes_every_check(plugins):
+    from conftest import REPO
+
+    shape = plugins.shapes.get("mesh")(file=str(REPO / "configs/examples/meshes/bean.stl"), grid_spacing=0.02)
+    assert check_shape(shape, plugins=plugins) == []
+
+
+# shape -> the check that must fail, and a phrase of its line
+BROKEN = {
+    bad.FlippedSign: ("sign", "wrong sign"),
+    bad.SmallBound: ("bounding", "bounding_radius() 0.636396 is smaller than"),
+    bad.SunkMarkers: ("markers", "750 of 750 markers are off the surface, up to 0.05 inside"),
+    bad.WrongTypes: ("signature", "kernel is compiled for (float64, float64, float64, array(int64, 1d, C))"),
+    bad.WrongReturn: ("signature", "No conversion from float64 to UniTuple(float64 x 4)"),
+}
+
+
+@pytest.mark.parametrize("cls", list(BROKEN), ids=[cls.name for cls in BROKEN])
+def test_broken_shape_fails_the_check_it_breaks(cls):
+    check, phrase = BROKEN[cls]
+    failures = check_shape(cls())
+    assert failures, f"{cls.name} passed"
+    first = failures[0]
+    assert first.startswith(f"plugin 'fixture_bad_shapes', shape '{cls.name}': check '{check}': ")
+    assert phrase in first
+    assert all("\n" not in line for line in failures)
+    assert {re.search(r"check '(\w+)'", line).group(1) for line in failures} <= set(CHECKS)
+
+
+def test_check_shape_cli_passes_a_shipped_shape():
+    result = run_cli("check-shape", "trilobe", "height=2", "lobe_diameter=0.6")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == ("shape 'trilobe' (plugin 'packbed_shapes.extrusion'): passed "
+                                     + ", ".join(CHECKS))
+
+
+def test_check_shape_cli_names_each_failure(tmp_path):
+    root = install_fixture(tmp_path, "fixture_bad_shapes", "bad_shapes")
+    env = {"PYTHONPATH": str(root)}
+    for cls, (check, phrase) in BROKEN.items():
+        result = run_cli("check-shape", cls.name, env=env)
+        assert result.returncode == 2, (cls.name, result.stdout)
+        lines = result.stderr.strip().splitlines()
+        assert lines and all(line.startswith(f"packbed: plugin 'bad_shapes', shape '{cls.name}': check '")
+                             for line in lines), lines
+        assert phrase in lines[0]
+
+
+def test_check_shape_cli_refuses_bad_parameters():
+    result = run_cli("check-shape", "trilobe", "lobe_diameter=0.3")
+    assert result.returncode == 2
+    assert result.stderr.strip() == ("packbed: error: trilobe: lobe_diameter: must be > diameter / 2 = 0.5 so the "
+                                     "lobes cover the centre, got 0.3")
+    result = run_cli("check-shape", "trilobe", "height")
+    assert result.returncode == 2 and "write KEY=VALUE" in result.stderr
+
+
+@pytest.mark.parametrize("cls", list(BROKEN), ids=[cls.name for cls in BROKEN])
+def test_run_refuses_a_broken_shape_in_one_line(tmp_path, cls):
+    root = install_fixture(tmp_path, "fixture_bad_shapes", "bad_shapes")
+    pipeline = write_yaml(tmp_path / "bad.yaml", merged(SMALL, particles=[{"shape": cls.name, "markers": 200}]))
+    result = run_cli("run", str(pipeline), "--out", str(tmp_path / "run"), env={"PYTHONPATH": str(root)})
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    check, _ = BROKEN[cls]
+    assert re.match(rf"packbed: error: {re.escape(str(pipeline))}:\d+: particles\[0\]: ", lines[0]), lines[0]
+    assert lines[0].split(": particles[0]: ", 1)[1].startswith(f"plugin 'bad_shapes', shape '{cls.name}': "
+                               f"check '{check}': ")
+    assert "internal error" not in lines[0]
+    assert not (tmp_path / "run").exists()
