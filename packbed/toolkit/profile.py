@@ -350,11 +350,15 @@ def _angle_in(angle: float, arc: Arc) -> bool:
 # ---- profiles of the catalyst industry ------------------------------------------
 
 
-def lobed(lobes: int, diameter: float, lobe_diameter: float) -> Profile:
+def lobed(lobes: int, diameter: float, lobe_diameter: float, crease_radius: float = 0.0) -> Profile:
     """``lobes`` circles of ``lobe_diameter`` whose outer edges touch the circle of ``diameter``, merged.
 
     Neighbouring lobes must overlap and the lobes must cover the centre, so the
-    outline is ``lobes`` arcs meeting at concave creases.
+    outline is ``lobes`` arcs meeting at concave creases. ``crease_radius`` > 0
+    rounds each crease with an arc of that radius tangent to both lobes (as
+    extrusion dies leave it), so the boundary turns smoothly everywhere and the
+    normal inside the solid near a crease turns at most 1 / crease_radius per
+    unit of travel instead of spinning about the crease line.
     """
     r = 0.5 * lobe_diameter
     c = 0.5 * diameter - r  # lobe centres from the axis
@@ -366,19 +370,39 @@ def lobed(lobes: int, diameter: float, lobe_diameter: float) -> Profile:
     half_gap = c * math.sin(math.pi / lobes)  # half the distance between neighbouring lobe centres
     if not half_gap < r:
         raise ValueError(f"{lobe_diameter:g} is too small for {lobes} lobes to overlap")
-    segments = []
+    if crease_radius < 0:
+        raise ValueError(f"crease_radius must be >= 0, got {crease_radius:g}")
     step = 2.0 * math.pi / lobes
+    centres = [np.array([c * math.cos(math.pi / 2.0 + k * step), c * math.sin(math.pi / 2.0 + k * step)])
+               for k in range(lobes)]
+    # per crease (between lobe k and k+1): the tangent points on both lobes and the fillet's centre
+    creases = []
     for k in range(lobes):
-        phi = math.pi / 2.0 + k * step
-        cx, cy = c * math.cos(phi), c * math.sin(phi)
-        # the crease with the next lobe lies on the bisector, at c cos(pi/n) + sqrt(r^2 - half_gap^2) from the axis
-        crease = c * math.cos(math.pi / lobes) + math.sqrt(r * r - half_gap * half_gap)
-        before = (crease * math.cos(phi - 0.5 * step), crease * math.sin(phi - 0.5 * step))
-        after = (crease * math.cos(phi + 0.5 * step), crease * math.sin(phi + 0.5 * step))
-        a0 = math.atan2(before[1] - cy, before[0] - cx)
-        a1 = math.atan2(after[1] - cy, after[0] - cx)
-        sweep = (a1 - a0) % (2.0 * math.pi)
-        segments.append(Arc((cx, cy), r, a0, sweep))
+        a, b = centres[k], centres[(k + 1) % lobes]
+        middle = 0.5 * (a + b)
+        outward = middle / np.linalg.norm(middle)
+        reach = math.sqrt((r + crease_radius) ** 2 - half_gap**2)
+        fillet = middle + reach * outward
+        on_a = a + r * (fillet - a) / np.linalg.norm(fillet - a)
+        on_b = b + r * (fillet - b) / np.linalg.norm(fillet - b)
+        creases.append((on_a, on_b, fillet))
+    if crease_radius > 0:
+        # a fillet wider than the notch would reach past the lobe tips: its tangent points must stay on the lobes' outer arcs
+        tip_side = float(np.dot(creases[0][0] - centres[0], centres[0]))
+        if tip_side < -r * math.cos(math.pi / lobes):
+            raise ValueError(f"crease_radius {crease_radius:g} is too large for these lobes")
+    segments: list[Segment] = []
+    for k in range(lobes):
+        start = creases[k - 1][1]  # where the previous crease leaves lobe k
+        end = creases[k][0]
+        a0 = math.atan2(start[1] - centres[k][1], start[0] - centres[k][0])
+        a1 = math.atan2(end[1] - centres[k][1], end[0] - centres[k][0])
+        segments.append(Arc(tuple(centres[k]), r, a0, (a1 - a0) % (2.0 * math.pi)))
+        if crease_radius > 0:
+            on_a, on_b, fillet = creases[k]
+            f0 = math.atan2(on_a[1] - fillet[1], on_a[0] - fillet[0])
+            f1 = math.atan2(on_b[1] - fillet[1], on_b[0] - fillet[0])
+            segments.append(Arc(tuple(fillet), crease_radius, f0, -((f0 - f1) % (2.0 * math.pi))))
     return Profile(_snap(segments))
 
 

@@ -215,12 +215,20 @@ class Trilobe(ExtrudedShape):
     params = {
         "diameter": Param(float, 1.0, gt=0, help="diameter of the circle touching the lobe tips"),
         "lobe_diameter": Param(float, 0.55, gt=0, help="diameter of each lobe"),
+        "crease_radius": Param(float, 0.05, ge=0, help="radius of the fillet rounding each crease between lobes "
+                                                       "(0: sharp)"),
         "height": Param(float, 1.0, gt=0, help="length along the axis"),
     }
     profile_param = "lobe_diameter"
 
     def build_profile(self) -> P.Profile:
-        return P.lobed(self.lobes, self.values["diameter"], self.values["lobe_diameter"])
+        try:
+            return P.lobed(self.lobes, self.values["diameter"], self.values["lobe_diameter"],
+                           self.values["crease_radius"])
+        except ValueError as exc:
+            if "crease_radius" in str(exc):
+                raise ParamError("crease_radius", str(exc).replace("crease_radius ", "")) from None
+            raise
 
 
 class Quadrilobe(Trilobe):
