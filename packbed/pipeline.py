@@ -173,14 +173,18 @@ class _Loader:
             raise self.error(f"{key}.{selector}" if isinstance(entry, dict) else key, str(exc)) from None
         return cls, given
 
-    def instantiate(self, cls, given, key, reserved=()):
-        values = self.params(cls.params, given, key, reserved=reserved)
-        for name, param in cls.params.items():  # files are named relative to the pipeline file
+    def resolve_files(self, cls, values: dict, key: str) -> dict:
+        """File parameters (``Param(Path)``) made absolute: a pipeline names files relative to itself."""
+        for name, param in cls.params.items():
             if param.type is Path and values.get(name) is not None:
                 path = Path(self.file).parent / Path(values[name]).expanduser()
                 if not path.is_file():
                     raise self.error(f"{key}.{name}", f"no such file: {path}")
                 values[name] = str(path.resolve())
+        return values
+
+    def instantiate(self, cls, given, key, reserved=()):
+        values = self.resolve_files(cls, self.params(cls.params, given, key, reserved=reserved), key)
         try:
             return cls(**values)
         except ParamError as exc:
@@ -267,7 +271,7 @@ class _Loader:
         ordered = {name: laws[name] for name in cls.params if name in laws}  # the shape's own order: stable draws
         corner_shapes = []
         for corner in dist.corners(ordered):
-            values = self.params(cls.params, {**fixed, **corner}, key)
+            values = self.resolve_files(cls, self.params(cls.params, {**fixed, **corner}, key), key)
             try:
                 corner_shapes.append(cls(**values))
             except ValueError as exc:

@@ -24,6 +24,9 @@ from numba import njit
 SHARP_ANGLE = 30.0
 #: Candidates per face marker for the farthest-point sampling.
 OVERSAMPLE = 12
+#: Above this many points the farthest-point sampling (count^2 work) gives way to the stratified
+#: candidates themselves: dense point sets (an analyser's surface samples) need no blue noise.
+MAX_SPREAD = 4000
 _PLASTIC = 1.324717957244746  # the R2 low-discrepancy sequence's constant
 
 
@@ -141,6 +144,8 @@ def blue_noise(mesh, count: int, fixed: np.ndarray | None = None, spacing: float
     """
     if count <= 0:
         return np.empty((0, 3))
+    if count > MAX_SPREAD:
+        return area_candidates(mesh, count)[0]
     spacing = spacing or math.sqrt(float(mesh.area) / count)
     points, normals = area_candidates(mesh, OVERSAMPLE * count)
     weight = 0.5 * spacing
