@@ -30,7 +30,7 @@ CASES = {
     "ring_hole_too_wide": (
         HEAD + "particles:\n  - shape: raschig_ring\n    inner_diameter: 1.5\n", 6, "particles[0].inner_diameter", ["must be < diameter (1), got 1.5"],
     ),
-    "unknown_shape": (HEAD + "particles:\n  - shape: cylindre\n", 5, "particles[0].shape", ["unknown shape 'cylindre'", "known: cylinder, extrusion, mesh, multihole_cylinder, quadrilobe, raschig_ring, ribbed_ring, sphere, star, trilobe", "did you mean 'cylinder'"]),
+    "unknown_shape": (HEAD + "particles:\n  - shape: cylindre\n", 5, "particles[0].shape", ["unknown shape 'cylindre'", "known: composite, cylinder, extrusion, mesh, multihole_cylinder, quadrilobe, raschig_ring, ribbed_ring, sphere, star, trilobe", "did you mean 'cylinder'"]),
     "unknown_force": (HEAD + "stages:\n  - name: g\n    forces: [gravty]\n", 6, "stages[0].forces[0]", ["unknown force 'gravty'", "gravity", "did you mean 'gravity'"]),
     "unknown_force_mapping": (
         HEAD + "stages:\n  - forces:\n      - gravity\n      - force: centrifugl\n",

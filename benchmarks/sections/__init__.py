@@ -16,6 +16,6 @@ To add a section: write its module here and add it to ``SECTIONS`` below. Order 
 only where a section reuses another's fill (throughput takes growth's bed).
 """
 
-from . import cases, equivalence, growth, pybullet, startup, sweep, throughput, trade
+from . import cases, equivalence, growth, pybullet, shapes, startup, sweep, throughput, trade
 
-SECTIONS = (cases, equivalence, trade, growth, pybullet, startup, throughput, sweep)
+SECTIONS = (cases, equivalence, trade, growth, pybullet, startup, throughput, sweep, shapes)
