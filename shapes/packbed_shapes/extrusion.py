@@ -182,15 +182,15 @@ class Extrusion(ExtrudedShape):
 
     name = "extrusion"
     params = {
-        "outline": Param(list, SQUARE, help="closed outline: [[x, y], [x, y, bulge], ...] or {circle: [x, y, r]}"),
+        # object: a list of vertices or a {circle: ...} mapping
+        "outline": Param(object, SQUARE, help="closed outline: [[x, y], [x, y, bulge], ...] or {circle: [x, y, r]}"),
         "holes": Param(list, [], help="holes, each given like the outline"),
         "height": Param(float, 1.0, gt=0, help="length along the axis"),
     }
     profile_param = "outline"
 
     def build_profile(self) -> P.Profile:
-        outline = self.values["outline"]
-        outline = _loop(outline, "outline")
+        outline = _loop(self.values["outline"], "outline")
         holes = []
         for index, entry in enumerate(self.values["holes"]):
             try:
@@ -201,10 +201,6 @@ class Extrusion(ExtrudedShape):
             return P.Profile(outline, holes)
         except ValueError as exc:
             raise ParamError("holes" if holes and "hole" in str(exc) else "outline", str(exc)) from None
-
-
-# Param's own type check accepts a dict for 'outline' ({circle: ...}) too
-Extrusion.params["outline"] = Param(object, SQUARE, help=Extrusion.params["outline"].help)
 
 
 class Trilobe(ExtrudedShape):
