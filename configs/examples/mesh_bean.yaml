@@ -10,7 +10,7 @@ particles:
   - shape: mesh
     file: meshes/bean.stl
     diameter: 0.8
-    grid_spacing: 0.01
+    grid_spacing: 0.015
     markers: 750
 stages:
   - name: gravity
