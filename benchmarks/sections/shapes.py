@@ -221,7 +221,18 @@ def page(res: dict[str, Any], scale: Scale) -> str:
             f"Trilobes (lobes 0.55 Dp) and quadrilobes (0.6 Dp) 1 Dp across and 2 Dp long, 1,000 markers, the "
             f"fast preset, Dc = {z['concave_diameter']:g}, filled to {z['concave_fill']:g} Dp, seeds 101 to "
             f"{100 + z['seeds']}; creases rounded to 0.05 Dp (the shipped default) and sharp (crease_radius 0). "
-            "capped: elements that reached the step cap (200,000 steps) without coming to rest.\n\n" + table(head, rows))
+            "capped: elements that reached the step cap (200,000 steps) without coming to rest.\n\n" + table(head, rows)
+            + "\n\nWhat caps them: the capped trilobes inspected while this section was written (Dc = 10, seeds 1 "
+            "and 3) sat still with a net force of 3 % of their weight, alternating every step between two "
+            "positions 0.002 Dp apart with the same six contacts: a period-2 cycle of the semi-implicit step. "
+            "A marker inside a concave surface (a crease, its fillet, a star's notch) goes deeper as it slides "
+            "(the depth's curvature is positive there), which the step's stiffness k J J^T leaves out, so the "
+            "step overshoots sideways and comes back. Rounding the creases shrinks that term (by about "
+            "depth / (crease radius + depth)); in the beds above it cut the capped elements from "
+            f"{sum(x['step_capped'] for x in r['concave'] if x['crease_radius'] == 0)} (sharp) to "
+            f"{sum(x['step_capped'] for x in r['concave'] if x['crease_radius'] > 0)} (0.05 Dp), but only a "
+            "step that counts the curvature, or shortens itself when the force reverses, removes it: that is "
+            "the engine's step, not the shapes' kernels.")
     if r["zoo"]:
         head = ["shape", "preset", "elements", "ms/el", "steps/el", "capped", "overlap mean/Dp", "overlap max/Dp",
                 "analysis s"]
