@@ -177,7 +177,7 @@ class _Loader:
         """File parameters (``Param(Path)``) made absolute: a pipeline names files relative to itself."""
         for name, param in cls.params.items():
             if param.type is Path and values.get(name) is not None:
-                path = Path(self.file).parent / Path(values[name]).expanduser()
+                path = Path(getattr(self, "files_base", Path(self.file).parent)) / Path(values[name]).expanduser()
                 if not path.is_file():
                     raise self.error(f"{key}.{name}", f"no such file: {path}")
                 values[name] = str(path.resolve())
@@ -342,8 +342,11 @@ def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | 
     return build_pipeline(data, file, locate, plugins, seed)
 
 
-def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | None = None) -> Pipeline:
+def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | None = None,
+                   files_from: str | Path | None = None) -> Pipeline:
+    """``files_from``: the pipeline file that names the run's files (mesh files...), when ``file`` is a copy elsewhere."""
     load = _Loader(file, locate, plugins)
+    load.files_base = Path(files_from or file).parent
     if data is None:
         data = {}
     if not isinstance(data, dict):

@@ -319,7 +319,9 @@ def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
     if hashlib.sha256(text.encode()).hexdigest() != checkpoint.state.get("pipeline_sha256"):
         raise PackbedError(f"{file}: changed since the run started; a resumed run must use the pipeline it began with")
     data, locate = parse_yaml(text, str(file))
-    pipeline = build_pipeline(data, str(file), locate, plugins, seed=checkpoint.state["seed"])
+    # files the pipeline names (a mesh) are relative to the file the run began from, not to this copy
+    pipeline = build_pipeline(data, str(file), locate, plugins, seed=checkpoint.state["seed"],
+                              files_from=checkpoint.state.get("pipeline_file"))
     pipeline.file = checkpoint.state.get("pipeline_file", str(file))  # the report names the file the run began from
     return pipeline, checkpoint
 

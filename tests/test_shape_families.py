@@ -202,3 +202,15 @@ def test_shipped_meshes_are_what_the_script_writes():
     result = subprocess.run([sys.executable, str(REPO / "configs/examples/make_meshes.py"), "--check"],
                             capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 0, result.stderr
+
+
+def test_a_copied_pipeline_reads_its_files_from_where_the_run_began(tmp_path, plugins):
+    """What a resumed run does: it reads RUN_DIR/pipeline.yaml, but the mesh sits beside the original file."""
+    from packbed.pipeline import build_pipeline
+
+    (tmp_path / "bean.stl").write_bytes(BEAN.read_bytes())
+    (tmp_path / "run").mkdir()
+    data = merged(SMALL, particles=[{"shape": "mesh", "file": "bean.stl", "grid_spacing": 0.03}])
+    pipeline = build_pipeline(data, str(tmp_path / "run" / "pipeline.yaml"), lambda key: None, plugins,
+                              files_from=str(tmp_path / "p.yaml"))
+    assert pipeline.particles[0].shape.values["file"] == str((tmp_path / "bean.stl").resolve())
