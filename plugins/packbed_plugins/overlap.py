@@ -11,10 +11,14 @@ Cost: the grid is built once per particle kind (about 0.4 s for 750,000
 points), and once per element for elements with drawn parameters (each has
 its own shape; ask for fewer ``points`` on such beds); an element is tested only against the neighbours whose bounding
 spheres meet its own (about 8 in a loose bed of equilateral cylinders), and
-one with no such neighbour is skipped. With ``points: 750000`` an element
-took about 9 ms on 2 idle cores and 40 ms while other jobs shared them
-(a 598-element Dc = 10 loose bed: 21 s), so a 4,000-element bed takes from
-half a minute to three minutes. ``elements: N`` analyses a random subset of N elements.
+one with no such neighbour is skipped. ``search: bound`` (the default) finds
+the grid's deepest point without testing every point
+(:mod:`packbed.kernels.surface_overlap`: patches of the grid are ruled out by
+a bound on how deep they can reach, the rest tested point by point), the
+same maximum as ``search: dense``, which tests every point against every
+neighbour (about 9 ms per element on 2 idle cores with 750,000 points, 40 ms
+while other jobs shared them). ``elements: N`` analyses a random subset of N
+elements.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from numba import njit, prange
 from packbed.analyser import Analyser, AnalysisContext
 from packbed.kernels._jit import JIT_OPTIONS
 from packbed.kernels.points import element_depth
+from packbed.kernels.surface_overlap import PatchedGrid, deepest_surface_point
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.radial import salt
@@ -55,12 +60,15 @@ class SurfaceGrid:
     """One shape's dense surface grid in its local frame, built once per particle kind."""
 
     def __init__(self, shape, count: int):
-        self.points = np.ascontiguousarray(shape.markers(count), dtype=np.float64)
-        self.depths = np.empty(len(self.points))  # reused by every element of the kind
         try:
-            self.spacing = math.sqrt(float(shape.mesh().area) / count)
+            area = float(shape.mesh().area)
         except Exception:  # the spacing is informative only; a shape without a mesh still gets analysed
-            self.spacing = None
+            area = None
+        self.spacing = math.sqrt(area / count) if area else None
+        # the points in patch order: the bound search opens them patch by patch, the dense loop takes any order
+        self.patched = PatchedGrid(shape.markers(count), area)
+        self.points = self.patched.points
+        self.depths = np.empty(len(self.points))  # the dense loop's, reused by every element of the kind
 
 
 def neighbours_of(geometry, index: int) -> np.ndarray:
@@ -72,12 +80,22 @@ def neighbours_of(geometry, index: int) -> np.ndarray:
     return np.ascontiguousarray(near[near != index], dtype=np.int64)
 
 
-def element_overlap(geometry, grid: SurfaceGrid, index: int) -> tuple[float, int]:
-    """Largest depth of element ``index``'s surface grid in any other element, and the points tested."""
+def element_overlap(geometry, grid: SurfaceGrid, index: int, dense: bool = False) -> tuple[float, int]:
+    """Largest depth of element ``index``'s surface grid in any other element, and the points tested.
+
+    ``dense``: every grid point against every neighbour (their depths are left in ``grid.depths``);
+    else the bound search, which tests only the patches that could hold the deepest point.
+    """
     g = geometry
     neighbours = neighbours_of(g, index)
     if len(neighbours) == 0:
         return 0.0, 0
+    if not dense:
+        p = grid.patched
+        depth, tested = deepest_surface_point(p.points, p.start, p.centre, p.radius, p.fine_start, p.coarse_centre,
+                                              p.coarse_radius, g.rots[index], g.centres[index], neighbours, g.kernels,
+                                              g.solids())
+        return float(depth), int(tested)
     _surface_depths(grid.points, g.rots[index], g.centres[index], neighbours, g.kernels, g.solids(), grid.depths)
     return float(grid.depths.max()), len(grid.points)
 
@@ -89,6 +107,9 @@ class Overlap(Analyser):
         "elements": Param(int, None, ge=1, optional=True,
                           help="analyse a random subset of this many elements (null: all)"),
         "bins": Param(int, 20, ge=1, help="bins of the reported histogram"),
+        "search": Param(str, "bound", choices=("bound", "dense"),
+                        help="bound: rule out patches that cannot hold the deepest point; dense: test every point "
+                             "(the same maxima, far slower)"),
     }
 
     def analyse(self, context: AnalysisContext) -> dict:
@@ -114,7 +135,7 @@ class Overlap(Analyser):
                 if kind not in grids:
                     grids[kind] = SurfaceGrid(g.shapes[kind], v["points"])
                 grid = grids[kind]
-            overlap[slot], count = element_overlap(g, grid, int(index))
+            overlap[slot], count = element_overlap(g, grid, int(index), dense=v["search"] == "dense")
             tested += count
         top = float(overlap.max()) if len(overlap) else 0.0
         counts, edges = np.histogram(overlap, bins=v["bins"], range=(0.0, top if top > 0 else 1e-3))
@@ -128,6 +149,7 @@ class Overlap(Analyser):
             "elements_total": int(total),
             "points_per_element": int(v["points"]),
             "points_tested": int(tested),
+            "search": v["search"],
             "grid_spacing": {str(k): grid.spacing for k, grid in grids.items()},
             **({"grid_spacing_drawn": [min(drawn_spacing), max(drawn_spacing)]} if drawn_spacing else {}),
             "histogram": {"edges": edges.tolist(), "counts": counts.tolist()},
