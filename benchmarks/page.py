@@ -10,6 +10,18 @@ from .sections import SECTIONS
 from .settings import PRESETS, Scale
 
 
+#: Targets no section measures (yet), with the reason; a section that comes to measure one takes its row from here.
+UNMEASURED = (
+    ("issue 12: settle in parallel where elements cannot interact, bit for bit the sequential bed; speed-up "
+     "against Dc = 10, 20, 40 and threads, share of repeats",
+     "packbed settles one element at a time: there is no parallel settling to measure (speed-up 1×)", "**not met**"),
+    ("issue 12: 100,000 elements (e.g. Dc = 50 to about 40 Dp) with the fast preset, last 10 % ≤ 1.2× the first "
+     "10 % per element, peak memory, the largest bed that fits in 24 GiB",
+     "not measured: at C6's 10 ms per element about 17 CPU minutes of fill (more in a Dc = 50 column), more than a run on this "
+     "shared machine affords; the growth section's 5,000-element figure is the nearest", "not measured"),
+)
+
+
 def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]]:
     """Rows (target, measured, verdict on wall time, verdict on CPU time), section by section.
 
@@ -18,7 +30,8 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     (for the 2-thread point kernel: CPU seconds divided by the threads). Rows that time
     nothing carry the same verdict in both columns.
     """
-    return [row for section in SECTIONS if section.NAME in res for row in section.targets(res, scale)]
+    measured = [row for section in SECTIONS if section.NAME in res for row in section.targets(res, scale)]
+    return measured + [(target, why, status, status) for target, why, status in UNMEASURED]
 
 
 def write_page(res: dict[str, Any], scale: Scale, out: Path, command: str) -> None:
@@ -62,7 +75,7 @@ def write_page(res: dict[str, Any], scale: Scale, out: Path, command: str) -> No
                  "CPU seconds are the process's own (all threads), reported beside wall seconds because the cores are "
                  f"shared. Overlaps use the `overlap` analyser with **{scale.overlap_points:,} surface points per element** "
                  "(the study: 750,000), so maxima may read slightly low.\n")
-    parts.append("## Targets (issue 4)\n\nThe status is the issue's verdict, on wall time. The last column applies "
+    parts.append("## Targets (issues 4 and 12)\n\nThe status is the issue's verdict, on wall time. The last column applies "
                  "the same limits to CPU time (what the wall time would be had the process its cores alone); where "
                  "they differ, the machine's load decided.\n\n"
                  + table(["target", "measured", "status (wall)", "on CPU time"], [list(r) for r in targets(res, scale)]))

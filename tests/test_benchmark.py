@@ -21,7 +21,7 @@ def test_benchmark_smoke_writes_targets(tmp_path):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     page = out.read_text()
-    table = page.split("## Targets (issue 4)")[1].split("\n## ")[0]
+    table = page.split("## Targets (issues 4 and 12)")[1].split("\n## ")[0]
     rows = [line for line in table.splitlines() if line.startswith("| ") and not line.startswith("| target")
             and not line.startswith("| ---")]
     assert len(rows) >= 6  # C6, three equivalence rows, published speed, cost growth, tiers

@@ -13,9 +13,9 @@ A section module has:
   whether or not this section ran, so a figure may plot other sections' results).
 
 To add a section: write its module here and add it to ``SECTIONS`` below. Order matters
-only where a section reuses another's fill (throughput takes growth's bed).
+only where a section reuses another's fill (analysis and throughput take growth's bed).
 """
 
-from . import cases, equivalence, growth, pybullet, shapes, startup, sweep, throughput, trade
+from . import analysis, cases, engines, equivalence, growth, shapes, startup, sweep, throughput, trade
 
-SECTIONS = (cases, equivalence, trade, growth, pybullet, startup, throughput, sweep, shapes)
+SECTIONS = (cases, equivalence, trade, growth, analysis, engines, startup, throughput, sweep, shapes)

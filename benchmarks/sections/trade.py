@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from . import engines
 from ..fills import Context, analyse, case_data, geometric_entry, load_case, median_summary, overlap_entry, stop_label, timed_repeats
 from ..report import figure, fmt, reduced, table, verdict
 from ..settings import FAST, MARKERS, PRESETS, REFERENCE, TIER1, TIER2, Scale
@@ -46,8 +47,8 @@ def measure(ctx: Context) -> dict[str, Any]:
 
 
 def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]]:
-    """The accuracy tiers; tier 2's speed is read against the PyBullet section's fill, when it ran."""
-    tr, pb = res[NAME], res.get("pybullet")
+    """The accuracy tiers; tier 2's speed is read against the engines section's PyBullet fill, when it ran."""
+    tr = res[NAME]
     scaled = reduced(scale)
     rows: list[tuple[str, str, str, str]] = []
     tier1 = next((r for r in tr["rows"] if r["preset"] == TIER1), None)
@@ -60,7 +61,13 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
                      verdict(accurate and tier1["cpu_ratio"] <= 1.5, scaled)))
     elif tier1:
         rows.append((f"tier 1 ('{TIER1}')", tier1["unavailable"], "**not met** (not available)", "–"))
-    pb_rows = {r["engine"]: r for r in pb["rows"]} if pb and "skipped" not in pb else {}
+    by_engine = engines.rows_by_engine(res)
+    exact = next((r for r in tr["rows"] if r["preset"] == "exact" and "per_element" in r), None)
+    if exact:
+        rows.append(("issue 12: exact costs at most 2× fast per element",
+                     f"{fmt(exact['time_ratio'])}× wall, {fmt(exact['cpu_ratio'])}× CPU ({tr['case'].upper()}, "
+                     f"{tr['stop']}, against fast at 750 markers)",
+                     verdict(exact["time_ratio"] <= 2.0, scaled), verdict(exact["cpu_ratio"] <= 2.0, scaled)))
     for name in TIER2:
         tier2 = next((r for r in tr["rows"] if r["preset"] == name), None)
         if tier2 is None:
@@ -70,13 +77,15 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
             rows.append((f"tier 2 ('{name}', {kind}): mean overlap ≤ 0.1 %, max ≤ 1 %, ≥ 5× faster than PyBullet",
                          tier2["unavailable"], "**not met** (not available)", "–"))
             continue
-        versus = pb_rows.get(f"packbed {name}", {})
+        versus = by_engine.get(f"packbed {name}", {})
+        wall = versus.get("wall_ratio", {}).get(engines.YARDSTICK)
+        cpu = versus.get("cpu_ratio", {}).get(engines.YARDSTICK)
         accurate = tier2["overlap_mean"] <= 0.001 and tier2["overlap_max"] <= 0.01
         rows.append((f"tier 2 ('{name}', {kind}): mean overlap ≤ 0.1 %, max ≤ 1 %, ≥ 5× faster than PyBullet",
                      f"mean {fmt(100 * tier2['overlap_mean'])} %, max {fmt(100 * tier2['overlap_max'])} %, "
-                     f"{fmt(versus.get('speedup'))}× PyBullet (CPU {fmt(versus.get('cpu_speedup'))}×)",
-                     verdict(accurate and versus.get("speedup", 0) >= 5.0, scaled),
-                     verdict(accurate and versus.get("cpu_speedup", 0) >= 5.0, scaled)))
+                     f"{fmt(cpu)}× {engines.YARDSTICK} on CPU time ({fmt(wall)}× wall)",
+                     verdict(accurate and (wall or 0) >= 5.0, scaled),
+                     verdict(accurate and (cpu or 0) >= 5.0, scaled)))
     return rows
 
 
@@ -100,7 +109,7 @@ def page(res: dict[str, Any], scale: Scale) -> str:
 
 
 def figures(res: dict[str, Any], directory) -> None:
-    """performance_front.png: overlap against CPU time per element, PyBullet as a star when it ran."""
+    """performance_front.png: overlap against CPU time per element, the engines as stars when they ran."""
     tr = res.get("trade")
     if not tr:
         return
@@ -115,12 +124,10 @@ def figures(res: dict[str, Any], directory) -> None:
             ax.plot(x, y, "o-", label=preset)
             for xi, yi, r in zip(x, y, rows):
                 ax.annotate(str(r["markers"]), (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=7)
-    pb = res.get("pybullet")
-    if pb and "skipped" not in pb:
-        bullet = pb["rows"][0]
+    for row in (res.get(engines.NAME) or {}).get("engines", []):
         for ax, key in ((ax_mean, "overlap_mean"), (ax_max, "overlap_max")):
-            ax.plot([1e3 * bullet["cpu_per_element"]], [max(100 * bullet[key], 1e-4)], "k*", markersize=11,
-                    label=f"PyBullet (C1 column, {pb['elements']} elements)")
+            ax.plot([1e3 * row["cpu_per_element"]], [max(100 * row[key], 1e-4)], "*", markersize=11,
+                    label=f"{row['engine']} (C1 column, {row['elements']} elements)")
     for ax, key, lines in ((ax_mean, "mean", (1.0, 0.1)), (ax_max, "max", (3.0, 1.0))):
         for value, style in zip(lines, ("--", ":")):
             ax.axhline(value, color="grey", linestyle=style, linewidth=0.8)
