@@ -18,8 +18,9 @@ depths, by branch and bound:
   patch whose ball misses j's bounding sphere is skipped outright;
 * coarse patches are opened in decreasing order of that bound until the next
   bound cannot beat the deepest point found; in an opened one, each fine
-  patch whose own bound still beats it has every point tested exactly as
-  the dense loop tests it.
+  patch whose own bound still beats it has every point tested with the
+  arithmetic of :func:`packbed.kernels.points.element_depth`, which the
+  dense loop uses (the tests hold the two to the same maxima).
 
 A shape whose depth inside is not the distance to its nearest face (a
 scaled or approximate depth) breaks the bound; the analyser's ``search:
@@ -38,7 +39,6 @@ from numba import njit
 
 from packbed.kernels._jit import JIT_OPTIONS
 from packbed.kernels.layout import element_params
-from packbed.kernels.points import element_depth
 
 #: Points per patch the layout aims at, coarse and fine: a coarse patch's bound rules out most of the
 #: surface at the cost of one depth per neighbour; inside a coarse patch that it cannot rule out, the
@@ -99,21 +99,28 @@ class PatchedGrid:
 
 
 @njit(inline="always", **JIT_OPTIONS)
-def _bound(cx, cy, cz, rho, j, kernels, bed):
-    """How deep any point within ``rho`` of world point (cx, cy, cz) can lie inside element j of ``bed``
-    (a layout.Solids; <= 0: not at all)."""
-    centres, rots, brad = bed.centres, bed.rots, bed.brad
-    wx, wy, wz = cx - centres[j, 0], cy - centres[j, 1], cz - centres[j, 2]
-    gap = math.sqrt(wx * wx + wy * wy + wz * wz) - brad[j]
+def _bound(cx, cy, cz, rho, jx, jy, jz, reach, r, kernel, params):
+    """How deep any point within ``rho`` of world point (cx, cy, cz) can lie inside the element at (jx, jy, jz),
+    turned by ``r``, bounding radius ``reach``, depth ``kernel(..., params)`` (<= 0: not at all)."""
+    wx, wy, wz = cx - jx, cy - jy, cz - jz
+    gap = math.sqrt(wx * wx + wy * wy + wz * wz) - reach
     if gap >= 0.0:
-        return rho - gap  # the centre is at least ``gap`` from j: outside its bounding sphere
-    lx = rots[j, 0, 0] * wx + rots[j, 1, 0] * wy + rots[j, 2, 0] * wz
-    ly = rots[j, 0, 1] * wx + rots[j, 1, 1] * wy + rots[j, 2, 1] * wz
-    lz = rots[j, 0, 2] * wx + rots[j, 1, 2] * wy + rots[j, 2, 2] * wz
-    depth, nx, ny, nz = kernels[bed.kinds[j]](lx, ly, lz, element_params(bed, j))
+        return rho - gap  # the centre is at least ``gap`` from the element: outside its bounding sphere
+    lx = r[0, 0] * wx + r[1, 0] * wy + r[2, 0] * wz
+    ly = r[0, 1] * wx + r[1, 1] * wy + r[2, 1] * wz
+    lz = r[0, 2] * wx + r[1, 2] * wy + r[2, 2] * wz
+    depth, nx, ny, nz = kernel(lx, ly, lz, params)
     if depth > 0.0 or nx * nx + ny * ny + nz * nz > 0.5:
         return depth + rho  # inside, or outside by minus the distance
     return rho  # outside, distance unknown (the -1 a kernel may return)
+
+
+@njit(inline="always", **JIT_OPTIONS)
+def _placed(local, i, rot, centre):
+    ax, ay, az = local[i, 0], local[i, 1], local[i, 2]
+    return (rot[0, 0] * ax + rot[0, 1] * ay + rot[0, 2] * az + centre[0],
+            rot[1, 0] * ax + rot[1, 1] * ay + rot[1, 2] * az + centre[1],
+            rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2])
 
 
 @njit(**JIT_OPTIONS)
@@ -123,16 +130,18 @@ def deepest_surface_point(points, start, centre_f, radius_f, fine_start, centre_
     (elements of ``bed``, a layout.Solids), and the number of points tested."""
     n_patch = centre_c.shape[0]
     n_near = neighbours.shape[0]
+    world = np.empty((n_patch, 3))
+    for q in range(n_patch):
+        world[q, 0], world[q, 1], world[q, 2] = _placed(centre_c, q, rot, centre)
     bound = np.empty(n_patch * n_near)
     which = np.empty(n_patch * n_near, dtype=np.int64)
     m = 0
-    for q in range(n_patch):
-        ax, ay, az = centre_c[q, 0], centre_c[q, 1], centre_c[q, 2]
-        cx = rot[0, 0] * ax + rot[0, 1] * ay + rot[0, 2] * az + centre[0]
-        cy = rot[1, 0] * ax + rot[1, 1] * ay + rot[1, 2] * az + centre[1]
-        cz = rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2]
-        for k in range(n_near):
-            b = _bound(cx, cy, cz, radius_c[q], neighbours[k], kernels, bed)
+    for k in range(n_near):
+        j = neighbours[k]
+        kernel, params, r = kernels[bed.kinds[j]], element_params(bed, j), bed.rots[j]
+        jx, jy, jz, reach = bed.centres[j, 0], bed.centres[j, 1], bed.centres[j, 2], bed.brad[j]
+        for q in range(n_patch):
+            b = _bound(world[q, 0], world[q, 1], world[q, 2], radius_c[q], jx, jy, jz, reach, r, kernel, params)
             if b > 0.0:
                 bound[m] = b
                 which[m] = q * n_near + k
@@ -146,18 +155,22 @@ def deepest_surface_point(points, start, centre_f, radius_f, fine_start, centre_
             break
         q = which[slot] // n_near
         j = neighbours[which[slot] % n_near]
+        # what element_depth reads of j, read once for the patch's points (the same arithmetic follows)
+        kernel, params, r = kernels[bed.kinds[j]], element_params(bed, j), bed.rots[j]
+        jx, jy, jz, reach = bed.centres[j, 0], bed.centres[j, 1], bed.centres[j, 2], bed.brad[j]
         for f in range(fine_start[q], fine_start[q + 1]):
-            ax, ay, az = centre_f[f, 0], centre_f[f, 1], centre_f[f, 2]
-            cx = rot[0, 0] * ax + rot[0, 1] * ay + rot[0, 2] * az + centre[0]
-            cy = rot[1, 0] * ax + rot[1, 1] * ay + rot[1, 2] * az + centre[1]
-            cz = rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2]
-            if _bound(cx, cy, cz, radius_f[f], j, kernels, bed) <= best:
+            cx, cy, cz = _placed(centre_f, f, rot, centre)
+            if _bound(cx, cy, cz, radius_f[f], jx, jy, jz, reach, r, kernel, params) <= best:
                 continue
             for i in range(start[f], start[f + 1]):
-                ax, ay, az = points[i, 0], points[i, 1], points[i, 2]
-                px = rot[0, 0] * ax + rot[0, 1] * ay + rot[0, 2] * az + centre[0]
-                py = rot[1, 0] * ax + rot[1, 1] * ay + rot[1, 2] * az + centre[1]
-                pz = rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2]
-                best = max(best, element_depth(px, py, pz, j, kernels, bed))
+                px, py, pz = _placed(points, i, rot, centre)
+                wx, wy, wz = px - jx, py - jy, pz - jz
+                if wx * wx + wy * wy + wz * wz >= reach * reach:
+                    continue  # element_depth's -1: outside j's bounding sphere
+                lx = r[0, 0] * wx + r[1, 0] * wy + r[2, 0] * wz
+                ly = r[0, 1] * wx + r[1, 1] * wy + r[2, 1] * wz
+                lz = r[0, 2] * wx + r[1, 2] * wy + r[2, 2] * wz
+                depth, nx, ny, nz = kernel(lx, ly, lz, params)
+                best = max(best, depth)
             tested += start[f + 1] - start[f]
     return best, tested
