@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,3 +101,52 @@ def test_no_benchmark_file_or_page_names_a_path_of_this_machine():
         text = path.read_text()
         for root in ("/work/", "/root/", "/home/", "/tmp/"):
             assert root not in text, f"{path.relative_to(ROOT)} names {root}"
+
+
+def test_engine_batches_are_one_layer_placed_without_overlap_inside_the_wall():
+    _bench_package()
+    from benchmarks import batches
+
+    s = batches.BatchSettings(diameter=10.0)
+    count = s.per_batch()
+    assert count == round(0.8 * np.pi * 25.0)  # about one layer: 0.8 per unit cross-section area
+    floor = 3.0
+    centres = batches.batch_positions(np.random.default_rng(2), 5.0, count, floor)
+    assert len(centres) == count
+    gaps = np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2) + np.eye(count) * 9.0
+    assert gaps.min() >= 2.0 * batches.BOUNDING_RADIUS  # bounding spheres apart: no two bodies overlap
+    assert np.hypot(centres[:, 0], centres[:, 1]).max() <= 5.0 - batches.BOUNDING_RADIUS
+    assert centres[:, 2].min() >= floor + batches.BOUNDING_RADIUS - 1e-12
+    assert centres[:, 2].max() < floor + 4.0  # a little above the bed, not a tall cloud
+
+
+def test_bodies_buried_below_the_static_depth_are_the_ones_made_static():
+    _bench_package()
+    from benchmarks import batches
+
+    s = batches.BatchSettings(static_depth=5.0)
+    heights = {0: 0.5, 1: 4.0, 2: 5.2, 3: 9.9, 4: 10.1}
+    highest, buried = batches.bed_top_and_static(heights, [3, 4], s)
+    assert highest == 10.1 + batches.BOUNDING_RADIUS
+    assert sorted(buried) == [0, 1]  # the bed top is the last batch's mean height, 10.0
+
+
+def test_pybullet_bodies_made_static_stay_where_they_were():
+    pytest.importorskip("pybullet", reason="the bench extra is not installed")
+    _bench_package()
+    from benchmarks import batches, pybullet_fill
+
+    def run(elements: int):
+        return pybullet_fill.fill(pybullet_fill.BulletSettings(diameter=3.0, fill_height=None, seed=4, max_elements=elements,
+                                                               static_depth=0.6, batch_time_cap=1.0))
+
+    per = batches.BatchSettings(diameter=3.0).per_batch()
+    two, three = run(2 * per), run(3 * per)  # the same seed: the first two batches are the same in both
+    heights = dict(enumerate(two.centres[:, 2]))
+    _, buried = batches.bed_top_and_static(heights, list(range(per, 2 * per)), pybullet_fill.BulletSettings(static_depth=0.6))
+    assert buried and two.made_static == len(buried)
+    # made static after the second batch: the third settled on them without moving them at all
+    np.testing.assert_array_equal(three.centres[buried], two.centres[buried])
+    np.testing.assert_array_equal(three.quats[buried], two.quats[buried])
+    still = [k for k in range(2 * per) if k not in buried]
+    assert np.abs(three.centres[still] - two.centres[still]).max() > 1e-6  # the active ones did feel it
