@@ -30,13 +30,13 @@ def _c6_bed(ctx: Context):
         fill = ctx.filler.fill(case_data("c6", FAST, max_elements=limit))
         source = "a C6 fast fill made for this section" + (" (smoke scale)" if limit else "")
     n = fill.stop_at(height)
-    return fill.bed(n), fill.geometry(n), source
+    return fill.bed(n), fill.geometry(n), source, fill.summary(n) if fill is not ctx.growth_fill else None
 
 
 def measure(ctx: Context) -> dict[str, Any]:
     from packbed.analyser import AnalysisContext
 
-    bed, geometry, source = _c6_bed(ctx)
+    bed, geometry, source, own_fill = _c6_bed(ctx)
     data = load_case("c6")
     context = AnalysisContext(bed=bed, geometry=geometry, fill_height=float(data["stop"]["fill_height"]),
                               seed=int(data["seed"]))
@@ -69,7 +69,7 @@ def measure(ctx: Context) -> dict[str, Any]:
                  "spacing": max(v for v in found["dense"]["grid_spacing"].values() if v is not None)}
         ctx.log(f"  overlap bound vs dense on {chosen} elements: max gap {gap.max():.3g}, CPU "
                 f"{check['cpu_bound']:.2f} s vs {check['cpu_dense']:.2f} s")
-    return {"elements": len(bed), "source": source, "rows": rows, "check": check,
+    return {"elements": len(bed), "source": source, "rows": rows, "check": check, "fill": own_fill,
             "overlap": {k: overlap_result[k] for k in ("mean", "max", "points_per_element", "points_tested")}
             if overlap_result else None}
 
@@ -83,6 +83,12 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     rows = [(f"issue 12: every analyser of configs/paper/c6.yaml at its published precision ≤ {LIMIT:g} s "
              f"(C6 fast bed, {a['elements']:,} elements)", each,
              verdict(slowest_wall["wall"] <= LIMIT, scaled), verdict(slowest_cpu["cpu"] <= LIMIT, scaled))]
+    f = a.get("fill")
+    if f and "growth" not in res:  # the growth section's row says the same of its own fill
+        rows.append(("issue 12: C6 (fast preset) fill to 20 Dp ≤ 20 s on this 2-core machine",
+                     f"{fmt(f['wall'])} s wall ({fmt(f['cpu'])} s CPU), {f['elements']:,} elements: this section's fill, "
+                     "one core (packbed settles one element at a time)",
+                     verdict(f["wall"] <= 20.0, scaled), verdict(f["cpu"] <= 20.0, scaled)))
     c = a.get("check")
     if c:
         rows.append(("issue 12: the overlap search finds the dense grid's maxima, element by element, within the "
