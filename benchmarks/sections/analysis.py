@@ -84,7 +84,7 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
              f"(C6 fast bed, {a['elements']:,} elements)", each,
              verdict(slowest_wall["wall"] <= LIMIT, scaled), verdict(slowest_cpu["cpu"] <= LIMIT, scaled))]
     f = a.get("fill")
-    if f and "growth" not in res:  # the growth section's row says the same of its own fill
+    if f:  # beside the growth section's row, which may come from another run and commit
         rows.append(("issue 12: C6 (fast preset) fill to 20 Dp ≤ 20 s on this 2-core machine",
                      f"{fmt(f['wall'])} s wall ({fmt(f['cpu'])} s CPU), {f['elements']:,} elements: this section's fill, "
                      "one core (packbed settles one element at a time)",
