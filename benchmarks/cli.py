@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as _dt
 import json
 import os
@@ -48,12 +49,18 @@ def parse(argv: list[str] | None) -> tuple[argparse.ArgumentParser, argparse.Nam
                         help="results of earlier runs at the same scale: the page shows their sections too "
                              "(a section this run measures is this run's)")
     parser.add_argument("--merge-only", action="store_true", help="measure nothing: write the page from --merge")
+    parser.add_argument("--engines-fill", type=float, default=None, metavar="DP",
+                        help="fill height of the engines section's column (default: the scale's; the page states it)")
     return parser, parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser, args = parse(argv)
     scale = SCALES[args.scale or "quick"]
+    if args.engines_fill is not None:
+        if not args.engines_fill > 0:
+            parser.error(f"--engines-fill: a fill height in Dp above 0, got {args.engines_fill:g}")
+        scale = dataclasses.replace(scale, pybullet_fill=args.engines_fill)
     if args.merge_only and not args.merge:
         parser.error("--merge-only needs --merge JSON ...")
     wanted = [x.strip() for x in args.sections.split(",") if x.strip()]
@@ -93,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         section_seconds[section.NAME] = time.perf_counter() - t0
         log(f"[{section.NAME}] {section_seconds[section.NAME]:.0f} s")
     command = "python benchmarks/run.py " + " ".join(
-        [f"--{scale.name}"] + ([f"--sections {args.sections}"] if args.sections != ",".join(NAMES) else []))
+        [f"--{scale.name}"] + ([f"--sections {args.sections}"] if args.sections != ",".join(NAMES) else [])
+        + ([f"--engines-fill {args.engines_fill:g}"] if args.engines_fill is not None else []))
     results["meta"] = {
         "command": command,
         "scale": scale.name, "date": _dt.datetime.now().strftime("%Y-%m-%d %H:%M"), "version": packbed.__version__,
