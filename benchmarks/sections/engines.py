@@ -126,6 +126,8 @@ def rows_by_engine(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 
 def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]]:
+    """Both verdict columns judge CPU time: the engines and packbed ran minutes apart under different loads,
+    so their wall times do not compare (the wall ratio is shown, not judged)."""
     e = res[NAME]
     if "skipped" in e:
         return [(f"fast ≥ 50× and exact ≥ 10× the strongest PyBullet ({YARDSTICK})", e["skipped"], "not measured",
@@ -139,23 +141,22 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     if "cpu_ratio" in fast:
         others = ", ".join(f"{fmt(v)}× {k}" for k, v in fast["cpu_ratio"].items() if k != YARDSTICK)
         rows.append((f"issue 12: fast ≥ 50× the strongest PyBullet ({YARDSTICK}) per element ({column})",
-                     f"{fmt(fast['cpu_ratio'][YARDSTICK])}× on CPU time ({fmt(fast['wall_ratio'][YARDSTICK])}× wall); "
+                     f"{fmt(fast['cpu_ratio'][YARDSTICK])}× on CPU time (judged; {fmt(fast['wall_ratio'][YARDSTICK])}× wall); "
                      f"{fmt(1e3 * fast['cpu_per_element'])} against {fmt(1e3 * bullet['cpu_per_element'])} CPU ms per "
                      f"element; {others}",
-                     verdict(fast["wall_ratio"][YARDSTICK] >= 50.0, scaled), verdict(fast["cpu_ratio"][YARDSTICK] >= 50.0, scaled)))
+                     *[verdict(fast["cpu_ratio"][YARDSTICK] >= 50.0, scaled)] * 2))
         rows.append((f"issue 4: ≥ 5× faster than PyBullet per element, now its strongest fill ({YARDSTICK})",
                      f"fast {fmt(fast['cpu_ratio'][YARDSTICK])}× on CPU time ({fmt(fast['wall_ratio'][YARDSTICK])}× wall)",
-                     verdict(fast["wall_ratio"][YARDSTICK] >= 5.0, scaled), verdict(fast["cpu_ratio"][YARDSTICK] >= 5.0, scaled)))
+                     *[verdict(fast["cpu_ratio"][YARDSTICK] >= 5.0, scaled)] * 2))
     exact = by.get(f"packbed {EXACT}", {})
     if "cpu_ratio" in exact:
         accurate = exact["overlap_mean"] <= bullet["overlap_mean"] and exact["overlap_max"] <= bullet["overlap_max"]
         rows.append((f"issue 12: exact ≥ 10× {YARDSTICK} per element, mean and max overlap no worse ({column})",
-                     f"{fmt(exact['cpu_ratio'][YARDSTICK])}× on CPU time ({fmt(exact['wall_ratio'][YARDSTICK])}× wall); "
+                     f"{fmt(exact['cpu_ratio'][YARDSTICK])}× on CPU time (judged; {fmt(exact['wall_ratio'][YARDSTICK])}× wall); "
                      f"overlap mean {fmt(100 * exact['overlap_mean'])} % vs {fmt(100 * bullet['overlap_mean'])} %, max "
                      f"{fmt(100 * exact['overlap_max'])} % vs {fmt(100 * bullet['overlap_max'])} % Dp (packbed's overlap "
                      "analyser on both beds)",
-                     verdict(accurate and exact["wall_ratio"][YARDSTICK] >= 10.0, scaled),
-                     verdict(accurate and exact["cpu_ratio"][YARDSTICK] >= 10.0, scaled)))
+                     *[verdict(accurate and exact["cpu_ratio"][YARDSTICK] >= 10.0, scaled)] * 2))
     return rows
 
 
