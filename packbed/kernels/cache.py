@@ -115,7 +115,9 @@ def typed(kernel: Any, signature: Any, what: str) -> Any:
 
     from packbed.errors import PluginError
 
-    if isinstance(kernel, CPUDispatcher) and len(kernel.nopython_signatures) == 1:
+    # a dispatcher that may still compile (no signature given: typed lazily, perhaps already called
+    # with the right types by a check) is typed by itself, not as a function pointer: recompile it
+    if isinstance(kernel, CPUDispatcher) and not kernel._can_compile and len(kernel.nopython_signatures) == 1:
         compiled = kernel.nopython_signatures[0]
         if compiled.args == signature.args and compiled.return_type == signature.return_type:
             return kernel
