@@ -142,6 +142,48 @@ def narrowest_width(shape: Any) -> float:
     return float(min(widths))
 
 
+def distinct(a: float, b: float) -> tuple[str, str]:
+    """``a`` and ``b`` with the fewest significant digits (4 or more) that tell them apart."""
+    for digits in range(4, 18):
+        if f"{a:.{digits}g}" != f"{b:.{digits}g}":
+            break
+    return f"{a:.{digits}g}", f"{b:.{digits}g}"
+
+
+#: Random orientations the fit of a narrow column is judged on.
+FIT_SAMPLES = 20_000
+#: Expected spawn failures, as a power of e, an element may risk: the spawn draws orientations until one
+#: fits, at most engine.MAX_SPAWN_TRIES times, so a fraction f that fits fails with e^(-f * tries).
+SPAWN_FAILURE_EXPONENT = 100.0
+
+
+def check_orientations_fit(load: "_Loader", particle: "Particle", diameter: float, key: str) -> None:
+    """Refuse a column so narrow that the spawn's random orientations (almost) never fit in it."""
+    from packbed.engine import MAX_SPAWN_TRIES
+
+    shape = particle.shape
+    if float(shape.bounding_radius()) < 0.5 * diameter:
+        return  # every orientation fits
+    markers = np.asarray(shape.markers(particle.markers, particle.rim_density), dtype=np.float64)  # as the spawn tests
+    least = SPAWN_FAILURE_EXPONENT / MAX_SPAWN_TRIES
+    rng = np.random.default_rng(12345)
+    quats = rng.normal(size=(FIT_SAMPLES, 4))  # uniform on the rotation group, as random_quaternion draws them
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    rots = matrices(quats)[:, :2, :]
+    chunk = max(1, 2_000_000 // len(markers))  # orientations per pass: a few tens of MB at most
+    extents = np.concatenate([np.sqrt((np.einsum("nij,mj->nmi", rots[i:i + chunk], markers) ** 2).sum(axis=2)).max(axis=1)
+                              for i in range(0, FIT_SAMPLES, chunk)])
+    fraction = float(np.mean(extents < 0.5 * diameter))
+    if fraction < least:
+        need = 2.0 * float(np.quantile(extents, least)) * 1.0001
+        raise load.error(
+            "column.diameter",
+            f"must be >= {need:.4g} for {key} ({shape.name}): a new element's orientation is drawn at random until "
+            f"it fits the column, at most {MAX_SPAWN_TRIES} times, and at {diameter:.6g} only {100 * fraction:.2g} % "
+            f"of orientations fit (at least {100 * least:g} % must)",
+        )
+
+
 class _Loader:
     def __init__(self, file: str, locate, plugins: Plugins):
         self.file, self.locate, self.plugins = file, locate, plugins
@@ -387,6 +429,14 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     for index, entry in enumerate(particles_raw):
         key = f"particles[{index}]"
         cls, given = load.plugin_entry(entry, key, "shape", plugins.shapes)
+        allowed = sorted({*cls.params, *PARTICLE_KEYS})
+        for given_key in given:  # the shape's own parameters and the keys every kind has, all in one list
+            if given_key not in allowed:
+                import difflib
+
+                close = difflib.get_close_matches(str(given_key), allowed, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise load.error(f"{key}.{given_key}", f"unknown key; allowed: shape, {', '.join(allowed)}{hint}")
         shared = load.params(particle_keys, {k: v for k, v in given.items() if k in particle_keys}, key)
         shape, laws, corner_shapes = load.shape_with_distributions(
             cls, {k: v for k, v in given.items() if k not in PARTICLE_KEYS}, key)
@@ -397,10 +447,13 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         def fits_column(p: Particle) -> None:
             width = narrowest_width(p.shape)
             if not column["diameter"] > width * 1.0001:
+                threshold, got = distinct(width * 1.0001, column["diameter"])
                 raise load.error(
                     "column.diameter",
-                    f"must be > {width:.4g}, the narrowest horizontal width of {key} ({p.shape.name}), got {column['diameter']:g}",
+                    f"must be > {threshold} (the narrowest horizontal width of {key} ({p.shape.name}), "
+                    f"{width:.6g}, and a margin), got {got}",
                 )
+            check_orientations_fit(load, p, column["diameter"], key)
 
         load.at_corners(particle, key, fits_column)
 
@@ -446,7 +499,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     height = stop["fill_height"] or 20.0
     cells = grid_cells(0.5 * column["diameter"], largest, height)
     if not cells <= MAX_GRID_CELLS:
-        too_wide = (column["diameter"] / largest) ** 2 > math.sqrt(MAX_GRID_CELLS)
+        too_wide = column["diameter"] / largest > MAX_GRID_CELLS**0.25  # squared, it may overflow
         raise load.error(
             "column.diameter" if too_wide else "stop.fill_height",
             f"the bed's cell grid would need {cells:.3g} cells (at most {MAX_GRID_CELLS:.3g}): column diameter "
@@ -467,12 +520,16 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             if type(particle.shape).surface_kernel is None:
                 raise load.error("settle.contact", f"{contact.name} needs a surface kernel, which particles[{index}] "
                                  f"({particle.shape.name}) lacks; use contact: markers")
-    check_limits(load, particles, stages, settle, settle_raw)  # docs/stability.md
+
+    def limits(kinds: list[Particle]) -> None:  # docs/stability.md
+        check_limits(load, kinds, stages, settle, settle_raw, column_radius=0.5 * column["diameter"],
+                     height=stop["fill_height"] or 20.0, max_markers=int(PARTICLE_KEYS["markers"].le))
+
+    limits(particles)
     for index, particle in enumerate(particles):  # drawn shapes keep to the limits at every corner too
         if particle.distributions:
             before = particles[:index]
-            load.at_corners(particle, f"particles[{index}]",
-                            lambda p: check_limits(load, [*before, p], stages, settle, settle_raw))
+            load.at_corners(particle, f"particles[{index}]", lambda p: limits([*before, p]))
     return Pipeline(
         file=file,
         name=name,

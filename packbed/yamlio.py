@@ -10,6 +10,7 @@ file ends in a one-line error rather than exhausting memory or the stack.
 
 from __future__ import annotations
 
+import re
 import stat
 from pathlib import Path
 from typing import Any, Callable
@@ -27,6 +28,23 @@ MAX_DEPTH = 64
 MAX_VALUES = 100_000
 
 _MAP_TAG = "tag:yaml.org,2002:map"
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+
+
+class _NumberLoader(yaml.SafeLoader):
+    """The safe loader, reading the numbers a person writes as numbers.
+
+    YAML 1.1 (PyYAML) reads ``1e-3`` and ``1e20`` as strings: its float needs
+    a dot. YAML 1.2 and every other reader a user knows take them as floats,
+    so this loader does too; everything else resolves as the safe loader does.
+    """
+
+
+_NumberLoader.add_implicit_resolver(
+    _FLOAT_TAG,
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 _SEQ_TAG = "tag:yaml.org,2002:seq"
 
 
@@ -132,7 +150,7 @@ def read_text(path: str | Path) -> str:
 def parse_yaml(text: str, file: str) -> tuple[Any, Callable[[str], int | None]]:
     """Parse pipeline text with the safe loader; return the data and a ``locate(dotted_key) -> line`` function."""
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_NumberLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or str(exc).split("\n")[0]
