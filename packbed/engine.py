@@ -131,6 +131,7 @@ class Run:
         self._drawn_caps = [min(travel_cap(shape, p.markers) for shape in [p.shape, *p.corner_shapes])
                             if p.distributions else None for p in pipeline.particles]
         self.contact_model = self.pipeline.contact or ContactModel()  # none named: the markers alone
+        self.restored: int | None = None  # elements restored from a checkpoint (restore()), None for a new run
         self._settings = [self._settings_for(kind) for kind in range(len(self.shapes))]
         self.kind_elements = [ElementShape(self.shapes[kind], {}, self.patches[kind], self._settings[kind],
                                            self._mover(kind, self.patches[kind], self.geometry.kind_params(kind)))
@@ -359,8 +360,10 @@ class Run:
 
     def fill(self, progress: Callable[["Run"], None] | None = None, checkpoint: Callable[["Run"], None] | None = None) -> Bed:
         hook = self.plugins.hook
-        if not self.state.records:
+        if self.restored is None:
             hook.packbed_run_started(run=self)
+        else:  # a plugin that pairs run_started with run_finished hears of the second session too
+            hook.packbed_run_resumed(run=self, elements=self.restored)
         while not self.state.finished:
             reason = self.should_stop()
             if reason:
@@ -472,5 +475,8 @@ class Run:
         self.state.records = list(records)
         self.state.finished = bool(snapshot["finished"])
         self.state.stop_reason = str(snapshot["stop_reason"])
+        # every count of counts() rebuilt from the records, as the uninterrupted run summed them
         self._n_capped = sum(1 for r in self.state.records if r["status"] == K.STATUS_CAPPED)
+        self._n_travel_capped = sum(int(stage["travel_capped_steps"]) for r in self.state.records for stage in r["stages"])
+        self.restored = n
         self.timings.update(snapshot["timings"])

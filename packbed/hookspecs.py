@@ -66,6 +66,19 @@ def packbed_run_started(run: Any) -> None:
 
 
 @hookspec
+def packbed_run_resumed(run: Any, elements: int) -> None:
+    """A run restored from its checkpoint (``packbed run --resume``) is about to go on.
+
+    It fires instead of :func:`packbed_run_started` in every session after the
+    first, before the next element is placed, so each session that reaches
+    :func:`packbed_run_finished` began with one of the two.
+
+    :param run: the restored :class:`packbed.engine.Run`.
+    :param elements: the elements restored from the checkpoint (0 if it was written before the first froze).
+    """
+
+
+@hookspec
 def packbed_element_frozen(run: Any, index: int, record: dict) -> None:
     """An element came to rest (or hit the step cap) and was frozen into the bed.
 
