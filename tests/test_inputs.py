@@ -100,3 +100,9 @@ def test_narrow_column_message_does_not_contradict_itself(tmp_path):
 def test_too_thin_ring_says_so(tmp_path):
     line = refused(tmp_path, "particles: [{shape: raschig_ring, inner_diameter: 0.999999}]", "particles[0]", "too thin")
     assert "markers >=" not in line and "e+15" not in line  # no marker count beyond the allowed 200,000
+
+
+def test_particle_keys_leave_the_pipeline_name_alone(build):
+    from conftest import SMALL, merged
+
+    assert build(merged(SMALL, name="tiny")).name == "tiny"  # the key check once reused the name's variable
