@@ -12,7 +12,7 @@ import numpy as np
 
 from packbed import distributions as dist
 from packbed.bed import Bed
-from packbed.errors import PackbedError
+from packbed.errors import RunFailed
 from packbed.geometry import BedGeometry
 from packbed.contact import ContactModel, compile_contact
 from packbed.kernels import settle as K
@@ -257,7 +257,7 @@ class Run:
             if extent < radius:
                 break
         else:
-            raise PackbedError(
+            raise RunFailed(
                 f"no orientation of {element.shape.name} fits the column of diameter {2 * radius:g} "
                 f"in {MAX_SPAWN_TRIES} tries; widen column.diameter"
             )
@@ -333,7 +333,7 @@ class Run:
         self._n_capped += record["status"] == K.STATUS_CAPPED
         self._n_travel_capped += sum(stage["travel_capped_steps"] for stage in record["stages"])
         if record["status"] == K.STATUS_NONFINITE:
-            raise PackbedError(
+            raise RunFailed(
                 f"element {self.geometry.n} reached a non-finite state in stage "
                 f"'{record['stages'][-1]['stage']}'; the settle parameters are outside the stable range (see docs/stability.md)"
             )

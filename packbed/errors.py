@@ -20,3 +20,7 @@ class PipelineError(PackbedError):
 
 class PluginError(PackbedError):
     """A plugin failed; the message names the plugin."""
+
+
+class RunFailed(PackbedError):
+    """The run cannot go on from where it is (a non-finite state, no orientation that fits): resuming would fail again."""

@@ -293,6 +293,9 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
     out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
+    from packbed.rundir import record_if_run_dir
+
+    record_if_run_dir(out)  # a file (or case folder) packbed writes into a run directory is one --force may replace
     try:
         info = exporter(bed, shapes, out, report=report, **options) or {}
     except OSError as exc:

@@ -15,10 +15,7 @@ import json
 import os
 import platform
 import shlex
-import shutil
-import signal
 import sys
-import threading
 import time
 import traceback
 import types
@@ -33,13 +30,16 @@ from packbed.analysis import run_analysers
 from packbed.bed import atomic_write_text
 from packbed.checkpoint import CHECKPOINT_NAME, Checkpointer, read, remove_stale_temporaries
 from packbed.engine import Run
-from packbed.errors import PackbedError, PluginError
+from packbed import interrupt, rundir
+from packbed.errors import PackbedError, PluginError, RunFailed
 from packbed.pipeline import Pipeline, build_pipeline, one_line
 from packbed.report import REPORT_NAME
 
 BED_NAME = "bed.npz"
 CSV_NAME = "bed.csv"
 PIPELINE_NAME = "pipeline.yaml"
+#: What a run writes into its directory (the manifest lists them before they are written).
+RUN_FILES = (PIPELINE_NAME, CHECKPOINT_NAME, BED_NAME, CSV_NAME, REPORT_NAME)
 
 
 class Interrupted(PackbedError):
@@ -56,75 +56,23 @@ class AlreadyFinished(PackbedError):
     """``--resume`` of a run whose ``report.json`` is complete: nothing to do."""
 
 
-class _Signal(BaseException):
-    """Raised by the signal handlers; a BaseException so no ``except Exception`` in a plugin swallows it."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
-
-
-@contextlib.contextmanager
-def _signals_raise() -> Iterator[None]:
-    """While inside, SIGINT and SIGTERM raise :class:`_Signal` (in the main thread only; elsewhere no-op)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise _Signal(signum)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, signal.SIG_DFL if old is None else old)  # None: a handler not set from Python
-
-
-@contextlib.contextmanager
-def _signals_ignored() -> Iterator[None]:
-    """The final checkpoint write (milliseconds) is not itself cut short by a second Ctrl-C."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, signal.SIG_DFL if old is None else old)  # None: a handler not set from Python
-
-
-def is_run_dir(path: Path) -> bool:
-    """A directory packbed wrote: the pipeline copy and a checkpoint or a report, or the copy alone
-    (a run stopped before its first checkpoint)."""
-    if not (path / PIPELINE_NAME).is_file():
-        return False
-    return (path / CHECKPOINT_NAME).is_file() or (path / REPORT_NAME).is_file() or \
-        all(entry.name == PIPELINE_NAME or entry.name.startswith(f".{CHECKPOINT_NAME}.") for entry in path.iterdir())
-
-
 def prepare_run_dir(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise PackbedError(f"{out}: exists and is not a directory")
-    try:
-        occupied = out.exists() and any(out.iterdir())
-    except OSError as exc:
-        raise PackbedError(f"{out}: cannot be read ({exc.strerror})") from None
-    if occupied:
-        if not force:
-            raise PackbedError(f"{out}: run directory exists; pass --force to overwrite it or --resume to continue it")
-        if not is_run_dir(out):  # --force --out . must never empty a working directory
-            raise PackbedError(f"{out}: not empty and not a packbed run directory; --force only replaces run directories")
-        try:
-            shutil.rmtree(out)
-        except OSError as exc:
-            raise PackbedError(f"{out}: cannot remove the old run ({exc.strerror})") from None
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PackbedError(f"{out}: cannot create the run directory ({exc.strerror})") from None
+    """Refuse ``out`` unless it is new, empty, or (with ``force``) holds only packbed's own files; create it."""
+    rundir.prepare(out, force)
+
+
+@contextlib.contextmanager
+def claimed(out: Path, force: bool) -> Iterator[None]:
+    """``out`` made ready for a new run and locked while inside; with ``force`` cleared of packbed's old files."""
+    prepare_run_dir(out, force)
+    with rundir.locked(out):
+        prepare_run_dir(out, force)  # again under the lock: nothing may have moved in since
+        if force:
+            try:
+                rundir.clear(out)
+            except OSError as exc:
+                raise PackbedError(f"{out}: cannot remove the old run ({exc.strerror})") from None
+        yield
 
 
 def pipeline_text(pipeline: Pipeline) -> str:
@@ -200,7 +148,8 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
     bed.write_csv(out / CSV_NAME)
     context = AnalysisContext(bed=bed, geometry=run.geometry, fill_height=pipeline.stop["fill_height"] or 0.0, seed=pipeline.seed)
     start = time.perf_counter()
-    results, analyser_seconds = run_analysers(pipeline.analysers, context)
+    with interrupt.raising():  # minutes of analysis are cut short at once; they hold nothing to save
+        results, analyser_seconds = run_analysers(pipeline.analysers, context)
     analysis_total = time.perf_counter() - start
     report: dict[str, Any] = {
         "complete": True,
@@ -227,42 +176,51 @@ def _save_what_is_whole(keeper: Checkpointer) -> None:
     if keeper.written_elements == keeper.mark["elements"]:
         return
     try:
-        with _signals_ignored():
-            keeper.write()
-    except (Exception, _Signal):
+        keeper.write()
+    except Exception:
         pass  # the previous checkpoint is still whole
 
 
 def _complete(run: Run, keeper: Checkpointer, out: Path, progress: Callable[[Run], None] | None) -> dict[str, Any]:
     """Fill to the stop rule with checkpoints, then finish; SIGINT/SIGTERM end in a final checkpoint."""
     plugins = run.plugins
+
+    def between_elements(current: Run) -> None:
+        keeper(current)
+        interrupt.check()  # a signal noted during the element stops the run here, with the bed whole
+
     try:
-        with _signals_raise():
+        with interrupt.catching():
             try:
-                run.fill(progress=progress, checkpoint=keeper)
+                interrupt.check()  # a signal during the set-up
+                run.fill(progress=progress, checkpoint=between_elements)
                 keeper.refresh()
-                with _signals_ignored():
-                    keeper.write()  # finished: a resume from here only analyses
+                keeper.write()  # finished: a resume from here only analyses
                 report = finish(run, out, keeper.mark["fill_seconds"])
-            except _Signal as stop:
+            except BaseException as exc:
+                signum = interrupt.received()
+                if signum is None or isinstance(exc, (SystemExit, KeyboardInterrupt)) and not isinstance(exc, interrupt.Stop):
+                    raise
+                # a signal came: whatever it broke on the way out (numba turns it into other errors) is its doing
                 filled = keeper.written_elements == keeper.mark["elements"] and keeper.mark["finished"]
-                try:
-                    if not filled:
-                        with _signals_ignored():
-                            keeper.write()
-                except _Signal:
-                    pass  # a second signal cut the final write short: the previous checkpoint is still whole
+                if not filled:
+                    _save_what_is_whole(keeper)
                 during = "during the analysis" if filled else ""
-                raise Interrupted(out, keeper.written_elements, stop.signum, during) from None
-            except Exception:
-                _save_what_is_whole(keeper)  # resumable once the cause (a plugin, a full disk) is fixed
-                raise
+                raise Interrupted(out, keeper.written_elements, signum, during) from None
+    except Interrupted:
+        raise
+    except RunFailed as exc:
+        _save_what_is_whole(keeper)
+        rundir.write_failure(out, str(exc), keeper.written_elements)
+        raise
     except PackbedError:
+        _save_what_is_whole(keeper)
         raise
     except OSError as exc:
         where = exc.filename or out
         raise PackbedError(f"{where}: cannot write ({exc.strerror or exc})") from None
     except Exception as exc:
+        _save_what_is_whole(keeper)  # resumable once the cause (a plugin, a full disk) is fixed
         name = blame(exc, plugins)
         if name is None:
             raise
@@ -281,21 +239,23 @@ def execute(
 ) -> dict[str, Any]:
     """Run ``pipeline`` into the new run directory ``out``; raises :class:`Interrupted` on SIGINT/SIGTERM."""
     text = pipeline_text(pipeline)
-    prepare_run_dir(out, force)
-    try:
-        atomic_write_text(out / PIPELINE_NAME, text)
-    except OSError as exc:
-        raise PackbedError(f"{out / PIPELINE_NAME}: cannot write ({exc.strerror or exc})") from None
-    run = Run(pipeline, plugins)
-    meta = {
-        "seed": pipeline.seed,
-        "pipeline_file": pipeline.file,
-        "pipeline_sha256": hashlib.sha256(text.encode()).hexdigest(),
-    }
-    keeper = Checkpointer(run, out / CHECKPOINT_NAME, every=pipeline.run["checkpoint_every"],
-                          seconds=pipeline.run["checkpoint_seconds"], meta=meta)
-    keeper.write()  # the directory is resumable from the first element on
-    return _complete(run, keeper, out, progress)
+    with interrupt.catching(), claimed(out, force):
+        try:
+            # names first, files after: a file packbed writes is never one it does not know as its own
+            rundir.record(out, *RUN_FILES)
+            atomic_write_text(out / PIPELINE_NAME, text)
+        except OSError as exc:
+            raise PackbedError(f"{out / PIPELINE_NAME}: cannot write ({exc.strerror or exc})") from None
+        run = Run(pipeline, plugins)
+        meta = {
+            "seed": pipeline.seed,
+            "pipeline_file": pipeline.file,
+            "pipeline_sha256": hashlib.sha256(text.encode()).hexdigest(),
+        }
+        keeper = Checkpointer(run, out / CHECKPOINT_NAME, every=pipeline.run["checkpoint_every"],
+                              seconds=pipeline.run["checkpoint_seconds"], meta=meta)
+        keeper.write()  # the directory is resumable from the first element on
+        return _complete(run, keeper, out, progress)
 
 
 def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
@@ -313,6 +273,10 @@ def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
             complete = False
         if complete:
             raise AlreadyFinished(f"{run_dir}: the run already finished; nothing to resume")
+    failed = rundir.failure(run_dir)
+    if failed:
+        raise PackbedError(f"{run_dir}: this run failed and cannot be resumed ({failed}); change the pipeline and "
+                           "start it again with --force")
     checkpoint = read(run_dir / CHECKPOINT_NAME)
     file = run_dir / PIPELINE_NAME
     text = read_text(file)
@@ -332,7 +296,27 @@ def resume(run_dir: Path, plugins: Any, *, progress: Callable[[Run], None] | Non
 
     ``loaded`` is what :func:`load_resumable` returned, if the caller has it already.
     """
+    with interrupt.catching(), locked_for_resume(run_dir):
+        return _resume(run_dir, plugins, progress, loaded)
+
+
+@contextlib.contextmanager
+def locked_for_resume(run_dir: Path) -> Iterator[None]:
+    """Hold ``run_dir``'s lock for a resume, where the directory looks like a run's (else load_resumable refuses it)."""
+    if run_dir.is_dir() and ((run_dir / CHECKPOINT_NAME).is_file() or (run_dir / rundir.MANIFEST_NAME).is_file()):
+        with rundir.locked(run_dir):
+            yield
+    else:
+        yield
+
+
+def _resume(run_dir: Path, plugins: Any, progress: Callable[[Run], None] | None,
+            loaded: tuple[Pipeline, Any] | None) -> tuple[dict[str, Any], int]:
     pipeline, checkpoint = loaded or load_resumable(run_dir, plugins)
+    try:
+        rundir.record(run_dir, *RUN_FILES)  # a directory of an older packbed gets its manifest
+    except OSError as exc:
+        raise PackbedError(f"{run_dir}: cannot write ({exc.strerror or exc})") from None
     run = Run(pipeline, plugins)
     try:
         run.restore(checkpoint.state, checkpoint.kinds, checkpoint.centres, checkpoint.quats, checkpoint.records)

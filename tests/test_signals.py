@@ -1,0 +1,151 @@
+"""SIGINT and SIGTERM at random moments of a real run: 130 or 143 and the resume hint every time (issue 13).
+
+Before, a signal that landed inside numba's dispatcher came out as exit 1
+"internal error" in about 4 of 100 tries, and one in the first half second
+was swallowed by an import and ignored. Each try here starts a fresh process,
+waits until packbed has installed its handler (the SIGTERM bit of the
+process's caught-signal mask: before that no Python code of packbed has run),
+sleeps a random time that covers the imports, the compile, the fill and the
+analysis, and sends a random one of the two signals.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import write_yaml
+from packbed.bed import Bed
+from packbed.checkpoint import CHECKPOINT_NAME, read
+
+PIPELINE = {
+    "name": "signals",
+    "seed": 3,
+    "column": {"diameter": 3.0},
+    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 120}],
+    "stages": [{"name": "gravity", "forces": ["gravity"]}],
+    "settle": {"step": "fixed"},
+    "stop": {"fill_height": None, "max_elements": 12},
+    "analysers": ["geometric", {"analyser": "montecarlo", "points": 100000}],
+    "run": {"checkpoint_every": 2, "checkpoint_seconds": 600.0},
+}
+HINT = re.compile(r"^packbed: interrupted (after (\d+) elements|during the analysis); resume with: packbed run --resume (\S+)$")
+TIMEOUT = 300.0
+
+
+def env() -> dict[str, str]:
+    out = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    out.pop("PACKBED_DEBUG", None)
+    return out
+
+
+def handler_installed(pid: int) -> bool:
+    """Whether the process catches SIGTERM (Python itself catches only SIGINT): packbed's handler is in."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = int(re.search(r"^SigCgt:\s*([0-9a-f]+)", status, re.M).group(1), 16)
+    return bool(mask >> (signal.SIGTERM - 1) & 1)
+
+
+def start(workdir: Path, *args: str) -> subprocess.Popen:
+    process = subprocess.Popen([sys.executable, "-m", "packbed.cli", "run", *args, "--quiet"], cwd=workdir, env=env(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + TIMEOUT
+    while not handler_installed(process.pid):
+        if process.poll() is not None:
+            break
+        assert time.monotonic() < deadline
+        time.sleep(0.001)
+    return process
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("signals")
+    write_yaml(path / "pipeline.yaml", PIPELINE)
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(workdir) -> tuple[Path, float]:
+    """An uninterrupted run, and how long it took from the handler's installation to its end."""
+    process = start(workdir, "pipeline.yaml", "--out", "reference")
+    began = time.monotonic()
+    _, stderr = process.communicate(timeout=TIMEOUT)
+    assert process.returncode == 0, stderr
+    return workdir / "reference", time.monotonic() - began
+
+
+def assert_same_bed(a: Path, b: Path) -> None:
+    first, second = Bed.load(a / "bed.npz"), Bed.load(b / "bed.npz")
+    for name in ("kinds", "centres", "quats", "status"):
+        assert np.array_equal(getattr(first, name), getattr(second, name)), name
+
+
+def one_try(workdir: Path, reference: Path, span: float, index: int, rng: random.Random, resume: bool) -> str:
+    run_dir = workdir / f"try{index}"
+    signum = rng.choice([signal.SIGINT, signal.SIGTERM])
+    delay = rng.uniform(0.0, span)
+    process = start(workdir, "pipeline.yaml", "--out", run_dir.name)
+    time.sleep(delay)
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=TIMEOUT)
+    where = f"try {index}: {signum.name} after {delay:.3f} s"
+    assert "Traceback" not in stderr and "internal error" not in stderr, (where, stderr)
+    if process.returncode == 0:  # the run had finished when the signal came
+        assert json.loads((run_dir / "report.json").read_text())["complete"], where
+        return "finished"
+    assert process.returncode == 128 + signum, (where, process.returncode, stderr)
+    lines = stderr.strip().splitlines()
+    match = HINT.match(lines[-1]) if lines else None
+    assert match, (where, stderr)
+    assert workdir / match.group(3) == run_dir, where
+    if match.group(2) is not None:
+        assert read(run_dir / CHECKPOINT_NAME).elements == int(match.group(2)), where
+    assert not (run_dir / "report.json").exists(), where
+    if resume:
+        resumed = subprocess.run([sys.executable, "-m", "packbed.cli", "run", "--resume", str(run_dir), "--quiet"],
+                                 cwd=workdir, env=env(), capture_output=True, text=True, timeout=TIMEOUT)
+        assert resumed.returncode == 0, (where, resumed.stderr)
+        assert_same_bed(reference, run_dir)
+    return "interrupted"
+
+
+def signal_storm(workdir: Path, reference: tuple[Path, float], tries: int, seed: int) -> None:
+    ref_dir, span = reference
+    rng = random.Random(seed)
+    outcomes = [one_try(workdir, ref_dir, span, index, rng, resume=index % 10 == 0) for index in range(tries)]
+    assert outcomes.count("interrupted") >= tries // 2, outcomes  # the moments covered the run, not its end
+
+
+def test_signals_at_random_moments(workdir, reference):
+    signal_storm(workdir, reference, tries=20, seed=13)
+
+
+@pytest.mark.slow
+def test_signals_at_many_random_moments(workdir, reference):
+    signal_storm(workdir, reference, tries=200, seed=14)
+
+
+def test_signal_right_after_start_is_not_lost(workdir, reference):
+    """The first half second: trimesh's optional imports catch BaseException; the signal must still stop the run."""
+    for index, signum in enumerate((signal.SIGINT, signal.SIGTERM)):
+        run_dir = workdir / f"early{index}"
+        process = start(workdir, "pipeline.yaml", "--out", run_dir.name)
+        process.send_signal(signum)
+        _, stderr = process.communicate(timeout=TIMEOUT)
+        assert process.returncode == 128 + signum, (signum.name, process.returncode, stderr)
+        assert HINT.match(stderr.strip().splitlines()[-1]), stderr
+        assert read(run_dir / CHECKPOINT_NAME).elements == 0  # stopped at the first safe point: before element 0
