@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
-import re
-import shlex
 import sys
-from pathlib import Path
 
-import click
+from packbed import interrupt
 
-from packbed.errors import PackbedError
-from packbed.presets import PRESETS
+if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "packbed":
+    # the program's first act, before click, numba or trimesh are imported: a Ctrl-C from now on is
+    # noted, never lost in an import that catches BaseException (trimesh's optional ones do)
+    interrupt.install()
+
+import re  # noqa: E402
+import shlex  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import click  # noqa: E402
+
+from packbed.errors import PackbedError  # noqa: E402
+from packbed.presets import PRESETS  # noqa: E402
 
 
 def terminal_safe(message: str) -> str:
@@ -63,8 +72,11 @@ class PackbedGroup(click.Group):
 
 @click.group(cls=PackbedGroup)
 @click.version_option(package_name="packbed")
-def main() -> None:
+@click.pass_context
+def main(ctx: click.Context) -> None:
     """Fill cylindrical columns with random packed beds and measure their porosity."""
+    if ctx.invoked_subcommand != "run":
+        interrupt.release()  # only a run stops at a safe point; the others stop where they are, as usual
 
 
 class Progress:
@@ -119,43 +131,47 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     """
     from packbed.manager import get_plugins
     from packbed.report import format_table
-    from packbed.runner import AlreadyFinished, Interrupted, execute, load_resumable, resume
+    from packbed.runner import AlreadyFinished, Interrupted, execute, load_resumable, locked_for_resume, resume
 
     if resume_dir is not None and (pipeline_file is not None or seed is not None or out is not None or force):
         fail("--resume RUN_DIR takes the pipeline, seed and directory from RUN_DIR; "
              "give no PIPELINE_FILE, --seed, --out or --force with it")
     if resume_dir is None and pipeline_file is None:
         fail("give a PIPELINE_FILE to run, or --resume RUN_DIR (see 'packbed run --help')")
-    plugins = get_plugins()
-    enabled = not quiet and sys.stderr.isatty() or os.environ.get("PACKBED_PROGRESS") == "1"
-    if resume_dir is not None:
-        out = resume_dir
-        try:
-            loaded = load_resumable(resume_dir, plugins)
-        except AlreadyFinished as done:
-            from packbed.report import load_report
-
-            click.echo(f"packbed: {done}", err=True)
-            click.echo(format_table(load_report(resume_dir), plugins))
-            return
-    else:
-        from packbed.pipeline import load_pipeline
-
-        pipeline = load_pipeline(pipeline_file, plugins, seed=seed)
-        out = out or Path("runs") / pipeline.name
-        loaded = None
-    progress = Progress(loaded[0] if loaded else pipeline, enabled=enabled)
-    try:
+    with interrupt.catching(), contextlib.ExitStack() as held:
+        plugins = get_plugins()
+        enabled = not quiet and sys.stderr.isatty() or os.environ.get("PACKBED_PROGRESS") == "1"
         if resume_dir is not None:
-            report, restored = resume(resume_dir, plugins, progress=progress, loaded=loaded)
+            out = resume_dir
+            held.enter_context(locked_for_resume(resume_dir))  # before the checkpoint is read: one resume at a time
+            try:
+                loaded = load_resumable(resume_dir, plugins)
+            except AlreadyFinished as done:
+                from packbed.report import load_checked_report
+
+                click.echo(f"packbed: {done}", err=True)
+                click.echo(format_table(load_checked_report(resume_dir, plugins), plugins))
+                return
         else:
-            report = execute(pipeline, plugins, out, force=force, progress=progress)
-    except Interrupted as stop:
-        progress.close()
-        click.echo(f"packbed: {stop}", err=True)
-        sys.exit(stop.exit_code)
-    finally:
-        progress.close()
+            from packbed.pipeline import load_pipeline
+
+            pipeline = load_pipeline(pipeline_file, plugins, seed=seed)
+            for warning in pipeline.warnings:
+                click.echo(f"packbed: warning: {terminal_safe(warning)}", err=True)
+            out = out or Path("runs") / pipeline.name
+            loaded = None
+        progress = Progress(loaded[0] if loaded else pipeline, enabled=enabled)
+        try:
+            if resume_dir is not None:
+                report, restored = resume(resume_dir, plugins, progress=progress, loaded=loaded)
+            else:
+                report = execute(pipeline, plugins, out, force=force, progress=progress)
+        except Interrupted as stop:
+            progress.close()
+            click.echo(f"packbed: {stop}", err=True)
+            sys.exit(stop.exit_code)
+        finally:
+            progress.close()
     if resume_dir is not None:
         click.echo(f"packbed: resumed {shlex.quote(str(resume_dir))} from {restored} elements", err=True)
     click.echo(format_table(report, plugins))
@@ -179,7 +195,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     the groups with confidence bands (into SWEEP_DIR/report, or --out).
     """
     from packbed.manager import get_plugins
-    from packbed.report import format_table, load_report
+    from packbed.report import format_table, load_checked_report
     from packbed.sweep import is_sweep_dir
 
     if any(is_sweep_dir(d) for d in run_dirs):
@@ -188,23 +204,40 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         report_sweep(run_dirs[0], plots, out)
         return
     plugins = get_plugins()
-    reports = [load_report(run_dir) for run_dir in run_dirs]  # every directory is checked before a file is written
+    reports = [load_checked_report(run_dir, plugins) for run_dir in run_dirs]  # all checked before a file is written
     for loaded in reports:
         click.echo(format_table(loaded, plugins))
     if not plots:
         return
     from packbed.plots import run_labels, write_outputs
+    from packbed.rundir import record_if_run_dir
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
     for target, runs in groups:
         try:
             written = write_outputs(runs, target)
+            for path in written:
+                record_if_run_dir(path)  # plots in a run directory are packbed's: --force may replace them
         except OSError as exc:
             raise PackbedError(f"{target}: cannot write the plots ({exc.strerror or exc})") from None
         pngs = sum(1 for path in written if path.suffix == ".png")
         click.echo(f"  {pngs} plots and {len(written) - pngs} tables in {target}" if written
                    else f"  {target}: no analyser results to plot")
+        missing = missing_plots(runs)
+        if missing:
+            click.echo(f"  not plotted, no result of their analyser: {missing} (add it under 'analysers:' to plot it)")
+
+
+def missing_plots(runs) -> str:
+    """The quantities no run has a result for, each with the analyser it needs."""
+    from packbed.plots import QUANTITIES, collect
+
+    needs: dict[str, list[str]] = {}
+    for quantity in QUANTITIES:
+        if not collect(runs, quantity):
+            needs.setdefault(quantity.analyser, []).append(quantity.stem)
+    return "; ".join(f"{', '.join(stems)} (analyser '{analyser}')" for analyser, stems in needs.items())
 
 
 @main.command()
@@ -433,8 +466,8 @@ def describe_region(path: Path, info: dict) -> str:
 
 
 @main.command()
-@click.option("--configs", type=click.Path(file_okay=False, exists=True, path_type=Path), default=Path("configs/paper"),
-              show_default=True, help="folder holding c1.yaml ... c6.yaml")
+@click.option("--configs", type=click.Path(file_okay=False, path_type=Path), default=Path("configs/paper"),
+              show_default=True, help="folder holding c1.yaml ... c6.yaml (not read with --report-only)")
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/study"), show_default=True,
               help="where the run directories go (overwritten)")
 @click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("docs"), show_default=True,
@@ -449,11 +482,18 @@ def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str,
     """Run the published study (C1-C6) and write docs/validation.md from it."""
     from packbed.study import main_command, rewrite_validation, run_study
 
-    names = tuple(name.strip() for name in cases.split(",") if name.strip())
+    names = tuple(dict.fromkeys(name.strip() for name in cases.split(",") if name.strip()))  # in order, once each
+    if not names:
+        fail(f"--cases: no case named in {cases!r}; give a comma-separated list such as c1,c4")
+    bad = [name for name in names if not re.fullmatch(r"[A-Za-z0-9_.+-]+", name) or name.startswith(".")]
+    if bad:
+        fail(f"--cases: {bad[0]!r} is not a case name (a pipeline file's stem, such as c1)")
     if report_only:
         note = f"(This page was rewritten from those runs by `{main_command(sys.argv[1:])}`.)"
         click.echo(f"wrote {rewrite_validation(runs, docs, cases=names, note=note)}")
         return
+    if not configs.is_dir():
+        fail(f"{configs}: no such folder of case pipelines (--configs)")
     missing = [name for name in names if not (configs / f"{name}.yaml").is_file()]
     if missing:
         fail(f"{configs}: no pipeline for case(s) {', '.join(missing)}")

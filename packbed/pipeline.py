@@ -110,6 +110,10 @@ class Pipeline:
     analysers: list[Any]
     run: dict[str, Any]
     raw: dict[str, Any] = field(default_factory=dict)
+    #: Keys of the file that override what its named ``settle.preset`` sets: dotted key -> the file's value.
+    preset_overrides: dict[str, Any] = field(default_factory=dict)
+    #: One-line notes for the person running the pipeline (a preset overridden by the file's keys).
+    warnings: list[str] = field(default_factory=list)
     contact: Any = None  # a packbed.contact.ContactModel; None: the markers alone
 
     @property
@@ -124,7 +128,7 @@ class Pipeline:
             "column": {"diameter": self.column_diameter},
             "particles": [p.describe() for p in self.particles],
             "stages": [{"name": s.name, "forces": [f.describe() for f in s.forces]} for s in self.stages],
-            "settle": self.settle,
+            "settle": {**self.settle, **({"preset_overrides": self.preset_overrides} if self.preset_overrides else {})},
             "stop": self.stop,
             "analysers": [{"analyser": a.name, **a.values} for a in self.analysers],
             "run": self.run,
@@ -520,6 +524,12 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             if type(particle.shape).surface_kernel is None:
                 raise load.error("settle.contact", f"{contact.name} needs a surface kernel, which particles[{index}] "
                                  f"({particle.shape.name}) lacks; use contact: markers")
+    overrides = preset_overrides(settle_raw, particles_raw, preset_name)
+    warnings = []
+    if overrides:
+        written = ", ".join(f"{key}: {shown(value)} (line {locate(key) or '?'})" for key, value in overrides.items())
+        warnings.append(f"{file}: settle.preset '{preset_name}' is overridden by the file's {written}; "
+                        f"what runs is the file's value (remove those keys to get the preset)")
 
     def limits(kinds: list[Particle]) -> None:  # docs/stability.md
         check_limits(load, kinds, stages, settle, settle_raw, column_radius=0.5 * column["diameter"],
@@ -543,4 +553,24 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         run=run,
         raw=data,
         contact=contact,
+        preset_overrides=overrides,
+        warnings=warnings,
     )
+
+
+def preset_overrides(settle_raw: Any, particles_raw: list[Any], preset_name: str) -> dict[str, Any]:
+    """The file's keys that set, to another value, what the preset it names sets (none if it names none)."""
+    if not isinstance(settle_raw, dict) or "preset" not in settle_raw:
+        return {}
+    preset = PRESETS[preset_name]
+    out: dict[str, Any] = {}
+    for key, value in preset.items():
+        if key in SETTLE or key == "contact":
+            given = settle_raw.get(key, value)
+            if given != value:
+                out[f"settle.{key}"] = given
+        elif key in PARTICLE_KEYS:
+            for index, entry in enumerate(particles_raw):
+                if isinstance(entry, dict) and entry.get(key, value) != value:
+                    out[f"particles[{index}].{key}"] = entry[key]
+    return out

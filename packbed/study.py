@@ -29,14 +29,24 @@ def _run_case(config: str, out: str, preset: str | None) -> str:
     plugins = get_plugins()
     data, locate = load_yaml(config)
     if preset:
-        settle = dict(data.get("settle") or {})
-        for key in ("step", "edge_check"):  # the preset decides these
-            settle.pop(key, None)
-        settle["preset"] = preset
-        data["settle"] = settle
+        apply_preset(data, preset)
     pipeline = build_pipeline(data, config, locate, plugins)
     execute(pipeline, plugins, Path(out), force=True)
     return out
+
+
+def apply_preset(data: dict[str, Any], preset: str) -> None:
+    """Name ``preset`` in pipeline data and drop the case file's keys the preset sets, so the preset is what runs."""
+    from packbed.presets import PRESETS
+
+    settle = dict(data.get("settle") or {})
+    for key in PRESETS[preset]:
+        settle.pop(key, None)
+        for particle in data.get("particles") or []:
+            if isinstance(particle, dict):
+                particle.pop(key, None)
+    settle["preset"] = preset
+    data["settle"] = settle
 
 
 def run_study(
@@ -59,12 +69,15 @@ def run_study(
 
 def rewrite_validation(runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES, note: str = "") -> Path:
     """Write ``docs/validation.md`` from finished study runs (what ``packbed study --report-only`` does)."""
+    from packbed.errors import PackbedError
+
     try:
         study = json.loads((runs / "study.json").read_text())
     except (OSError, ValueError):
-        from packbed.errors import PackbedError
-
         raise PackbedError(f"{runs}: no study.json; run 'packbed study' first") from None
+    if not isinstance(study, dict) or not isinstance(study.get("command"), str) \
+            or not isinstance(study.get("wall_seconds"), (int, float)):
+        raise PackbedError(f"{runs / 'study.json'}: malformed (needs command and wall_seconds); run 'packbed study' again")
     reports = {case: load_report(runs / case) for case in cases}
     return write_validation(reports, runs, docs, command=study["command"], wall=study["wall_seconds"],
                             preset=study["preset"], revision=study.get("revision", ""), note=note)
@@ -113,6 +126,9 @@ def write_validation(
 ) -> Path:
     from packbed.plots import write_outputs
 
+    if command.startswith("packbed "):  # a study.json of an older packbed may hold a path of its machine
+        command = main_command(shlex.split(command)[1:])
+    placeholders = [name for name in PLACEHOLDERS.values() if name in command or name == portable_path(runs)]
     figures = docs / "validation"
     figures.mkdir(parents=True, exist_ok=True)
     lines = [
@@ -122,11 +138,12 @@ def write_validation(
         "",
         f"    {command}",
         "",
+        *([f"({', '.join(placeholders)}: the folder(s) given there, outside the checkout.)", ""] if placeholders else []),
         *([note, ""] if note else []),
         f"packbed {__version__}{revision}. "
         f"Settle preset: **{preset or 'as in each pipeline (published values, fixed step)'}**. "
         f"Study wall time {wall / 60:.1f} min. Every number and figure below comes from these runs "
-        f"(run directories under `{runs}`); packbed's values are not tuned to any published figure.",
+        f"(run directories under `{portable_path(runs)}`); packbed's values are not tuned to any published figure.",
         "",
         "## Global porosity",
         "",
@@ -182,7 +199,7 @@ def write_validation(
     for case, report in reports.items():
         written = write_outputs([(f"{case.upper()} (seed {report['seed']})", report)], figures / case)
         for png in written:
-            if png.stem == "centres_top":
+            if png.stem == "centres_top" and png.suffix == ".png":  # the CSV beside it is a table, not an image
                 lines.append(f"![{case} centres]({png.relative_to(docs).as_posix()})")
     lines += ["", "## Figures", ""]
     groups = [("all", list(reports))] + [(f"dc{int(reports[a]['pipeline']['column']['diameter'])}", [a, b])
@@ -213,8 +230,34 @@ def write_validation(
     return path
 
 
+#: What a path outside the checkout is shown as: the page must not name a path of the machine it ran on.
+PLACEHOLDERS = {"--runs": "RUNS_DIR", "--docs": "DOCS_DIR", "--configs": "CONFIGS_DIR"}
+
+
+def portable_path(path: str | Path, option: str = "--runs") -> str:
+    """``path`` relative to the working directory when inside it, else the option's placeholder."""
+    path = Path(path)
+    if not path.is_absolute():
+        return path.as_posix()
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix() or "."
+    except ValueError:
+        return PLACEHOLDERS.get(option, "DIR")
+
+
 def main_command(argv: list[str]) -> str:
-    return "packbed " + " ".join(shlex.quote(a) for a in argv)
+    """The command as typed, with paths outside the checkout replaced by placeholders (RUNS_DIR ...)."""
+    shown: list[str] = []
+    for index, arg in enumerate(argv):
+        option, value = (arg.split("=", 1) + [""])[:2] if arg.startswith("--") and "=" in arg else (None, arg)
+        before = argv[index - 1] if index else ""
+        if option in PLACEHOLDERS:
+            shown.append(f"{option}={portable_path(value, option)}")
+        elif before in PLACEHOLDERS:
+            shown.append(portable_path(arg, before))
+        else:
+            shown.append(arg)
+    return "packbed " + " ".join(shlex.quote(a) if a not in PLACEHOLDERS.values() else a for a in shown)
 
 
 if __name__ == "__main__":  # pragma: no cover
