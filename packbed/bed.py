@@ -19,6 +19,8 @@ BED_FORMAT = "packbed-bed"
 BED_VERSION = 1
 
 STATUS_NAMES = {0: "rest", 1: "step_cap", 2: "non_finite"}
+#: How far a stored quaternion's length may be from 1 (the engine keeps it to about 1e-15).
+QUAT_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -107,7 +109,7 @@ class Bed:
         atomic_write_bytes(Path(path), buffer.getvalue())
 
     @classmethod
-    def load(cls, path: str | Path) -> "Bed":
+    def _read(cls, path: str | Path) -> "Bed":
         try:
             with np.load(path, allow_pickle=False) as data:
                 header = json.loads(bytes(data["header"]).decode())
@@ -133,6 +135,52 @@ class Bed:
             raise PackbedError(f"{path}: no bed file here") from None
         except Exception as exc:
             raise PackbedError(f"{path}: not a readable packbed bed file ({exc})") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Bed":
+        """Read a bed file and check it whole: a damaged bed is refused, never exported or analysed."""
+        bed = cls._read(path)
+        problem = bed.problem()
+        if problem:
+            raise PackbedError(f"{path}: not a valid packbed bed ({problem})")
+        return bed
+
+    def problem(self) -> str | None:
+        """What makes this bed unusable (wrong shapes, non-finite or collapsed values), or None."""
+        try:
+            diameter = float(self.column_diameter)
+        except (TypeError, ValueError):
+            return f"column_diameter {self.column_diameter!r} is not a number"
+        if not (np.isfinite(diameter) and diameter > 0):
+            return f"column_diameter {diameter!r} is not a finite positive number"
+        if not isinstance(self.kind_table, list) or not self.kind_table or not all(
+                isinstance(entry, dict) and isinstance(entry.get("shape"), str) for entry in self.kind_table):
+            return "the kind table must be a non-empty list of {shape: name, ...} entries"
+        arrays = {"kinds": (self.kinds, 1), "centres": (self.centres, 2), "quats": (self.quats, 2), "status": (self.status, 1)}
+        for name, (array, ndim) in arrays.items():
+            if not isinstance(array, np.ndarray) or array.ndim != ndim or array.dtype.kind not in "iuf":
+                return f"{name} must be a numeric array of {ndim} dimension(s)"
+        n = len(self.kinds)
+        shapes = {"kinds": (n,), "centres": (n, 3), "quats": (n, 4), "status": (n,)}
+        for name, want in shapes.items():
+            if getattr(self, name).shape != want:
+                return f"{n} elements, but {name} has shape {getattr(self, name).shape}, not {want}"
+        if self.kinds.dtype.kind == "f" and not np.array_equal(self.kinds, np.round(self.kinds)):
+            return "kinds must be whole numbers"
+        if n and not (0 <= self.kinds.min() and self.kinds.max() < len(self.kind_table)):
+            return f"kinds outside 0..{len(self.kind_table) - 1}, the kind table's entries"
+        for name in ("centres", "quats"):
+            bad = np.flatnonzero(~np.isfinite(getattr(self, name)).all(axis=1))
+            if bad.size:
+                return f"element {int(bad[0])} has a non-finite {name[:-1]} ({bad.size} element(s) in all)"
+        norms = np.linalg.norm(self.quats, axis=1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > QUAT_TOLERANCE)
+        if bad.size:
+            return (f"element {int(bad[0])} has a quaternion of length {norms[bad[0]]:.6g}, not a rotation "
+                    f"(a unit quaternion; {bad.size} element(s) in all)")
+        if n and not np.isin(self.status, list(STATUS_NAMES)).all():
+            return f"status values outside {sorted(STATUS_NAMES)}"
+        return None
 
     # ---- exchange format ---------------------------------------------------
     def write_csv(self, path: str | Path) -> None:

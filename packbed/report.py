@@ -20,8 +20,70 @@ def load_report(run_dir: str | Path) -> dict[str, Any]:
         raise PackbedError(f"{run_dir}: no {REPORT_NAME}; not a finished packbed run directory") from None
     except (OSError, ValueError) as exc:
         raise PackbedError(f"{path}: unreadable report ({exc})") from None
-    if not report.get("complete"):
+    if not isinstance(report, dict):
+        raise PackbedError(f"{path}: malformed report (a JSON {type(report).__name__}, not an object)")
+    if report.get("complete") is not True:
         raise PackbedError(f"{path}: the run did not finish; resume it with 'packbed run --resume {run_dir}'")
+    problem = structure_problem(report)
+    if problem:
+        raise PackbedError(f"{path}: malformed report ({problem})")
+    return report
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def structure_problem(report: dict[str, Any]) -> str | None:
+    """What in a report's top level is not what packbed writes there, or None."""
+    for key in ("pipeline", "counts", "timings", "analysers"):
+        if not isinstance(report.get(key), dict):
+            return f"'{key}' must be an object"
+    pipeline = report["pipeline"]
+    if not isinstance(pipeline.get("name"), str) or not isinstance(pipeline.get("column"), dict) \
+            or not _number(pipeline["column"].get("diameter")):
+        return "'pipeline' must hold a name and column.diameter"
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in report["counts"].values()) \
+            or not isinstance(report["counts"].get("elements"), int):
+        return "'counts' must hold whole numbers, elements among them"
+    if not all(_number(v) or isinstance(v, dict) and all(_number(w) for w in v.values())
+               for v in report["timings"].values()):
+        return "'timings' must hold numbers (per analyser: an object of numbers)"
+    for key in ("bed_height", "bed_top"):
+        if not _number(report.get(key)):
+            return f"'{key}' must be a number"
+    if not isinstance(report.get("seed"), int) or isinstance(report.get("seed"), bool):
+        return "'seed' must be a whole number"
+    for key, result in report["analysers"].items():
+        if not isinstance(result, dict) or not isinstance(result.get("analyser", key), str) \
+                or not isinstance(result.get("params", {}), dict):
+            return f"analysers.{key} must be an object with an analyser name and params"
+    return None
+
+
+def check_readable(report: dict[str, Any], path: Path | str, plugins: Any) -> None:
+    """Read a report the way the table and the plots will, so that a damaged result is one line, not a crash."""
+    from packbed.plots import QUANTITIES, collect
+
+    try:
+        format_table(report, plugins)
+        for quantity in QUANTITIES:
+            for series in collect([("run", report)], quantity):
+                for row in quantity.rows(series.result):
+                    for value in row:
+                        if value is not None and not _number(value):
+                            raise ValueError(f"the {quantity.analyser} result holds {value!r:.40} where a number belongs")
+    except PackbedError:
+        raise
+    except Exception as exc:  # whatever the damage, name the file
+        text = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise PackbedError(f"{path}: malformed report ({text})") from None
+
+
+def load_checked_report(run_dir: str | Path, plugins: Any) -> dict[str, Any]:
+    """:func:`load_report`, then :func:`check_readable`."""
+    report = load_report(run_dir)
+    check_readable(report, Path(run_dir) / REPORT_NAME, plugins)
     return report
 
 
