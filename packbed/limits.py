@@ -24,6 +24,13 @@ engine cannot honour them whatever it does step by step:
   thinnest wall (soft contacts, a strong press or few markers on rings and
   discs: walls through walls).
 
+Four more follow from float64 and the spawn rather than from measurement
+(docs/stability.md, rules 4 to 7; the last is checked by the pipeline loader):
+the rest band must not be below the float64 resolution of a force of the
+load's size; k times the float64 spacing of positions in the bed must fit in
+the rest band; the step matrix entries must have a float64 square; a random
+orientation must fit the column often enough for the spawn's tries.
+
 The overlap bound (:func:`overlap_bound`) is what the sweep measured, with a
 margin: a gap term (a frozen edge resting between the mover's markers) plus
 the sink term.
