@@ -49,24 +49,27 @@ def env() -> dict[str, str]:
     return out
 
 
-def handler_installed(pid: int) -> bool:
-    """Whether the process catches SIGTERM (Python itself catches only SIGINT): packbed's handler is in."""
+def catches(pid: int, signum: int) -> bool:
+    """Whether the process has a handler for ``signum`` (its caught-signal mask in /proc)."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
         return False
     mask = int(re.search(r"^SigCgt:\s*([0-9a-f]+)", status, re.M).group(1), 16)
-    return bool(mask >> (signal.SIGTERM - 1) & 1)
+    return bool(mask >> (signum - 1) & 1)
 
 
-def start(workdir: Path, *args: str) -> subprocess.Popen:
+def start(workdir: Path, *args: str, wait: float = TIMEOUT) -> subprocess.Popen:
+    """Start a run; return once it catches SIGTERM (packbed's handler is in: Python itself catches only SIGINT),
+    or ``wait`` seconds after the interpreter is up (it catches SIGINT), whichever comes first."""
     process = subprocess.Popen([sys.executable, "-m", "packbed.cli", "run", *args, "--quiet"], cwd=workdir, env=env(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + TIMEOUT
-    while not handler_installed(process.pid):
+    while not catches(process.pid, signal.SIGINT) and process.poll() is None:
+        time.sleep(0.001)
+    deadline = time.monotonic() + wait
+    while not catches(process.pid, signal.SIGTERM) and time.monotonic() < deadline:
         if process.poll() is not None:
             break
-        assert time.monotonic() < deadline
         time.sleep(0.001)
     return process
 
@@ -80,7 +83,7 @@ def workdir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def reference(workdir) -> tuple[Path, float]:
-    """An uninterrupted run, and how long it took from the handler's installation to its end."""
+    """An uninterrupted run, and how long it took from packbed's handler's installation to its end."""
     process = start(workdir, "pipeline.yaml", "--out", "reference")
     began = time.monotonic()
     _, stderr = process.communicate(timeout=TIMEOUT)
@@ -139,13 +142,18 @@ def test_signals_at_many_random_moments(workdir, reference):
     signal_storm(workdir, reference, tries=200, seed=14)
 
 
-def test_signal_right_after_start_is_not_lost(workdir, reference):
-    """The first half second: trimesh's optional imports catch BaseException; the signal must still stop the run."""
-    for index, signum in enumerate((signal.SIGINT, signal.SIGTERM)):
-        run_dir = workdir / f"early{index}"
-        process = start(workdir, "pipeline.yaml", "--out", run_dir.name)
-        process.send_signal(signum)
-        _, stderr = process.communicate(timeout=TIMEOUT)
-        assert process.returncode == 128 + signum, (signum.name, process.returncode, stderr)
-        assert HINT.match(stderr.strip().splitlines()[-1]), stderr
-        assert read(run_dir / CHECKPOINT_NAME).elements == 0  # stopped at the first safe point: before element 0
+@pytest.mark.parametrize("delay", [0.0, 0.25, 0.5])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_in_the_first_half_second_is_not_lost(workdir, reference, signum, delay):
+    """The first half second, while numba, trimesh (whose optional imports catch BaseException) and the
+    plugins are imported: the signal must still stop the run, at its first safe point. The clock starts when
+    packbed's handler is in, or 1.5 s after the interpreter is up if none comes (a packbed that installs its
+    handler only around the fill: the signal then lands in its imports)."""
+    run_dir = workdir / f"early-{signum.name}-{delay}"
+    process = start(workdir, "pipeline.yaml", "--out", run_dir.name, wait=1.5)
+    time.sleep(delay)
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=TIMEOUT)
+    assert process.returncode == 128 + signum, (signum.name, process.returncode, stderr)
+    assert HINT.match(stderr.strip().splitlines()[-1]), stderr
+    assert read(run_dir / CHECKPOINT_NAME).elements == 0  # stopped at the first safe point: before element 0
