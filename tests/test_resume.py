@@ -71,12 +71,14 @@ def run_here(*args: str) -> subprocess.CompletedProcess:
 
 def checkpoint_elements(run_dir: Path) -> int:
     """Elements in the run's checkpoint now, -1 while there is none (a reader never sees half a file)."""
+    path = run_dir / CHECKPOINT_NAME
     try:
-        return read(run_dir / CHECKPOINT_NAME).elements
+        return read(path).elements
     except PackbedError:
-        if (run_dir / CHECKPOINT_NAME).exists():
-            raise
-        return -1
+        if not path.exists():
+            return -1
+    # it appeared between the read and the look (the first checkpoint of a run): renamed into place, so whole
+    return read(path).elements
 
 
 def start_and_wait(cwd: Path, run_dir: Path, at_least: int, *args: str, stderr=subprocess.PIPE) -> subprocess.Popen:
