@@ -56,6 +56,11 @@ class AlreadyFinished(PackbedError):
     """``--resume`` of a run whose ``report.json`` is complete: nothing to do."""
 
 
+def is_run_dir(path: Path) -> bool:
+    """A directory holding nothing but files packbed wrote there (its manifest lists them): ``--force`` may replace it."""
+    return path.is_dir() and rundir.read_manifest(path) is not None and not rundir.foreign_entries(path)
+
+
 def prepare_run_dir(out: Path, force: bool) -> None:
     """Refuse ``out`` unless it is new, empty, or (with ``force``) holds only packbed's own files; create it."""
     rundir.prepare(out, force)
