@@ -17,6 +17,11 @@ def load_report(run_dir: str | Path) -> dict[str, Any]:
     try:
         report = json.loads(path.read_text())
     except FileNotFoundError:
+        from packbed.rundir import failure
+
+        failed = failure(Path(run_dir))
+        if failed:
+            raise PackbedError(f"{run_dir}: the run failed ({failed}); there is no report") from None
         raise PackbedError(f"{run_dir}: no {REPORT_NAME}; not a finished packbed run directory") from None
     except (OSError, ValueError) as exc:
         raise PackbedError(f"{path}: unreadable report ({exc})") from None

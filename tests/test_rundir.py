@@ -193,6 +193,7 @@ def test_a_failed_run_says_so_and_resume_refuses_it(tmp_path, quick, monkeypatch
     assert record["failed"] and "no orientation" in record["reason"] and record["elements"] == 2
     assert read(out / CHECKPOINT_NAME).elements == 2  # kept for a person to look at
     assert_refused(cli("run", "--resume", str(out), "--quiet"), "this run failed and cannot be resumed", "no orientation")
+    assert_refused(cli("report", str(out)), "the run failed", "no orientation")
     forced = cli("run", str(quick), "--out", str(out), "--force", "--quiet")  # failed.json is packbed's own file
     assert forced.exit_code == 0, forced.stderr
     assert not (out / rundir.FAILED_NAME).exists()
