@@ -11,7 +11,7 @@ from packbed import interrupt
 if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "packbed":
     # the program's first act, before click, numba or trimesh are imported: a Ctrl-C from now on is
     # noted, never lost in an import that catches BaseException (trimesh's optional ones do)
-    interrupt.install()
+    interrupt.install(program=True)
 
 import re  # noqa: E402
 import shlex  # noqa: E402
@@ -149,6 +149,8 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
             except AlreadyFinished as done:
                 from packbed.report import load_checked_report
 
+                interrupt.done()  # nothing to stop: the run is whole
+
                 click.echo(f"packbed: {done}", err=True)
                 click.echo(format_table(load_checked_report(resume_dir, plugins), plugins))
                 return
@@ -172,6 +174,7 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
             sys.exit(stop.exit_code)
         finally:
             progress.close()
+        interrupt.done()  # report.json is written: the run is whole whatever comes now
     if resume_dir is not None:
         click.echo(f"packbed: resumed {shlex.quote(str(resume_dir))} from {restored} elements", err=True)
     click.echo(format_table(report, plugins))

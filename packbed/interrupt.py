@@ -25,6 +25,7 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _received: int | None = None
 _raising = False
 _previous: dict[int, object] | None = None
+_program = False
 
 
 class Stop(BaseException):
@@ -47,13 +48,28 @@ def installed() -> bool:
     return _previous is not None
 
 
-def install() -> bool:
-    """Note SIGINT and SIGTERM from now on; False (and nothing done) outside the main thread or if already done."""
-    global _previous
+def install(program: bool = False) -> bool:
+    """Note SIGINT and SIGTERM from now on; False (and nothing done) outside the main thread or if already done.
+
+    ``program``: installed by the ``packbed`` program itself, for the whole process (see :func:`done`).
+    """
+    global _previous, _program
     if _previous is not None or threading.current_thread() is not threading.main_thread():
         return False
     _previous = {s: signal.signal(s, _handler) for s in SIGNALS}
+    _program = program
     return True
+
+
+def done() -> None:
+    """The program's work is whole (a run finished): a signal from now on, to its very exit, changes nothing.
+
+    Python puts the default handlers back while it shuts down, so a signal in those last milliseconds would
+    otherwise kill a process whose run had finished; ignoring them keeps its exit status 0.
+    """
+    if _program and _previous is not None:
+        for s in SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
 
 
 def release() -> None:

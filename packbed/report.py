@@ -68,16 +68,21 @@ def structure_problem(report: dict[str, Any]) -> str | None:
 
 def check_readable(report: dict[str, Any], path: Path | str, plugins: Any) -> None:
     """Read a report the way the table and the plots will, so that a damaged result is one line, not a crash."""
+    from matplotlib.figure import Figure
+
     from packbed.plots import QUANTITIES, collect
 
     try:
         format_table(report, plugins)
         for quantity in QUANTITIES:
-            for series in collect([("run", report)], quantity):
-                for row in quantity.rows(series.result):
+            series = collect([("run", report)], quantity)
+            for one in series:
+                for row in quantity.rows(one.result):
                     for value in row:
                         if value is not None and not _number(value):
                             raise ValueError(f"the {quantity.analyser} result holds {value!r:.40} where a number belongs")
+            if series:  # drawn, not saved: what the plot reads, it reads here first
+                quantity.draw(Figure(figsize=quantity.size), series)
     except PackbedError:
         raise
     except Exception as exc:  # whatever the damage, name the file

@@ -56,6 +56,10 @@ class AlreadyFinished(PackbedError):
     """``--resume`` of a run whose ``report.json`` is complete: nothing to do."""
 
 
+#: What a stop by signal is raised as where it is safe (kept under its older name for callers and tests).
+_Signal = interrupt.Stop
+
+
 def is_run_dir(path: Path) -> bool:
     """A directory holding nothing but files packbed wrote there (its manifest lists them): ``--force`` may replace it."""
     return path.is_dir() and rundir.read_manifest(path) is not None and not rundir.foreign_entries(path)
@@ -203,8 +207,8 @@ def _complete(run: Run, keeper: Checkpointer, out: Path, progress: Callable[[Run
                 keeper.write()  # finished: a resume from here only analyses
                 report = finish(run, out, keeper.mark["fill_seconds"])
             except BaseException as exc:
-                signum = interrupt.received()
-                if signum is None or isinstance(exc, (SystemExit, KeyboardInterrupt)) and not isinstance(exc, interrupt.Stop):
+                signum = exc.signum if isinstance(exc, interrupt.Stop) else interrupt.received()
+                if signum is None or isinstance(exc, (SystemExit, KeyboardInterrupt)):
                     raise
                 # a signal came: whatever it broke on the way out (numba turns it into other errors) is its doing
                 filled = keeper.written_elements == keeper.mark["elements"] and keeper.mark["finished"]

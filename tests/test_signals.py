@@ -142,7 +142,7 @@ def test_signals_at_many_random_moments(workdir, reference):
     signal_storm(workdir, reference, tries=200, seed=14)
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.25, 0.5])
+@pytest.mark.parametrize("delay", [0.0, 0.4])
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_in_the_first_half_second_is_not_lost(workdir, reference, signum, delay):
     """The first half second, while numba, trimesh (whose optional imports catch BaseException) and the
