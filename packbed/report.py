@@ -79,8 +79,8 @@ def check_readable(report: dict[str, Any], path: Path | str, plugins: Any) -> No
             for one in series:
                 for row in quantity.rows(one.result):
                     for value in row:
-                        if value is not None and not _number(value):
-                            raise ValueError(f"the {quantity.analyser} result holds {value!r:.40} where a number belongs")
+                        if value is not None and not _number(value) and not isinstance(value, str):  # 'wall', say
+                            raise ValueError(f"the {quantity.analyser} result holds {value!r:.40} where a value belongs")
             if series:  # drawn, not saved: what the plot reads, it reads here first
                 quantity.draw(Figure(figsize=quantity.size), series)
     except PackbedError:

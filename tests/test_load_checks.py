@@ -71,9 +71,9 @@ def damage_report(report: dict, how: str) -> object:
         return {**report, "analysers": {k: {**v, "params": [1]} for k, v in report["analysers"].items()}}
     if how == "result-missing-keys":
         return {**report, "analysers": {k: {"analyser": v["analyser"]} for k, v in report["analysers"].items()}}
-    if how == "curve-strings":
+    if how == "curve-objects":
         geometric = report["analysers"]["geometric"]
-        curve = {**geometric["curve"], "h": ["a"] * len(geometric["curve"]["h"])}
+        curve = {**geometric["curve"], "h": [{"h": 1}] * len(geometric["curve"]["h"])}
         return {**report, "analysers": {**report["analysers"], "geometric": {**geometric, "curve": curve}}}
     if how == "centres-not-lists":
         centres = report["analysers"]["centres"]
@@ -83,7 +83,7 @@ def damage_report(report: dict, how: str) -> object:
 
 REPORT_DAMAGE = ["list", "string", "no-pipeline", "pipeline-null", "counts-strings", "counts-list", "timings-strings",
                  "bed-height-string", "seed-float", "analysers-list", "analyser-not-object", "params-list",
-                 "result-missing-keys", "curve-strings", "centres-not-lists"]
+                 "result-missing-keys", "curve-objects", "centres-not-lists"]
 
 
 @pytest.mark.parametrize("how", REPORT_DAMAGE)
