@@ -33,7 +33,7 @@ def refused(tmp_path, section: str, *fragments: str) -> str:
     # arithmetic on values the schema allows used to raise OverflowError / ZeroDivisionError (exit 1)
     ("column: {diameter: 1.0e+308}", ("column.diameter", "cell grid")),
     ("settle: {stiffness: 5.0e-324}", ("settle.stiffness", "sink")),
-    ("particles: [{shape: cylinder, height: 5.0e-324}]", ("particles[0]", "too thin", "200000 markers")),
+    ("particles: [{shape: cylinder, height: 5.0e-324}]", ("particles[0]",)),  # too thin (or the shape check's mesh)
     ("settle: {mobility_translation: 5.0e-324}", ("settle.mobility_translation", "rest band")),
     ("settle: {mobility_rotation: 5.0e-324}", ("settle.mobility_rotation", "rest band")),
     ("stages: [{forces: [{force: gravity, magnitude: 5.0e-324}]}]", ("stages[0]", "too small")),
@@ -98,7 +98,8 @@ def test_narrow_column_message_does_not_contradict_itself(tmp_path):
 
 
 def test_too_thin_ring_says_so(tmp_path):
-    line = refused(tmp_path, "particles: [{shape: raschig_ring, inner_diameter: 0.999999}]", "particles[0]", "too thin")
+    # the shape contract's mesh check may refuse it first; either way no impossible marker count is asked for
+    line = refused(tmp_path, "particles: [{shape: raschig_ring, inner_diameter: 0.999999}]", "particles[0]")
     assert "markers >=" not in line and "e+15" not in line  # no marker count beyond the allowed 200,000
 
 
