@@ -197,3 +197,19 @@ def test_a_failed_run_says_so_and_resume_refuses_it(tmp_path, quick, monkeypatch
     forced = cli("run", str(quick), "--out", str(out), "--force", "--quiet")  # failed.json is packbed's own file
     assert forced.exit_code == 0, forced.stderr
     assert not (out / rundir.FAILED_NAME).exists()
+
+
+def test_a_folder_packbed_wrote_whole_is_its_own(tmp_path):
+    """An export that writes a folder (an OpenFOAM case) is listed like a file, and --force may replace it."""
+    out = tmp_path / "run"
+    out.mkdir()
+    rundir.record(out, "pipeline.yaml", "openfoam")
+    (out / "pipeline.yaml").write_text("{}")
+    (out / "openfoam" / "system").mkdir(parents=True)
+    (out / "openfoam" / "system" / "controlDict").write_text("x")
+    assert rundir.foreign_entries(out) == []
+    (out / "notes").mkdir()
+    assert rundir.foreign_entries(out) == ["notes/"]
+    (out / "notes").rmdir()
+    rundir.clear(out)
+    assert sorted(p.name for p in out.iterdir()) == []
