@@ -70,12 +70,15 @@ def compile_error(kernel: Any, signature) -> str | None:
         if not getattr(kernel, "_can_compile", True):  # @njit(signature): compiled for that signature only
             have = ", ".join(_signature_text(sig) for sig in kernel.signatures) or "nothing"
             return f"is compiled for {have}, not {wanted}"
-        try:
-            kernel.compile(signature)
+        try:  # on a copy: compiling the plugin's own dispatcher would change how the engine types it
+            from numba import njit
+
+            njit(signature, cache=False, nogil=True)(kernel.py_func)
         except Exception as exc:  # a typing error's message is pages long: keep its gist
             lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
             gist = next((line for line in lines[1:] if not line.startswith(("File ", "During", "def "))), lines[0] if lines else "")
             return f"does not compile for {wanted}: {gist[:160]}"
+        return None
     returned = kernel.overloads[args].signature.return_type
     if returned != signature.return_type:
         return f"returns {returned}, expected {signature.return_type}"
@@ -146,7 +149,11 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
             why = compile_error(cls.surface_kernel, SURFACE_SIGNATURE)
             if why:
                 fail("signature", f"surface_kernel {why}")
-        state["kernel"] = cls.kernel
+        from packbed.kernels.cache import typed  # what the engine runs: a lazy kernel as its typed copy
+
+        state["kernel"] = typed(cls.kernel, PENETRATION_SIGNATURE, label)
+        if getattr(cls, "surface_kernel", None) is not None:
+            state["surface_kernel"] = typed(cls.surface_kernel, SURFACE_SIGNATURE, label)
 
     run("signature", signature)
 
@@ -293,7 +300,7 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
 
     # -- surface -----------------------------------------------------------
     def surface() -> None:
-        skernel = getattr(cls, "surface_kernel", None)
+        skernel = state.get("surface_kernel")
         if skernel is None:
             return
         query = np.vstack([inner, points + delta * normals])
