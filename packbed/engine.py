@@ -106,7 +106,9 @@ class RunState:
 class Run:
     """One filling of a column as a pipeline describes it."""
 
-    def __init__(self, pipeline: Pipeline, plugins: Any):
+    def __init__(self, pipeline: Pipeline, plugins: Any, *, grid_cell_radius: float | None = None):
+        """``grid_cell_radius`` overrides the neighbour grid's cell (half its width; default: the kinds'
+        largest own radius), for benchmarks that compare grids on one pipeline."""
         self.pipeline = pipeline
         self.plugins = plugins
         self.shapes = [p.shape for p in pipeline.particles]
@@ -119,7 +121,8 @@ class Run:
         self.drawing = any(self.laws)
         largest = max(p.largest_radius for p in pipeline.particles) if self.drawing else None
         self.geometry = BedGeometry(self.shapes, pipeline.column_radius, height_hint=height_hint + 4.0,
-                                    max_bounding_radius=largest, edge_markers=self._edge_markers)
+                                    max_bounding_radius=largest, edge_markers=self._edge_markers,
+                                    cell_radius=grid_cell_radius)
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
         self.state = RunState(rng=np.random.default_rng(pipeline.seed),
                               draw_rng=np.random.default_rng([pipeline.seed, dist.DRAW_SALT]) if self.drawing else None)
@@ -223,7 +226,7 @@ class Run:
         v["max_step_factor"] = s["max_step_factor"]
         v["bounding_radius"] = shape.bounding_radius()
         v["field_scale"] = 1.0 / n_markers
-        v["lookahead"] = 2.0 * self.geometry.cell
+        v["lookahead"] = 4.0 * self.geometry.reach  # two cells of a grid sized for the largest element
         v["free_fall_only"] = False
         v["edge_check"] = bool(s["edge_check"])
         cap = travel_cap(shape, n_markers) if cap is None else cap

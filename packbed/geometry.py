@@ -43,13 +43,16 @@ class BedGeometry:
     values) gets a block of its own, and its own bounding radius and volume.
 
     ``edge_markers(kind, shape)`` gives an element's edge markers (local frame)
-    for the edge check; ``max_bounding_radius`` sizes the grid for variants
-    larger than every kind's Shape (default: the largest kind's).
+    for the edge check; ``max_bounding_radius`` bounds variants larger than
+    every kind's Shape (default: the largest kind's). The grid's cells are
+    twice ``cell_radius`` wide (default: the largest kind's own radius, which
+    for a drawn kind is its median shape's), and every query reaches a further
+    ``max_bounding_radius`` (kernels/grid.py).
     """
 
     def __init__(self, shapes: Sequence[Any], column_radius: float, capacity: int = 1024, height_hint: float = 20.0,
                  *, edge_markers: Callable[[int, Any], np.ndarray] | None = None,
-                 max_bounding_radius: float | None = None):
+                 max_bounding_radius: float | None = None, cell_radius: float | None = None):
         if not shapes:
             raise ValueError("at least one shape kind")
         self.shapes = list(shapes)
@@ -67,7 +70,9 @@ class BedGeometry:
         self.kind_volume = np.array([shape.volume() for shape in self.shapes], dtype=np.float64)
         largest = float(self.kind_brad.max()) if max_bounding_radius is None else float(max_bounding_radius)
         self.max_bounding_radius = max(largest, float(self.kind_brad.max()))
-        self.cell = 2.0 * self.max_bounding_radius * 1.0000001
+        self.reach = self.max_bounding_radius * 1.0000001
+        typical = float(self.kind_brad.max()) if cell_radius is None else min(float(cell_radius), self.max_bounding_radius)
+        self.cell = 2.0 * typical * 1.0000001
         pad = self.cell
         self.origin = np.array([-self.column_radius - pad, -self.column_radius - pad, -pad])
         n_xy = int(math.ceil((2.0 * (self.column_radius + pad)) / self.cell)) + 1
@@ -196,7 +201,7 @@ class BedGeometry:
         """The arrays as the settle kernel takes them (views: valid until the next :meth:`add`)."""
         return Frozen(
             self.kernels, self.surfaces, self.kinds, self.param_store, self.param_start, self.param_len,
-            self.centres, self.rots, self.brad, self.head, self.next, self.origin, self.cell,
+            self.centres, self.rots, self.brad, self.head, self.next, self.origin, self.cell, self.reach,
             self.edge_store, self.edge_start, self.edge_len,
         )
 

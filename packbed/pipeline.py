@@ -499,15 +499,15 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     if stop["fill_height"] is None and stop["max_elements"] is None:
         raise load.error("stop", "unreachable: give fill_height, max_elements or both")
     run = load.params(RUN, data.get("run"), "run")
-    largest = max(p.largest_radius for p in particles)
+    cell_radius = max(p.shape.bounding_radius() for p in particles)  # the kinds' own shapes size the cells
     height = stop["fill_height"] or 20.0
-    cells = grid_cells(0.5 * column["diameter"], largest, height)
+    cells = grid_cells(0.5 * column["diameter"], cell_radius, height)
     if not cells <= MAX_GRID_CELLS:
-        too_wide = column["diameter"] / largest > MAX_GRID_CELLS**0.25  # squared, it may overflow
+        too_wide = column["diameter"] / cell_radius > MAX_GRID_CELLS**0.25  # squared, it may overflow
         raise load.error(
             "column.diameter" if too_wide else "stop.fill_height",
             f"the bed's cell grid would need {cells:.3g} cells (at most {MAX_GRID_CELLS:.3g}): column diameter "
-            f"{column['diameter']:g} and fill height {height:g} are too large for particles of bounding radius {largest:.3g}",
+            f"{column['diameter']:g} and fill height {height:g} are too large for particles of bounding radius {cell_radius:.3g}",
         )
 
     analysers_raw = data.get("analysers", DEFAULT_ANALYSERS)

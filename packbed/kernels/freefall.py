@@ -43,7 +43,7 @@ def free_path(c, R, markers, ux, uy, uz, cfg, bed, scratch):
     column_radius, lookahead, reach = cfg.column_radius, cfg.lookahead, cfg.bounding_radius
     centres, brad, head, nxt, origin, size = bed.centres, bed.brad, bed.head, bed.nxt, bed.origin, bed.cell
     ex, ey, ez = c[0] + lookahead * ux, c[1] + lookahead * uy, c[2] + lookahead * uz
-    pad = reach + 0.5 * size
+    pad = reach + bed.reach
     found = gather_box(
         min(c[0], ex) - pad, min(c[1], ey) - pad, min(c[2], ez) - pad,
         max(c[0], ex) + pad, max(c[1], ey) + pad, max(c[2], ez) + pad,

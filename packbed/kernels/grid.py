@@ -1,9 +1,13 @@
 """Cell-list queries on the frozen bed: a contact or point test sees only neighbours.
 
 The grid is a dense ``(nx, ny, nz)`` array of list heads with a ``next`` link per
-element (classic linked cells). Cell size is at least twice the largest
-bounding radius, so an element that holds a point has its centre in the
-point's cell or in one of the 26 around it.
+element (classic linked cells). Cells are twice a typical bounding radius wide
+(the kinds' own shapes); every query pads its box by ``reach``, the largest
+bounding radius any element has, so an element reaching into the box has its
+centre in a cell the box touches. Without drawn shapes the two are the same
+(cells twice the largest radius, the point's cell and the 26 around it); with
+a size spread (drawn diameters of 1:5) a small element's query reads the cells
+near it, not 27 cells each twice as wide as the largest element.
 """
 
 from __future__ import annotations
@@ -44,12 +48,13 @@ def gather_box(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z, head, nxt, origin, size, out)
 
 
 @jit
-def gather_near(x, y, z, reach, skin, centres, brad, head, nxt, origin, size, scratch, out):
+def gather_near(x, y, z, reach, skin, pad, centres, brad, head, nxt, origin, size, scratch, out):
     """Elements whose bounding sphere comes within ``reach + skin`` of (x, y, z)'s sphere of radius ``reach``.
 
-    ``scratch`` holds box candidates; ``out`` the kept ones. Returns the count kept.
+    ``pad`` bounds every element's bounding radius (the grid's ``reach``). ``scratch`` holds box
+    candidates; ``out`` the kept ones. Returns the count kept.
     """
-    box = reach + skin + 0.5 * size
+    box = reach + skin + pad
     found = gather_box(x - box, y - box, z - box, x + box, y + box, z + box, head, nxt, origin, size, scratch)
     if found > scratch.shape[0]:
         return -found

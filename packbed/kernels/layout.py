@@ -91,7 +91,9 @@ class Frozen(NamedTuple):
     ``param_store[param_start[j]:param_start[j] + param_len[j]]``; its edge
     markers (local frame) are ``edges[edge_start[j]:edge_start[j] + edge_len[j]]``.
     Elements of one kind with the kind's own parameters share one block.
-    ``head``/``nxt``/``origin``/``cell`` are the linked-cell grid (kernels/grid.py).
+    ``head``/``nxt``/``origin``/``cell`` are the linked-cell grid (kernels/grid.py); ``reach`` bounds
+    every element's bounding radius, so a query padded by it misses no element whose centre lies in
+    another cell (cells may be smaller than the largest element: kernels/grid.py).
     """
 
     kernels: tuple
@@ -107,6 +109,7 @@ class Frozen(NamedTuple):
     nxt: np.ndarray
     origin: np.ndarray
     cell: float
+    reach: float
     edges: np.ndarray
     edge_start: np.ndarray
     edge_len: np.ndarray

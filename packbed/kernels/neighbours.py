@@ -61,7 +61,7 @@ def rebuild_neighbours(c, radius, skin, bed, neighbours):
     it overflowed): every element whose bounding sphere comes within ``2 * skin`` of the mover's, so it
     stays complete until the centre has moved ``skin``."""
     while True:
-        n_near = gather_near(c[0], c[1], c[2], radius, 2.0 * skin, bed.centres, bed.brad, bed.head, bed.nxt,
+        n_near = gather_near(c[0], c[1], c[2], radius, 2.0 * skin, bed.reach, bed.centres, bed.brad, bed.head, bed.nxt,
                              bed.origin, bed.cell, neighbours.scratch, neighbours.near)
         if n_near >= 0:
             break
