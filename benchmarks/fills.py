@@ -121,7 +121,7 @@ class Fill:
         full = self.run.bed()
         return Bed(column_diameter=full.column_diameter, kind_table=full.kind_table, kinds=full.kinds[:n].copy(),
                    centres=full.centres[:n].copy(), quats=full.quats[:n].copy(), status=full.status[:n].copy(),
-                   meta=full.meta)
+                   meta=full.meta, drawn_names=full.drawn_names, drawn=full.drawn[:n].copy())
 
     def geometry(self, n: int | None = None):
         from packbed.geometry import BedGeometry
