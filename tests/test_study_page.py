@@ -47,7 +47,7 @@ def test_the_generator_writes_png_links_and_no_machine_path(plugins, tmp_path):
 
 def test_an_older_study_command_loses_its_machine_path(plugins, tmp_path):
     """study.json of an earlier run still holds the absolute path: the page must not repeat it."""
-    assert main_command(["study", "--runs", "/work/study_runs", "--jobs", "2"]) == "packbed study --runs RUNS_DIR --jobs 2"
+    assert main_command(["study", "--runs", "/srv/cluster/study_runs", "--jobs", "2"]) == "packbed study --runs RUNS_DIR --jobs 2"
     assert main_command(["study", "--runs=runs/x"]) == "packbed study --runs=runs/x"
 
 
