@@ -199,7 +199,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     """
     from packbed.manager import get_plugins
     from packbed.report import format_table, load_checked_report
-    from packbed.sweep import is_sweep_dir
+    from packbed.sweep.spec import is_sweep_dir
 
     if any(is_sweep_dir(d) for d in run_dirs):
         if len(run_dirs) > 1:
@@ -263,7 +263,7 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
     reason), 130 interrupted.
     """
     from packbed.manager import get_plugins
-    from packbed.sweep import load_sweep
+    from packbed.sweep.spec import load_sweep
 
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
@@ -278,7 +278,7 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
             base = "" if "pipeline" in group.values else f"{group.base.name}, "
             click.echo(f"  {group.dir}: {base}{values}; seeds {', '.join(map(str, seeds))}")
         return
-    from packbed.sweep_run import run_sweep
+    from packbed.sweep.run import run_sweep
 
     try:
         outcome = run_sweep(loaded, out, scheduler=scheduler, workers=workers,
@@ -291,7 +291,7 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
 
 
 def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
-    from packbed.ensemble import aggregate, format_table, write_outputs
+    from packbed.sweep.ensemble import aggregate, format_table, write_outputs
 
     description, groups = aggregate(sweep_dir)
     click.echo(format_table(description, groups))

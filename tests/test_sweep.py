@@ -22,7 +22,7 @@ import yaml
 
 from conftest import REPO, run_cli, write_yaml
 from packbed.bed import Bed
-from packbed.sweep import load_sweep, parse_path, set_path
+from packbed.sweep.spec import load_sweep, parse_path, set_path
 
 TIMEOUT = 300.0
 BASE = {
@@ -171,7 +171,7 @@ except Interrupted as stop:
 
 def write_members(file: Path, out: Path, plugins) -> None:
     """The member pipeline files, as the sweep writes them before it submits anything."""
-    from packbed.sweep_run import prepare
+    from packbed.sweep.run import prepare
 
     prepare(load_sweep(file, plugins), out)
 
@@ -293,7 +293,7 @@ def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):
 
 
 def test_ensemble_statistics_use_student_t_and_the_common_range_of_the_curves():
-    from packbed.ensemble import curve_stats, stats
+    from packbed.sweep.ensemble import curve_stats, stats
 
     one = stats([0.4])
     assert one["n"] == 1 and one["mean"] == 0.4 and math.isnan(one["sd"]) and math.isnan(one["ci_hi"])

@@ -68,8 +68,8 @@ def measure(ctx: Context) -> dict[str, Any]:
         tmp = Path(tmp)
         file = _sweep_file(tmp, fill)
         # the member files, exactly as the sweeps run them (no cluster: --check writes nothing, so prepare here)
-        from packbed.sweep import load_sweep
-        from packbed.sweep_run import prepare
+        from packbed.sweep.spec import load_sweep
+        from packbed.sweep.run import prepare
 
         prepare(load_sweep(file, ctx.plugins), tmp / "members")
         pipelines = sorted((tmp / "members" / "base").glob("seed-*.yaml"))

@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from packbed.report import load_report
-from packbed.sweep import load_description
+from packbed.sweep.spec import load_description
 from packbed.tables import write_table
 
 CONFIDENCE = 0.95
@@ -158,7 +158,7 @@ class GroupResult:
 
 
 def _label(values: dict[str, Any]) -> str:
-    from packbed.sweep import parse_path
+    from packbed.sweep.spec import parse_path
 
     parts = []
     for key, value in values.items():

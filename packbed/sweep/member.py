@@ -1,6 +1,6 @@
 """One sweep member on a Dask worker: claim its run directory, then ``packbed run`` it in a child process.
 
-The member runs as ``python -m packbed.member_child ... run PIPELINE --out DIR``
+The member runs as ``python -m packbed.sweep.member_child ... run PIPELINE --out DIR``
 (or ``run --resume DIR``), the very command a user would type, so a member's
 bed is bit for bit the bed of a plain ``packbed run``, its checkpoints and
 signal handling are the runner's own, and a crash in a member cannot take
@@ -104,7 +104,7 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         env.pop("PACKBED_PROGRESS", None)
         child = subprocess.Popen(
-            [sys.executable, "-m", "packbed.member_child", str(os.getpid()), *args],
+            [sys.executable, "-m", "packbed.sweep.member_child", str(os.getpid()), *args],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             pass_fds=(fd,), env=env, cwd=job.get("cwd") or None,
         )

@@ -3,7 +3,7 @@
 Before anything is submitted, every member's pipeline file is written (or
 checked unchanged) and every member's run directory is checked against it;
 finished members are skipped without a task. Each remaining member is one
-Dask task (:func:`packbed.member.run_member`), submitted with retries, so a
+Dask task (:func:`packbed.sweep.member.run_member`), submitted with retries, so a
 member whose run was stopped by a signal is run again and resumes its
 checkpoint; a worker that dies mid-member makes the scheduler give the task
 to another worker (up to ``distributed.scheduler.allowed-failures`` times),
@@ -25,9 +25,9 @@ from typing import Any, Callable
 
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.member import MemberInterrupted, lock_path, run_member, state
+from packbed.sweep.member import MemberInterrupted, lock_path, run_member, state
 from packbed.runner import PIPELINE_NAME
-from packbed.sweep import SWEEP_NAME, Sweep, describe, member_text
+from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
 STATUS_NAME = "sweep_status.json"
 #: Retries of a member whose run a signal stopped (each resumes the checkpoint).
