@@ -100,20 +100,10 @@ def _surface(kernel, points: np.ndarray, params: np.ndarray) -> np.ndarray:
 
 
 def _ray_hits(mesh, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """Parameters t at which the line origin + t direction crosses the mesh's triangles (Moller-Trumbore)."""
-    tri = np.asarray(mesh.triangles)
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    p = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    ok = np.abs(det) > 1e-14
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = origin - tri[:, 0]
-    u = np.einsum("ij,ij->i", s, p) * inv
-    q = np.cross(s, e1)
-    v = (q @ direction) * inv
-    t = np.einsum("ij,ij->i", e2, q) * inv
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
-    return np.sort(t[hit])
+    """Parameters t at which the line origin + t direction crosses the mesh's triangles, in order."""
+    from packbed.toolkit.surface import ray_crossings
+
+    return np.sort(ray_crossings(np.asarray(mesh.triangles), origin, direction))
 
 
 def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_density: float = 1.0,

@@ -252,3 +252,19 @@ def evaluate(kernel, points: np.ndarray, params: np.ndarray) -> np.ndarray:
     for i in range(points.shape[0]):
         out[i] = kernel(points[i, 0], points[i, 1], points[i, 2], params)
     return out
+
+
+def ray_crossings(triangles: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Parameters t (unsorted, either sign) at which the line origin + t direction crosses the
+    ``(n, 3, 3)`` triangles (Moller-Trumbore); near-parallel triangles are skipped."""
+    e1, e2 = triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-14
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - triangles[:, 0]
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    return t[ok & (u >= 0) & (v >= 0) & (u + v <= 1)]

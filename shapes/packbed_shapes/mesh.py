@@ -28,7 +28,7 @@ from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param, ParamError
 from packbed.shape import Shape
 from packbed.toolkit.sdf import grid_depth, mesh_distance, signed_distance_grid
-from packbed.toolkit.surface import area_candidates, mesh_markers
+from packbed.toolkit.surface import area_candidates, mesh_markers, ray_crossings
 
 #: Most grid nodes one mesh kind may take (32 bytes each: 128 MiB).
 MAX_NODES = 4_000_000
@@ -247,18 +247,8 @@ class MeshShape(Shape):
 
 
 def _ray_lengths(tri: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    p = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    ok = np.abs(det) > 1e-14
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = origin - tri[:, 0]
-    u = np.einsum("ij,ij->i", s, p) * inv
-    q = np.cross(s, e1)
-    v = (q @ direction) * inv
-    t = np.einsum("ij,ij->i", e2, q) * inv
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-7)
-    return t[hit]
+    t = ray_crossings(tri, origin, direction)
+    return t[t > 1e-7]
 
 
 def marker_distance(shape: MeshShape, points: np.ndarray) -> np.ndarray:
