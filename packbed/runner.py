@@ -160,11 +160,14 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
     with interrupt.raising():  # minutes of analysis are cut short at once; they hold nothing to save
         results, analyser_seconds = run_analysers(pipeline.analysers, context)
     analysis_total = time.perf_counter() - start
+    import numba  # loaded by the engine already; imported here to keep this module's imports light
+
     report: dict[str, Any] = {
         "complete": True,
         "packbed_version": __version__,
         "python": sys.version.split()[0],
         "machine": platform.machine(),
+        "threads": numba.get_num_threads(),  # the analysers' threads: timings depend on it
         "pipeline": pipeline.describe(),
         "seed": pipeline.seed,
         "stop_reason": run.state.stop_reason,

@@ -215,6 +215,8 @@ def test_sweep_runs_every_member_on_a_local_cluster(swept):
         report = json.loads((member / "report.json").read_text())
         assert report["seed"] == int(member.name.split("-")[1]) and report["counts"]["elements"] == 14
         assert report["pipeline"]["particles"][0]["markers"] == (200 if "markers-200" in str(member) else 300)
+        # two workers on one host share its cores: no member oversubscribes them with its own threads
+        assert report["threads"] == max(1, len(os.sched_getaffinity(0)) // 2) or "NUMBA_NUM_THREADS" in os.environ
 
 
 def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
@@ -227,6 +229,20 @@ def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
     again = run_cli("sweep", str(file), "--out", str(out), timeout=TIMEOUT)
     assert again.returncode == 0, again.stderr
     assert "4 finished already, 0 to run" in again.stderr and "Dask:" not in again.stderr
+
+
+def test_member_threads_share_a_hosts_cores_among_its_workers():
+    from distributed import Client, LocalCluster
+
+    from packbed.sweep.member import member_threads
+
+    assert member_threads({"127.0.0.1": 2}) is None  # not on a worker: numba's own default
+    cores = len(os.sched_getaffinity(0))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        assert client.submit(member_threads, {"127.0.0.1": 1}).result() == cores
+        assert client.submit(member_threads, {"127.0.0.1": 2 * cores}, pure=False).result() == 1
+        assert client.submit(member_threads, {"10.9.9.9": 1}, pure=False).result() is None
 
 
 def test_changed_parameters_are_refused_not_mixed_into_old_members(swept, tmp_path):

@@ -66,6 +66,31 @@ def state(run_dir: Path) -> str:
     return "restart" if run_dir.is_dir() and is_run_dir(run_dir) else "foreign"
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def member_threads(workers_by_host: dict[str, int]) -> int | None:
+    """Threads for a member's compiled kernels: this host's cores shared among the sweep's workers on it.
+
+    A member's multi-threaded analysers (Monte Carlo, overlap) would otherwise
+    start one thread per core in every worker, so two workers on two cores run
+    four threads and both slow down; one worker alone still gets every core.
+    None where this worker's host is not known (then numba's own default).
+    """
+    try:
+        from distributed import get_worker
+
+        host = get_worker().address.rsplit(":", 1)[0].split("://")[-1]
+    except (ImportError, ValueError, AttributeError):
+        return None
+    count = workers_by_host.get(host)
+    return max(1, _cores() // count) if count else None
+
+
 def _claim(path: Path) -> tuple[int, float]:
     """An exclusive lock on ``path`` (created); returns its descriptor and the seconds spent waiting."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -103,6 +128,9 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         args += ["--force"] if found == "restart" else []  # only pipeline.yaml there: nothing to lose
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         env.pop("PACKBED_PROGRESS", None)
+        threads = member_threads(job.get("workers_by_host", {}))
+        if threads and "NUMBA_NUM_THREADS" not in os.environ:  # a user's own setting wins
+            env["NUMBA_NUM_THREADS"] = str(threads)
         child = subprocess.Popen(
             [sys.executable, "-m", "packbed.sweep.member_child", str(os.getpid()), *args],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -139,6 +139,14 @@ class Cluster:
     def workers(self) -> int:
         return len(self.client.scheduler_info().get("workers", {}))
 
+    def workers_by_host(self) -> dict[str, int]:
+        """How many of the cluster's workers share each host (by the address they serve on)."""
+        counts: dict[str, int] = {}
+        for address in self.client.scheduler_info().get("workers", {}):
+            host = address.rsplit(":", 1)[0].split("://")[-1]
+            counts[host] = counts.get(host, 0) + 1
+        return counts
+
     def running(self, keys: set[str]) -> int:
         """Members being run now: those the scheduler has handed to workers, at most one per worker thread
         (a worker may hold a queued task besides the one it runs)."""
@@ -185,7 +193,9 @@ def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, ech
         echo(f"  Dask: {where} with {cluster.workers()} workers; dashboard: {cluster.dashboard}")
         token = uuid.uuid4().hex[:8]
         futures = {}
+        by_host = cluster.workers_by_host()
         for job in jobs:
+            job = {**job, "workers_by_host": by_host}
             key = f"packbed-member-{token}-{job['id']}"
             futures[key] = (job, cluster.client.submit(run_member, job, key=key, pure=False, retries=SIGNAL_RETRIES))
         keys = set(futures)
