@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from packbed.contact import ContactModel
-from packbed.kernels._jit import jit
+from packbed.kernels._jit import jit_inline
 from packbed.kernels.contact import push
 from packbed.kernels.layout import element_params
 from packbed.schema import Param
@@ -32,8 +32,12 @@ NORMAL_PROBE = 1e-4
 #: A climb ends when its step is below this share of the tolerance.
 CLIMB_RESOLUTION = 1e-3
 
+# Every kernel below runs at every step and allocates nothing: compiled without reference counting
+# (jit_inline), a call no longer pays an atomic increment and decrement per array it is handed or slices
+# (centres[j], rots[j], a neighbour's parameters), which took about a sixth of an exact fill.
 
-@jit
+
+@jit_inline
 def depth_in(kernels, kind, params, centre, rot, px, py, pz):
     """Signed depth of world point p in a solid placed at (centre, rot), and its outward normal, world frame."""
     wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
@@ -49,7 +53,7 @@ def depth_in(kernels, kind, params, centre, rot, px, py, pz):
     )
 
 
-@jit
+@jit_inline
 def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params, t_centre, t_rot,
            lx, ly, lz, step, tol, out):
     """The deepest point of solid S's surface inside solid T, climbing from S's surface point l (S's frame).
@@ -102,7 +106,7 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
     return depth
 
 
-@jit
+@jit_inline
 def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
     """Contacts at the points kept so far; returns (contacts, deepest). A kept point deeper than a
     pair's seed becomes the seed.
@@ -156,7 +160,7 @@ def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
     return contacts, deepest
 
 
-@jit
+@jit_inline
 def _to_local(centre, rot, px, py, pz):
     wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
     return (rot[0, 0] * wx + rot[1, 0] * wy + rot[2, 0] * wz,
@@ -164,7 +168,7 @@ def _to_local(centre, rot, px, py, pz):
             rot[0, 2] * wx + rot[1, 2] * wy + rot[2, 2] * wz)
 
 
-@jit
+@jit_inline
 def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
     """Climb every pair to its deepest points; keep those the markers miss by more than ``tolerance``.
 
