@@ -129,6 +129,7 @@ class Run:
         self.timings = {"spawn": 0.0, "free_fall": 0.0, "contact": 0.0, "freeze": 0.0}
         self._n_capped = 0
         self._n_travel_capped = 0
+        self._n_reversals = 0
         # a drawn element's travel cap: the smallest over its kind's corner shapes, which bound every
         # drawn value (the cap meshes a shape: too slow to compute for each element)
         self._drawn_caps = [min(travel_cap(shape, p.markers) for shape in [p.shape, *p.corner_shapes])
@@ -317,6 +318,7 @@ class Run:
                     "force": float(st["force"]),
                     "moment": float(st["moment"]),
                     "travel_capped_steps": int(st["travel_capped"]),
+                    "step_reversals": int(st["reversals"]),  # steps that halved the adaptive step (docs/engine.md)
                     "model_time": float(st["sim_time"]),  # the sum of the step sizes taken (and jumped)
                     "neighbour_rebuilds": int(st["rebuilds"]),
                 }
@@ -335,6 +337,7 @@ class Run:
         t2 = time.perf_counter()
         self._n_capped += record["status"] == K.STATUS_CAPPED
         self._n_travel_capped += sum(stage["travel_capped_steps"] for stage in record["stages"])
+        self._n_reversals += sum(stage["step_reversals"] for stage in record["stages"])
         if record["status"] == K.STATUS_NONFINITE:
             raise RunFailed(
                 f"element {self.geometry.n} reached a non-finite state in stage "
@@ -411,7 +414,8 @@ class Run:
 
     def counts(self) -> dict[str, int]:
         # kept as running totals: the progress bar asks after every element
-        return {"elements": self.geometry.n, "step_capped": self._n_capped, "travel_capped_steps": self._n_travel_capped}
+        return {"elements": self.geometry.n, "step_capped": self._n_capped, "travel_capped_steps": self._n_travel_capped,
+                "step_reversals": self._n_reversals}
 
     def step_statistics(self) -> dict[str, Any]:
         out = {}
@@ -481,5 +485,7 @@ class Run:
         # every count of counts() rebuilt from the records, as the uninterrupted run summed them
         self._n_capped = sum(1 for r in self.state.records if r["status"] == K.STATUS_CAPPED)
         self._n_travel_capped = sum(int(stage["travel_capped_steps"]) for r in self.state.records for stage in r["stages"])
+        # a checkpoint written before the reversal test has none
+        self._n_reversals = sum(int(stage.get("step_reversals", 0)) for r in self.state.records for stage in r["stages"])
         self.restored = n
         self.timings.update(snapshot["timings"])

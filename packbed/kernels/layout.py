@@ -64,6 +64,7 @@ STATS = np.dtype(
         ("sim_time", np.float64),  # model time elapsed (sum of step sizes)
         ("travel_capped", np.int64),  # steps shortened to the travel cap
         ("exact_contacts", np.int64),  # the contact model's own contacts in the last step
+        ("reversals", np.int64),  # steps that came back at least as long as the step before (each halved the step)
     ],
     align=True,
 )

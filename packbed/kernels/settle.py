@@ -43,7 +43,7 @@ from packbed.kernels.neighbours import (
     rebuild_neighbours,
 )
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
-from packbed.kernels.step import at_rest, cap_travel, semi_implicit_step, step_size
+from packbed.kernels.step import REVERSAL_STREAK, at_rest, cap_travel, reversal, semi_implicit_step, step_size
 
 # the records' layouts and the statuses, where tests and the engine have always found them
 from packbed.kernels.layout import (  # noqa: F401
@@ -94,6 +94,11 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     gen = np.zeros(6)
     dq = np.zeros(6)
     work = np.empty((7, 6))  # the step's factorisation
+    last = np.zeros(6)  # the step before, for the reversal test
+    have_last = False
+    h_limit = np.inf  # the longest step the reversal test still allows (kernels/step.py, reversal)
+    reversals = 0
+    streak = 0  # consecutive steps that reversed the step before without shrinking
 
     steps = 0
     skipped = 0.0
@@ -131,6 +136,8 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
                 skipped += travel / nominal
                 sim_time += travel / (cf * uniform_norm)
                 invalidate(neighbours)
+                have_last = False  # a jump is no step: the reversal test starts again
+                streak = 0
                 continue
         if cfg.free_fall_only:
             status = STATUS_FALL_ENDED
@@ -151,10 +158,21 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
             status = STATUS_CAPPED
             break
 
-        h = step_size(cfg, f_norm, m_norm)
+        h = min(step_size(cfg, f_norm, m_norm), h_limit)
         semi_implicit_step(K, gen, h, cf, cfg.cm, dq, work)
         if cap_travel(dq, radius, cfg.max_travel):
             out.travel_capped += 1
+        if cfg.adaptive:
+            streak = streak + 1 if have_last and reversal(dq, last, radius) else 0
+            if streak >= REVERSAL_STREAK:
+                # steps going back and forth undiminished: the long step has lost its stability
+                # (docs/engine.md, "Step reversals"); halve it for the rest of this stage, never below dt
+                h_limit = max(cfg.dt, 0.5 * h)
+                reversals += 1
+                streak = 0
+            for a in range(6):
+                last[a] = dq[a]
+            have_last = True
         c[0] += dq[0]
         c[1] += dq[1]
         c[2] += dq[2]
@@ -175,3 +193,4 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     out.moment = m_norm
     out.sim_time = sim_time
     out.exact_contacts = n_exact
+    out.reversals = reversals

@@ -91,6 +91,31 @@ def cap_travel(dq, radius, max_travel):
     return False
 
 
+#: Steps in a row that must each reverse the one before without shrinking before the adaptive step is
+#: halved: two make the pattern A -> B -> A -> B of a period-2 cycle. One alone is what a contact that
+#: appears inside a step causes (an overshoot pushed back once), and the beds of convex shapes show
+#: such single reversals (5 in the Raschig-ring exact scene) but never two in a row.
+REVERSAL_STREAK = 2
+
+
+@jit_inline
+def reversal(dq, last, radius):
+    """True if step ``dq`` turns back on step ``last`` (negative dot product) without being shorter.
+
+    Both are measured as marker travel (rotation times ``radius``). On a fixed contact set the
+    linearised step shrinks every error it reverses; a step that comes back undiminished is the
+    signature of stiffness the step's K leaves out (a marker deepening as it slides in a concave
+    crease), which turns a long step into a period-2 cycle (docs/engine.md, "Step reversals")."""
+    r2 = radius * radius
+    dot = dq[0] * last[0] + dq[1] * last[1] + dq[2] * last[2] + r2 * (dq[3] * last[3] + dq[4] * last[4] + dq[5] * last[5])
+    if dot >= 0.0:
+        return False
+    now = dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] + r2 * (dq[3] * dq[3] + dq[4] * dq[4] + dq[5] * dq[5])
+    before = last[0] * last[0] + last[1] * last[1] + last[2] * last[2] + r2 * (
+        last[3] * last[3] + last[4] * last[4] + last[5] * last[5])
+    return now >= before
+
+
 @jit_inline
 def at_rest(f_norm, m_norm, cfg):
     """The rest test, in force terms: C_F dt |F| < eps_s and C_M dt |M| < eps_phi (dt the nominal step)."""
