@@ -197,9 +197,71 @@ class Bed:
             entry = self.kind_table[int(self.kinds[i])]
             row = [i, entry["shape"], *(repr(float(v)) for v in self.centres[i]), *(repr(float(v)) for v in self.quats[i])]
             own = self.element_values(i)
-            row += [repr(own[name]) if name in own else repr(entry[name]) if name in entry else "" for name in param_names]
+            row += [csv_cell(own[name]) if name in own else csv_cell(entry[name]) if name in entry else ""
+                    for name in param_names]
             writer.writerow(row)
         atomic_write_bytes(Path(path), text.getvalue().encode())
+
+
+def csv_cell(value: Any) -> str:
+    """A shape parameter as a bed.csv cell that :func:`parse_csv_cell` (or any JSON reader) turns back into it.
+
+    A number is its shortest exact decimal (the same bits when read back), a text is written as it
+    is, anything else (a composite's parts, a profile's points, a flag) as compact JSON: a Python
+    repr of a list of dicts, with its single quotes, is no format another program reads.
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return json.dumps(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return repr(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, str):
+        return value
+    return json.dumps(value, separators=(",", ":"), default=_json_default)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"a shape parameter of type {type(value).__name__} has no bed.csv form")
+
+
+def parse_csv_cell(cell: str) -> Any:
+    """A bed.csv parameter cell as the value it was written from (:func:`csv_cell`); "" is None (no such parameter)."""
+    if cell == "":
+        return None
+    if cell[0] in "[{" or cell in ("true", "false", "null"):
+        try:
+            return json.loads(cell)
+        except ValueError:
+            return cell
+    try:
+        return int(cell)
+    except ValueError:
+        pass
+    try:
+        return float(cell)
+    except ValueError:
+        return cell
+
+
+def read_csv(path: str | Path) -> list[dict[str, Any]]:
+    """bed.csv's rows: id and shape, the floats x..qz, and each shape parameter parsed back (a parameter an
+    element's shape does not have is left out)."""
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    out = []
+    fixed = ("x", "y", "z", "qw", "qx", "qy", "qz")
+    for row in rows:
+        element: dict[str, Any] = {"id": int(row["id"]), "shape": row["shape"], **{k: float(row[k]) for k in fixed}}
+        for name, cell in row.items():
+            if name not in ("id", "shape", *fixed) and cell != "":
+                element[name] = parse_csv_cell(cell)
+        out.append(element)
+    return out
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

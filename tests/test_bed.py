@@ -143,3 +143,31 @@ def test_report_json(plugins, build, tmp_path):
     bed = Bed.load(tmp_path / "run" / "bed.npz")
     assert len(bed) == 30 and (tmp_path / "run" / "bed.csv").is_file()
     assert bed.status.tolist() == [0] * 30 and K.STATUS_REST == 0
+
+
+def test_csv_list_parameters_parse_back(small_run, plugins, tmp_path):
+    """A composite's parts (a list of tables with lists in them) come back from bed.csv as they went in,
+    and rebuild the element's shape; a Python repr (single quotes) would not parse as JSON."""
+    from packbed.bed import read_csv
+
+    parts = [{"type": "sphere", "centre": [0.0, 0.0, -0.45], "diameter": 0.6},
+             {"type": "cylinder", "centre": [0.0, 0.0, 0.0], "diameter": 0.3, "height": 0.9},
+             {"type": "sphere", "centre": [0.0, 0.0, 0.45], "diameter": 0.6}]
+    run = small_run(particles=[{"shape": "composite", "parts": parts, "markers": 300},
+                               {"shape": "cylinder", "markers": 300}],
+                    stop={"max_elements": 6, "fill_height": None})
+    bed = run.fill()
+    bed.write_csv(tmp_path / "bed.csv")
+    raw = list(csv.DictReader((tmp_path / "bed.csv").open(newline="")))
+    rows = read_csv(tmp_path / "bed.csv")
+    assert len(rows) == len(bed) and {int(k) for k in bed.kinds} == {0, 1}
+    for i, row in enumerate(rows):
+        entry = bed.kind_table[int(bed.kinds[i])]
+        assert {k: v for k, v in row.items() if k not in ("id", "x", "y", "z", "qw", "qx", "qy", "qz")} == entry
+        assert [row[k] for k in ("x", "y", "z")] == bed.centres[i].tolist()
+        if entry["shape"] == "composite":
+            assert json.loads(raw[i]["parts"]) == entry["parts"]  # any JSON reader, not only packbed's
+            rebuilt = plugins.shapes.get("composite")(**{k: v for k, v in entry.items() if k != "shape"})
+            assert rebuilt.describe() == entry
+        else:
+            assert raw[i]["parts"] == ""
