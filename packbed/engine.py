@@ -90,6 +90,31 @@ class ElementShape:
 
 
 @dataclass
+class Drawn:
+    """What the random draws fix of an element before it is placed: all but its spawn height."""
+
+    kind: int
+    element: ElementShape
+    quat: np.ndarray
+    x: float
+    y: float
+    bottom: float  # its lowest marker's height above its centre (negative), in the drawn orientation
+
+
+def _grow(envelope: np.ndarray | None, stats: np.ndarray) -> None:
+    """Widen ``envelope`` (lo x, y, z, hi x, y, z) to the box of a settle call's grid queries."""
+    if envelope is None:
+        return
+    st = stats[0]
+    envelope[0] = min(envelope[0], st["env_lo_x"])
+    envelope[1] = min(envelope[1], st["env_lo_y"])
+    envelope[2] = min(envelope[2], st["env_lo_z"])
+    envelope[3] = max(envelope[3], st["env_hi_x"])
+    envelope[4] = max(envelope[4], st["env_hi_y"])
+    envelope[5] = max(envelope[5], st["env_hi_z"])
+
+
+@dataclass
 class RunState:
     """Everything a run needs to go on from where it stopped (what a checkpoint holds)."""
 
@@ -144,6 +169,8 @@ class Run:
         self._stats = new_stats()
         self.contact = self._compile_contact()
         self._rot = np.empty((3, 3))
+        #: settle.threads > 1: settles, repeats and rounds of the parallel fill (packbed/parallel.py)
+        self.parallel_tally: dict[str, int] | None = None
 
     # ---- set-up ------------------------------------------------------------
     def _edge_markers(self, kind: int, shape: Any) -> np.ndarray:
@@ -248,6 +275,12 @@ class Run:
 
     def spawn_element(self) -> tuple[int, ElementShape, np.ndarray, np.ndarray]:
         """A new element above the bed: its kind, its shape (drawn if the kind has distributions), centre, quaternion."""
+        drawn = self.draw_element()
+        return drawn.kind, drawn.element, self.spawn_centre(drawn), drawn.quat
+
+    def draw_element(self) -> "Drawn":
+        """Everything random about the next element (kind, drawn values, orientation, where across the column);
+        its height waits for :meth:`spawn_centre`, since it depends on the bed top."""
         rng = self.state.rng
         kind = int(rng.choice(len(self.shapes), p=self.fractions))
         values = dist.draw(self.laws[kind], self.state.draw_rng) if self.laws[kind] else {}
@@ -267,27 +300,41 @@ class Run:
             )
         r = (radius - extent) * math.sqrt(rng.random())
         theta = 2.0 * math.pi * rng.random()
-        z = self.state.bed_top + self.pipeline.settle["spawn_clearance"] - float(points[:, 2].min())
-        centre = np.array([r * math.cos(theta), r * math.sin(theta), z])
-        return kind, element, centre, quat
+        return Drawn(kind, element, quat, r * math.cos(theta), r * math.sin(theta), float(points[:, 2].min()))
+
+    def spawn_centre(self, drawn: "Drawn", bed_top: float | None = None) -> np.ndarray:
+        """Where ``drawn`` starts: its lowest point ``spawn_clearance`` above ``bed_top`` (default: the bed's now)."""
+        top = self.state.bed_top if bed_top is None else bed_top
+        z = top + self.pipeline.settle["spawn_clearance"] - drawn.bottom
+        return np.array([drawn.x, drawn.y, z])
 
     def _call_settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, stage: CompiledStage, settings: np.ndarray,
-                     element: ElementShape | None = None) -> None:
+                     element: ElementShape | None = None, stats: np.ndarray | None = None, bed: Any = None) -> None:
         element = element or self.kind_elements[kind]
-        self._stats[:] = 0
-        K.settle(centre, quat, element.mover, self.geometry.frozen(), stage.forces, self.contact, settings, self._stats)
+        stats = self._stats if stats is None else stats
+        stats[:] = 0
+        bed = self.geometry.frozen() if bed is None else bed
+        K.settle(centre, quat, element.mover, bed, stage.forces, self.contact, settings, stats)
 
-    def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, element: ElementShape | None = None) -> dict[str, Any]:
+    def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, element: ElementShape | None = None, *,
+               settings: np.ndarray | None = None, stats: np.ndarray | None = None,
+               timings: dict[str, float] | None = None, bed: Any = None,
+               envelope: np.ndarray | None = None) -> dict[str, Any]:
         """Run every stage to rest (or the cap); ``centre`` and ``quat`` are updated in place.
 
         ``element``: the element's own shape (a variant with drawn values); None for the kind's.
+        A settle on a thread of its own (packbed/parallel.py) brings its own ``settings`` (a copy of the
+        element's), ``stats``, ``timings`` and ``bed`` (the frozen bed it reads); ``envelope``
+        (lo x, y, z, hi x, y, z) then grows to the box of every grid query it made.
         """
         element = element or self.kind_elements[kind]
         record: dict[str, Any] = {"kind": kind, "stages": []}
         if element.values:
             record["params"] = dict(element.values)  # what the bed, the checkpoint and a resume rebuild it from
         status = K.STATUS_REST
-        settings = element.settings
+        settings = element.settings if settings is None else settings
+        stats = self._stats if stats is None else stats
+        timings = self.timings if timings is None else timings
         v = settings[0]
         for index, stage in enumerate(self.stages):
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
@@ -298,14 +345,16 @@ class Run:
                 # the fall from the spawn point, timed on its own; the kernel resumes the same motion
                 t0 = time.perf_counter()
                 v["free_fall_only"] = True
-                self._call_settle(kind, centre, quat, stage, settings, element)
+                self._call_settle(kind, centre, quat, stage, settings, element, stats, bed)
                 v["free_fall_only"] = False
-                dropped = float(self._stats[0]["skipped"])
-                self.timings["free_fall"] += time.perf_counter() - t0
+                _grow(envelope, stats)
+                dropped = float(stats[0]["skipped"])
+                timings["free_fall"] += time.perf_counter() - t0
             t0 = time.perf_counter()
-            self._call_settle(kind, centre, quat, stage, settings, element)
-            self.timings["contact"] += time.perf_counter() - t0
-            st = self._stats[0]
+            self._call_settle(kind, centre, quat, stage, settings, element, stats, bed)
+            timings["contact"] += time.perf_counter() - t0
+            _grow(envelope, stats)
+            st = stats[0]
             record["stages"].append(
                 {
                     "stage": stage.name,
@@ -335,6 +384,15 @@ class Run:
         t1 = time.perf_counter()
         record = self.settle(kind, centre, quat, element)
         t2 = time.perf_counter()
+        self.freeze(kind, element, centre, quat, record, t2 - t0)
+        t3 = time.perf_counter()
+        self.timings["spawn"] += t1 - t0
+        self.timings["freeze"] += t3 - t2
+        return record
+
+    def freeze(self, kind: int, element: ElementShape, centre: np.ndarray, quat: np.ndarray, record: dict[str, Any],
+               seconds: float) -> None:
+        """Add a settled element to the bed (``record`` is its settle record; ``seconds`` its cost)."""
         self._n_capped += record["status"] == K.STATUS_CAPPED
         self._n_travel_capped += sum(stage["travel_capped_steps"] for stage in record["stages"])
         self._n_reversals += sum(stage["step_reversals"] for stage in record["stages"])
@@ -347,12 +405,8 @@ class Run:
         quat_to_matrix(quat, self._rot)
         top = centre[2] + float((element.markers @ self._rot.T)[:, 2].max())
         self.state.bed_top = max(self.state.bed_top, top)
-        record.update(index=index, z=float(centre[2]), seconds=t2 - t0)
+        record.update(index=index, z=float(centre[2]), seconds=seconds)
         self.state.records.append(record)
-        t3 = time.perf_counter()
-        self.timings["spawn"] += t1 - t0
-        self.timings["freeze"] += t3 - t2
-        return record
 
     # ---- the loop --------------------------------------------------------
     def should_stop(self) -> str:
@@ -370,6 +424,11 @@ class Run:
             hook.packbed_run_started(run=self)
         else:  # a plugin that pairs run_started with run_finished hears of the second session too
             hook.packbed_run_resumed(run=self, elements=self.restored)
+        threads = int(self.pipeline.settle.get("threads", 1))
+        if threads > 1 and not self.state.finished:
+            from packbed.parallel import fill_parallel
+
+            fill_parallel(self, threads, progress, checkpoint)
         while not self.state.finished:
             reason = self.should_stop()
             if reason:

@@ -44,6 +44,8 @@ SETTLE = {
     "skin": Param(float, 0.1, gt=0, le=10, help="neighbour-list margin"),
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
     "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
+    # default 1: sweeps and ensembles already run one member per core, and threads on top of them only contend
+    "threads": Param(int, 1, ge=1, le=256, help="elements settled at once on this many threads; the bed is the same for any number"),
 }
 
 def _with_defaults(schema: dict[str, Param], defaults: dict[str, Any]) -> dict[str, Param]:

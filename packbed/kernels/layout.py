@@ -65,6 +65,14 @@ STATS = np.dtype(
         ("travel_capped", np.int64),  # steps shortened to the travel cap
         ("exact_contacts", np.int64),  # the contact model's own contacts in the last step
         ("reversals", np.int64),  # steps that came back at least as long as the step before (each halved the step)
+        # the box holding every grid query of the call (neighbour-list builds, free-fall look-ahead): a frozen
+        # element whose centre's cell lies outside it was never read, so it cannot have changed the call
+        ("env_lo_x", np.float64),
+        ("env_lo_y", np.float64),
+        ("env_lo_z", np.float64),
+        ("env_hi_x", np.float64),
+        ("env_hi_y", np.float64),
+        ("env_hi_z", np.float64),
     ],
     align=True,
 )

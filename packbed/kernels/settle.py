@@ -111,9 +111,17 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     f_norm = 0.0
     m_norm = 0.0
 
+    # the grid queries' box, grown by a hair so that rounding in the query's own box never escapes it
+    hair = 1e-9 * (1.0 + bed.cell + column_radius)
+    env = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
+    near_box = radius + 2.0 * cfg.skin + bed.reach + hair  # rebuild_neighbours' query
+    path_pad = radius + bed.reach + hair  # free_path's
+
     while True:
         quat_to_matrix(q, R)
         if neighbours_stale(c, cfg.skin, neighbours):
+            _grow_box(env, c[0] - near_box, c[1] - near_box, c[2] - near_box, c[0] + near_box, c[1] + near_box,
+                      c[2] + near_box)
             neighbours = rebuild_neighbours(c, radius, cfg.skin, bed, neighbours)
             rebuilds += 1
             if seeds.seed_depth.shape[0] < neighbours.near.shape[0]:
@@ -128,6 +136,9 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
         ):
             dirx, diry, dirz = ux / uniform_norm, uy / uniform_norm, uz / uniform_norm
             nominal = cf * cfg.dt * uniform_norm  # one nominal step's travel
+            ex, ey, ez = c[0] + cfg.lookahead * dirx, c[1] + cfg.lookahead * diry, c[2] + cfg.lookahead * dirz
+            _grow_box(env, min(c[0], ex) - path_pad, min(c[1], ey) - path_pad, min(c[2], ez) - path_pad,
+                      max(c[0], ex) + path_pad, max(c[1], ey) + path_pad, max(c[2], ez) + path_pad)
             travel = free_fall_travel(c, R, markers, dirx, diry, dirz, nominal, cfg, bed, neighbours.scratch)
             if travel > 0.0:
                 c[0] += travel * dirx
@@ -194,3 +205,15 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     out.sim_time = sim_time
     out.exact_contacts = n_exact
     out.reversals = reversals
+    out.env_lo_x, out.env_lo_y, out.env_lo_z = env[0], env[1], env[2]
+    out.env_hi_x, out.env_hi_y, out.env_hi_z = env[3], env[4], env[5]
+
+
+@jit
+def _grow_box(env, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z):
+    env[0] = min(env[0], lo_x)
+    env[1] = min(env[1], lo_y)
+    env[2] = min(env[2], lo_z)
+    env[3] = max(env[3], hi_x)
+    env[4] = max(env[4], hi_y)
+    env[5] = max(env[5], hi_z)

@@ -1,0 +1,151 @@
+"""Settle several elements at once and keep the sequential bed, bit for bit (``settle.threads`` > 1).
+
+The elements are drawn in their sequential order (every random draw: kind,
+drawn values, orientation, place across the column), a few per thread ahead
+of the bed. Each is settled on a thread against the bed as it stands, then
+they are frozen one by one in their order. An element's settle is the
+sequential one as long as nothing it could have read has changed since:
+
+- the bed top it spawned from is still the bed top (else its spawn height,
+  and so its whole path, differ), and
+- no element frozen after its settle started has its centre in a grid cell
+  that any of its grid queries touched (the kernel reports the box of them;
+  a cell outside it was never read, and the cells it did read hold the same
+  elements in the same order).
+
+Every other input of the settle kernel is the element's own or fixed for the
+run (the grid's origin and cell size, the largest bounding radius), and the
+kernel allocates its own work arrays. An element that fails either test is
+settled again against the bed it will join (a repeat). The first waiting
+element is always settled against the bed it joins, so each round freezes
+at least one. Stop rules, hooks, progress and checkpoints run at each
+freeze, in order, with the random generators put at their state after that
+element's draws, so a checkpoint or an interrupt sees what the sequential
+run would have had.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from packbed.engine import Drawn, Run
+from packbed.kernels.layout import new_stats
+
+#: Elements drawn ahead per thread. More keeps the threads busy past a slow settle; fewer makes fewer
+#: repeats (an element further ahead sees more frozen before it, and more bed-top rises).
+AHEAD_PER_THREAD = 2
+
+
+@dataclass
+class Settled:
+    """One speculative settle: the pose it reached and what it read."""
+
+    n_frozen: int  # elements in the bed it settled against
+    bed_top: float  # the bed top its spawn height came from
+    centre: np.ndarray
+    quat: np.ndarray
+    record: dict[str, Any]
+    envelope: np.ndarray  # lo x, y, z, hi x, y, z of its grid queries
+    timings: dict[str, float]
+    seconds: float
+
+
+@dataclass
+class Waiting:
+    drawn: Drawn
+    rng_after: dict[str, Any]  # the generators' states once this element is drawn
+    draw_rng_after: dict[str, Any] | None
+    draw_seconds: float
+    settled: Settled | None = None
+
+
+def still_valid(run: Run, settled: Settled) -> bool:
+    """True if the settle is what the sequential run computes for this element on today's bed."""
+    if settled.bed_top != run.state.bed_top:
+        return False
+    g = run.geometry
+    if g.n == settled.n_frozen:
+        return True
+    # the cells as geometry.add and kernels/grid.py compute them; unclipped, so a grid grown upwards since is covered
+    cells = np.floor((g.centres[settled.n_frozen:g.n] - g.origin) / g.cell)
+    lo = np.floor((settled.envelope[:3] - g.origin) / g.cell)
+    hi = np.floor((settled.envelope[3:] - g.origin) / g.cell)
+    return not bool(np.any(np.all((cells >= lo) & (cells <= hi), axis=1)))
+
+
+def _settle(run: Run, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float) -> Settled:
+    """One element's settle on a worker thread: everything it writes is its own."""
+    t0 = time.perf_counter()
+    drawn = waiting.drawn
+    centre = run.spawn_centre(drawn, bed_top)
+    quat = drawn.quat.copy()
+    envelope = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
+    timings = {"free_fall": 0.0, "contact": 0.0}
+    record = run.settle(drawn.kind, centre, quat, drawn.element, settings=drawn.element.settings.copy(),
+                        stats=new_stats(), timings=timings, bed=bed, envelope=envelope)
+    return Settled(n_frozen, bed_top, centre, quat, record, envelope, timings, time.perf_counter() - t0)
+
+
+def _draw(run: Run) -> Waiting:
+    t0 = time.perf_counter()
+    drawn = run.draw_element()
+    draw_rng = run.state.draw_rng.bit_generator.state if run.state.draw_rng is not None else None
+    return Waiting(drawn, run.state.rng.bit_generator.state, draw_rng, time.perf_counter() - t0)
+
+
+def _set_generators(run: Run, waiting: Waiting) -> None:
+    run.state.rng.bit_generator.state = waiting.rng_after
+    if waiting.draw_rng_after is not None:
+        run.state.draw_rng.bit_generator.state = waiting.draw_rng_after
+
+
+def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None,
+                  checkpoint: Callable[[Run], None] | None) -> None:
+    """:meth:`Run.fill`'s loop on ``threads`` threads; ends with ``run.state.finished`` set."""
+    hook = run.plugins.hook
+    tally = run.parallel_tally = {"threads": threads, "settles": 0, "repeats": 0, "rounds": 0}
+    ahead = AHEAD_PER_THREAD * threads
+    queue: deque[Waiting] = deque()
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="packbed-settle") as pool:
+        while True:
+            while queue and queue[0].settled is not None and still_valid(run, queue[0].settled):
+                if run.should_stop():
+                    break
+                waiting = queue.popleft()
+                _set_generators(run, waiting)
+                done = waiting.settled
+                t0 = time.perf_counter()
+                run.freeze(waiting.drawn.kind, waiting.drawn.element, done.centre, done.quat, done.record,
+                           waiting.draw_seconds + done.seconds)
+                run.timings["spawn"] += waiting.draw_seconds
+                run.timings["free_fall"] += done.timings["free_fall"]
+                run.timings["contact"] += done.timings["contact"]
+                run.timings["freeze"] += time.perf_counter() - t0
+                hook.packbed_element_frozen(run=run, index=done.record["index"], record=done.record)
+                if progress:
+                    progress(run)
+                if checkpoint:
+                    checkpoint(run)
+            reason = run.should_stop()
+            if reason:
+                run.state.finished, run.state.stop_reason = True, reason
+                return  # the generators stand after the last frozen element's draws
+            if queue:
+                _set_generators(run, queue[-1])
+            limit = run.pipeline.stop["max_elements"]
+            room = ahead if limit is None else min(ahead, limit - run.geometry.n)
+            while len(queue) < room:
+                queue.append(_draw(run))
+            todo = [w for w in queue if w.settled is None or not still_valid(run, w.settled)]
+            tally["repeats"] += sum(w.settled is not None for w in todo)
+            tally["settles"] += len(todo)
+            tally["rounds"] += 1
+            bed, n_frozen, bed_top = run.geometry.frozen(), run.geometry.n, run.state.bed_top
+            for waiting, settled in zip(todo, pool.map(lambda w: _settle(run, w, bed, n_frozen, bed_top), todo)):
+                waiting.settled = settled
