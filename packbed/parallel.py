@@ -109,7 +109,9 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
                   checkpoint: Callable[[Run], None] | None) -> None:
     """:meth:`Run.fill`'s loop on ``threads`` threads; ends with ``run.state.finished`` set."""
     hook = run.plugins.hook
-    tally = run.parallel_tally = {"threads": threads, "settles": 0, "repeats": 0, "rounds": 0}
+    # repeats: settles thrown away, for a risen bed top ("top") or an element frozen where it read ("reach")
+    tally = run.parallel_tally = {"threads": threads, "settles": 0, "repeats": 0, "top": 0, "reach": 0, "rounds": 0,
+                                         "discarded": 0}
     ahead = AHEAD_PER_THREAD * threads
     queue: deque[Waiting] = deque()
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="packbed-settle") as pool:
@@ -135,6 +137,7 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
             reason = run.should_stop()
             if reason:
                 run.state.finished, run.state.stop_reason = True, reason
+                tally["discarded"] = sum(w.settled is not None for w in queue)  # settled past the stop
                 return  # the generators stand after the last frozen element's draws
             if queue:
                 _set_generators(run, queue[-1])
@@ -143,7 +146,10 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
             while len(queue) < room:
                 queue.append(_draw(run))
             todo = [w for w in queue if w.settled is None or not still_valid(run, w.settled)]
-            tally["repeats"] += sum(w.settled is not None for w in todo)
+            for w in todo:
+                if w.settled is not None:
+                    tally["repeats"] += 1
+                    tally["top" if w.settled.bed_top != run.state.bed_top else "reach"] += 1
             tally["settles"] += len(todo)
             tally["rounds"] += 1
             bed, n_frozen, bed_top = run.geometry.frozen(), run.geometry.n, run.state.bed_top

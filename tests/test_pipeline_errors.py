@@ -26,6 +26,8 @@ CASES = {
     "bool_for_number": (HEAD + "stop:\n  max_elements: true\n", 5, "stop.max_elements", ["an integer >= 1", "got True"]),
     "column_too_narrow": ("name: t\ncolumn:\n  diameter: 0.9\n", 3, "column.diameter", ["must be > 1", "narrowest horizontal width", "particles[0]"]),
     "negative_stiffness": (HEAD + "settle:\n  stiffness: -5\n", 5, "settle.stiffness", ["a finite number > 0", "got -5"]),
+    "threads_zero": (HEAD + "settle:\n  threads: 0\n", 5, "settle.threads", ["an integer >= 1 and <= 256", "got 0"]),
+    "threads_word": (HEAD + "settle:\n  threads: all\n", 5, "settle.threads", ["an integer >= 1", "got 'all'"]),
     "too_few_markers": (HEAD + "particles:\n  - shape: cylinder\n    markers: 7\n", 6, "particles[0].markers", [">= 8", "got 7"]),
     "ring_hole_too_wide": (
         HEAD + "particles:\n  - shape: raschig_ring\n    inner_diameter: 1.5\n", 6, "particles[0].inner_diameter", ["must be < diameter (1), got 1.5"],
