@@ -87,7 +87,7 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     if f:  # beside the growth section's row, which may come from another run and commit
         rows.append(("issue 12: C6 (fast preset) fill to 20 Dp ≤ 20 s on this 2-core machine",
                      f"{fmt(f['wall'])} s wall ({fmt(f['cpu'])} s CPU), {f['elements']:,} elements: this section's fill, "
-                     "one core (packbed settles one element at a time)",
+                     "one thread (settle.threads: 1; the parallel section times two)",
                      verdict(f["wall"] <= 20.0, scaled), verdict(f["cpu"] <= 20.0, scaled)))
     c = a.get("check")
     if c:

@@ -71,7 +71,8 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
          verdict(g["c6_reached"] and g["c6_wall"] <= 60.0, small),
          verdict(g["c6_reached"] and g["c6_cpu"] <= 60.0, small)),
         ("issue 12: C6 (fast preset) fill to 20 Dp ≤ 20 s on this 2-core machine, the same beds",
-         f"{fmt(g['c6_wall'])} s wall ({fmt(g['c6_cpu'])} s CPU), one core: packbed settles one element at a time",
+         f"{fmt(g['c6_wall'])} s wall ({fmt(g['c6_cpu'])} s CPU) on one thread (settle.threads: 1; the parallel "
+         "section times two)",
          verdict(g["c6_reached"] and g["c6_wall"] <= 20.0, small),
          verdict(g["c6_reached"] and g["c6_cpu"] <= 20.0, small)),
         (f"cost per element flat: elements {r0['late'][0]:,}–{r0['late'][1]:,} ≤ 1.2× elements "
