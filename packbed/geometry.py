@@ -183,6 +183,13 @@ class BedGeometry:
         self.n += 1
         return j
 
+    def add_moves_arrays(self, params: int = 0, edges: int = 0) -> bool:
+        """True if the next :meth:`add` may replace an array a kernel holds (element arrays full, or a variant's
+        ``params`` parameters or ``edges`` edge markers not fitting the stores): the parallel fill lets no
+        settle read the bed across such an add."""
+        return (self.n == len(self.centres) or self._param_used + params > self.param_store.size
+                or self._edge_used + edges > len(self.edge_store))
+
     def shape_of(self, j: int) -> Any:
         """Element j's Shape: its variant, or its kind's."""
         return self.variants[j] if self.variants[j] is not None else self.shapes[int(self.kinds[j])]

@@ -16,9 +16,13 @@ sequential one as long as nothing it could have read has changed since:
 Every other input of the settle kernel is the element's own or fixed for the
 run (the grid's origin and cell size, the largest bounding radius), and the
 kernel allocates its own work arrays. An element that fails either test is
-settled again against the bed it will join (a repeat). The first waiting
-element is always settled against the bed it joins, so each round freezes
-at least one. Stop rules, hooks, progress and checkpoints run at each
+settled again against the bed it will join (a repeat). Only the first
+waiting element is ever frozen, and nothing freezes while it settles, so its
+settle always holds: the fill never stalls. The threads do not wait for each
+other: a thread that ends takes the oldest element that needs a settle, while
+the main thread freezes. The frozen arrays are read while elements are added
+(in cells no running settle may keep, or its settle is thrown away); an add
+that would move the arrays waits until no settle runs. Stop rules, hooks, progress and checkpoints run at each
 freeze, in order, with the random generators put at their state after that
 element's draws, so a checkpoint or an interrupt sees what the sequential
 run would have had.
@@ -28,7 +32,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -63,6 +67,7 @@ class Waiting:
     draw_rng_after: dict[str, Any] | None
     draw_seconds: float
     settled: Settled | None = None
+    running: bool = False  # a thread is settling it
 
 
 def still_valid(run: Run, settled: Settled) -> bool:
@@ -109,16 +114,31 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
                   checkpoint: Callable[[Run], None] | None) -> None:
     """:meth:`Run.fill`'s loop on ``threads`` threads; ends with ``run.state.finished`` set."""
     hook = run.plugins.hook
+    g = run.geometry
     # repeats: settles thrown away, for a risen bed top ("top") or an element frozen where it read ("reach")
-    tally = run.parallel_tally = {"threads": threads, "settles": 0, "repeats": 0, "top": 0, "reach": 0, "rounds": 0,
-                                         "discarded": 0}
+    tally = run.parallel_tally = {"threads": threads, "settles": 0, "repeats": 0, "top": 0, "reach": 0,
+                                  "discarded": 0, "most_running": 0}
     ahead = AHEAD_PER_THREAD * threads
     queue: deque[Waiting] = deque()
+    running: dict[Future, Waiting] = {}
+
+    def collect(done) -> None:
+        for future in done:
+            waiting = running.pop(future)
+            waiting.settled = future.result()
+            waiting.running = False
+
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="packbed-settle") as pool:
         while True:
             while queue and queue[0].settled is not None and still_valid(run, queue[0].settled):
                 if run.should_stop():
                     break
+                element = queue[0].drawn.element
+                # a variant's edge markers are some of its markers
+                own = (len(element.params), len(element.markers)) if element.values else (0, 0)
+                if running and g.add_moves_arrays(*own):
+                    # the next freeze may move the bed's arrays: no settle may be reading them then
+                    collect(wait(running).done)
                 waiting = queue.popleft()
                 _set_generators(run, waiting)
                 done = waiting.settled
@@ -137,21 +157,27 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
             reason = run.should_stop()
             if reason:
                 run.state.finished, run.state.stop_reason = True, reason
+                collect(wait(running).done)
                 tally["discarded"] = sum(w.settled is not None for w in queue)  # settled past the stop
                 return  # the generators stand after the last frozen element's draws
             if queue:
                 _set_generators(run, queue[-1])
             limit = run.pipeline.stop["max_elements"]
-            room = ahead if limit is None else min(ahead, limit - run.geometry.n)
+            room = ahead if limit is None else min(ahead, limit - g.n)
             while len(queue) < room:
                 queue.append(_draw(run))
-            todo = [w for w in queue if w.settled is None or not still_valid(run, w.settled)]
-            for w in todo:
-                if w.settled is not None:
+            # oldest first: the first waiting element's settle is the one the next freeze needs
+            for waiting in queue:
+                if len(running) >= threads:
+                    break
+                if waiting.running or (waiting.settled is not None and still_valid(run, waiting.settled)):
+                    continue
+                if waiting.settled is not None:
                     tally["repeats"] += 1
-                    tally["top" if w.settled.bed_top != run.state.bed_top else "reach"] += 1
-            tally["settles"] += len(todo)
-            tally["rounds"] += 1
-            bed, n_frozen, bed_top = run.geometry.frozen(), run.geometry.n, run.state.bed_top
-            for waiting, settled in zip(todo, pool.map(lambda w: _settle(run, w, bed, n_frozen, bed_top), todo)):
-                waiting.settled = settled
+                    tally["top" if waiting.settled.bed_top != run.state.bed_top else "reach"] += 1
+                    waiting.settled = None
+                tally["settles"] += 1
+                waiting.running = True
+                running[pool.submit(_settle, run, waiting, g.frozen(), g.n, run.state.bed_top)] = waiting
+            tally["most_running"] = max(tally["most_running"], len(running))
+            collect(wait(running, return_when=FIRST_COMPLETED).done)

@@ -87,7 +87,7 @@ def test_repeats_occur_and_are_counted(plugins):
     tally = run.parallel_tally
     assert tally["repeats"] > 0
     assert tally["top"] + tally["reach"] == tally["repeats"]
-    assert tally["rounds"] < run.geometry.n  # some rounds froze more than one element
+    assert tally["most_running"] == 2  # the two threads settled at once
 
 
 def test_interrupt_at_an_element_leaves_the_sequential_state(plugins):

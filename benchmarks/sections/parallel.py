@@ -20,7 +20,7 @@ from ..settings import FAST, Scale
 
 NAME = "parallel"
 
-#: scale -> (column diameters, fill height of the sweep, thread counts, C6 stop: None = the file's 20 Dp)
+#: scale -> (column diameters, bed height of the sweep (sweep_elements), thread counts, C6 stop: None = the file's 20 Dp)
 SIZES = {
     "smoke": ((10.0, 20.0), 0.5, (1, 2), {"max_elements": 30}),
     "quick": ((10.0, 20.0, 40.0), 1.0, (1, 2, 4), {"fill_height": 4.0}),
@@ -45,18 +45,26 @@ def _fill(ctx: Context, data: dict[str, Any], threads: int) -> dict[str, Any]:
     run = Run(pipeline, ctx.plugins)
     bed = run.fill()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    tally = run.parallel_tally or {"settles": len(bed), "repeats": 0, "top": 0, "reach": 0, "rounds": len(bed)}
+    tally = run.parallel_tally or {"settles": len(bed), "repeats": 0, "top": 0, "reach": 0}
     row = {"threads": threads, "elements": len(bed), "wall": wall, "cpu": cpu, "hash": _hash(bed),
            "settles": tally["settles"], "repeats": tally["repeats"], "repeats_top": tally["top"],
-           "repeats_reach": tally["reach"], "rounds": tally["rounds"],
+           "repeats_reach": tally["reach"],
            "height": float(bed.centres[:, 2].max()) if len(bed) else 0.0}
     ctx.log(f"  {data['name']} threads {threads}: {len(bed)} elements, {wall:.1f} s wall, {cpu:.1f} s CPU, "
             f"{tally['repeats']} repeats, bed {row['hash']}")
     return row
 
 
+def sweep_elements(diameter: float, height: float) -> int:
+    """Elements of a bed about ``height`` Dp high in a column of ``diameter``: unit cylinders at porosity 0.4.
+
+    An element count, not ``stop.fill_height``: that stops at the first centre to reach the height, which in
+    a wide column comes long before the bed is that high across it."""
+    return int(round(0.6 * diameter**2 * height))
+
+
 def _sweep_data(diameter: float, fill_height: float) -> dict[str, Any]:
-    data = case_data("c1", FAST, fill_height=fill_height)
+    data = case_data("c1", FAST, max_elements=sweep_elements(diameter, fill_height))
     data["column"] = {**data["column"], "diameter": diameter}
     data["name"] = f"c1-fast-dc{diameter:g}"
     data["analysers"] = []
@@ -126,14 +134,14 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
 def page(res: dict[str, Any], scale: Scale) -> str:
     p = res[NAME]
     head = ["Dc", "threads", "elements", "wall s", "CPU s", "speed-up (wall)", "CPU / one thread's",
-            "repeats", "of them: bed top rose", "read where one froze", "rounds", "bed hash", "same bed"]
+            "repeats", "of them: bed top rose", "read where one froze", "bed hash", "same bed"]
     rows = []
     for block in p["sweep"]:
         for r in block["rows"]:
             rows.append([block["diameter"], r["threads"] if r["threads"] <= (p["cores"] or 2) else
                          f"{r['threads']} (more than the {p['cores']} cores)", r["elements"], r["wall"], r["cpu"],
                          r["speedup_wall"], r["cpu_ratio"], f"{r['repeats']} ({fmt(100 * r['repeat_share'])} %)",
-                         r["repeats_top"], r["repeats_reach"], r["rounds"], f"`{r['hash']}`",
+                         r["repeats_top"], r["repeats_reach"], f"`{r['hash']}`",
                          "yes" if r["same_bed"] else "**no**"])
     c6_rows = [[r["threads"], r["elements"], r["wall"], r["cpu"], r["speedup_wall"], r["cpu_ratio"],
                 f"{r['repeats']} ({fmt(100 * r['repeat_share'])} %)", f"`{r['hash']}`",
@@ -145,10 +153,9 @@ def page(res: dict[str, Any], scale: Scale) -> str:
             "them in their order; an element whose spawn height (the bed top) or whose grid reads an earlier one "
             "changed is settled again (a *repeat*), so the bed is the sequential one bit for bit "
             "(docs/engine.md, *Parallel settling*). Speed-up: one thread's wall time over N threads', in the same "
-            "run; the CPU column counts every thread. A *round* settles the waiting elements at once and freezes "
-            "those still valid; every thread waits for the round's slowest settle.\n\n"
-            f"C1's cylinders and stage (gravity alone), fast preset, in columns of Dc = 10, 20, 40, each filled to "
-            f"{p['fill_height']:g} Dp:\n\n" + table(head, rows)
+            "run; the CPU column counts every thread (and the settles thrown away).\n\n"
+            f"C1's cylinders and stage (gravity alone), fast preset, in columns of Dc = 10, 20, 40, each filled with "
+            f"0.6 Dc² × {p['fill_height']:g} elements (a bed about {p['fill_height']:g} Dp high):\n\n" + table(head, rows)
             + f"\n\nC6 (fast preset) to {c6_stop}:\n\n"
             + table(["threads", "elements", "wall s", "CPU s", "speed-up (wall)", "CPU / one thread's", "repeats",
                      "bed hash", "same bed"], c6_rows))
