@@ -90,8 +90,9 @@ def test_repeats_occur_and_are_counted(plugins):
     assert tally["most_running"] == 2  # the two threads settled at once
 
 
-def test_interrupt_at_an_element_leaves_the_sequential_state(plugins):
-    """A checkpoint hook that stops the run (as an interrupt does) finds the state a sequential run had there."""
+def test_interrupt_at_an_element_leaves_the_sequential_state(plugins, sequential):
+    """A checkpoint hook that stops the run (as an interrupt does) finds the state a sequential run had there,
+    and a resume from it on two threads ends in the sequential bed."""
 
     class Stop(Exception):
         pass
@@ -109,6 +110,9 @@ def test_interrupt_at_an_element_leaves_the_sequential_state(plugins):
         with pytest.raises(Stop):
             run.fill(checkpoint=checkpoint)
         snap = run.snapshot()
-        snap.pop("timings")
-        states[threads] = (snap, bed_hash(run.bed()))
+        states[threads] = ({k: v for k, v in snap.items() if k != "timings"}, bed_hash(run.bed()))
     assert states[2] == states[1]
+    g, n = run.geometry, run.geometry.n
+    resumed = Run(build_pipeline(data, file, lambda key: None, plugins), plugins)
+    resumed.restore(snap, g.kinds[:n].copy(), g.centres[:n].copy(), g.quats[:n].copy(), list(run.state.records))
+    assert bed_hash(resumed.fill()) == bed_hash(sequential["c1_fast"][0])
