@@ -12,10 +12,6 @@ from .settings import PRESETS, Scale
 
 #: Targets no section measures (yet), with the reason; a section that comes to measure one takes its row from here.
 UNMEASURED = (
-    ("issue 12: 100,000 elements (e.g. Dc = 50 to about 40 Dp) with the fast preset, last 10 % ≤ 1.2× the first "
-     "10 % per element, peak memory, the largest bed that fits in 24 GiB",
-     "not measured: at C6's 10 ms per element about 17 CPU minutes of fill (more in a Dc = 50 column), more than a run on this "
-     "shared machine affords; the growth section's 5,000-element figure is the nearest", "not measured"),
 )
 
 

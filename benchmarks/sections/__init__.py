@@ -16,6 +16,6 @@ To add a section: write its module here and add it to ``SECTIONS`` below. Order 
 only where a section reuses another's fill (analysis and throughput take growth's bed).
 """
 
-from . import analysis, cases, engines, equivalence, growth, parallel, shapes, spread, startup, sweep, throughput, trade
+from . import analysis, cases, engines, equivalence, growth, parallel, scale, shapes, spread, startup, sweep, throughput, trade
 
-SECTIONS = (cases, equivalence, trade, growth, analysis, engines, startup, throughput, sweep, shapes, spread, parallel)
+SECTIONS = (cases, equivalence, trade, growth, analysis, engines, startup, throughput, sweep, shapes, spread, parallel, scale)
