@@ -247,6 +247,7 @@ class Run:
         v["cm"] = s["mobility_rotation"]
         v["max_steps"] = s["max_steps"]
         v["adaptive"] = s["step"] == "adaptive"
+        v["explicit"] = s["scheme"] == "explicit"
         v["max_disp"] = s["max_displacement"]
         v["column_radius"] = self.pipeline.column_radius
         v["skin"] = s["skin"]

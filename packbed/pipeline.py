@@ -38,6 +38,8 @@ SETTLE = {
     "mobility_rotation": Param(float, 1.0, gt=0, help="C_M"),
     "max_steps": Param(int, 200_000, ge=1, le=10**12, help="step cap per element and stage"),
     "step": Param(str, "fixed", choices=("fixed", "adaptive"), help="fixed dt, or dt grown until a marker moves max_displacement"),
+    "scheme": Param(str, "semi_implicit", choices=("semi_implicit", "explicit"),
+                    help="semi-implicit step, or the published explicit one with its step cap h <= 0.5/(C_F k n)"),
     "max_displacement": Param(float, 0.01, gt=0, le=0.5, help="adaptive step: largest marker travel per step, in Dp"),
     "max_step_factor": Param(float, 1000.0, ge=1, help="adaptive step: largest step as a multiple of dt"),
     "spawn_clearance": Param(float, 0.5, ge=0, le=100, help="gap between the bed top and a new element's lowest point"),

@@ -2,12 +2,9 @@
 # (C4), one knob at a time away from the published settings, 3 seeds each.
 # The first entry is the baseline (the case files as shipped); every other entry
 # changes one knob over a wide range (the rest bands 0.1x to 10x separately).
-# 44 groups x 3 seeds = 132 beds at the published fixed step: many hours of CPU.
+# 46 groups x 3 seeds = 138 beds at the published fixed step: many hours of CPU.
 #   packbed sweep configs/sweeps/sensitivity.yaml --out runs/sensitivity
 #   packbed report runs/sensitivity      # summary.csv: interior porosity, ring mean, mean overlap per group
-# Not here yet: the step scheme (the published explicit step as written, with its
-# step cap, beside the semi-implicit one) has no pipeline key to sweep; step
-# fixed/adaptive is swept instead.
 name: sensitivity
 seeds: [101, 102, 103]
 matrix:
@@ -22,6 +19,8 @@ matrix:
     particles[0].markers: [250, 1500, 3000]
   - pipeline: *cases
     settle.time_step: [5.0e-4, 2.0e-3]
+  - pipeline: *cases
+    settle.scheme: [explicit]
   - pipeline: *cases
     settle.step: [adaptive]
   - pipeline: *cases

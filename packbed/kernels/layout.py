@@ -46,6 +46,7 @@ SETTINGS = np.dtype(
         ("track_seeds", np.bool_),  # the contact model wants each pair's deepest marker and edge marker (PairSeeds)
         ("seed_band", np.float64),  # a seed no further than this outside counts (4 travel caps, about a marker spacing)
         ("contact_memory", np.int64),  # points per body the contact model may keep in one settle call
+        ("explicit", np.bool_),  # the published explicit step (capped by contact count) instead of the semi-implicit one
     ],
     align=True,
 )

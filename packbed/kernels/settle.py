@@ -43,7 +43,15 @@ from packbed.kernels.neighbours import (
     rebuild_neighbours,
 )
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
-from packbed.kernels.step import REVERSAL_STREAK, at_rest, cap_travel, reversal, semi_implicit_step, step_size
+from packbed.kernels.step import (
+    REVERSAL_STREAK,
+    at_rest,
+    cap_travel,
+    explicit_step,
+    reversal,
+    semi_implicit_step,
+    step_size,
+)
 
 # the records' layouts and the statuses, where tests and the engine have always found them
 from packbed.kernels.layout import (  # noqa: F401
@@ -170,7 +178,10 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
             break
 
         h = min(step_size(cfg, f_norm, m_norm), h_limit)
-        semi_implicit_step(K, gen, h, cf, cfg.cm, dq, work)
+        if cfg.explicit:
+            h = explicit_step(gen, h, n_contacts + n_exact, cfg, dq)
+        else:
+            semi_implicit_step(K, gen, h, cf, cfg.cm, dq, work)
         if cap_travel(dq, radius, cfg.max_travel):
             out.travel_capped += 1
         if cfg.adaptive:

@@ -120,3 +120,22 @@ def reversal(dq, last, radius):
 def at_rest(f_norm, m_norm, cfg):
     """The rest test, in force terms: C_F dt |F| < eps_s and C_M dt |M| < eps_phi (dt the nominal step)."""
     return cfg.cf * cfg.dt * f_norm < cfg.eps_s and cfg.cm * cfg.dt * m_norm < cfg.eps_phi
+
+
+@jit_inline
+def explicit_step(gen, h, n_contacts, cfg, dq):
+    """``dq`` = the published explicit step, ds = C_F h F and dphi = C_M h M, with ``h`` capped at the rule of
+    SPEC section 4, h <= 0.5 / (C_F k n) for ``n_contacts`` contacts; returns the step taken.
+
+    Uncapped, the update multiplies a penetration by (1 - h C_F k n) per step, below -1 past
+    n = 2 / (h C_F k) contacts, and a flat-landing element bounces to the step cap instead of resting.
+    The cap uses max(C_F, C_M r^2) (r the bounding radius), the same as C_F for the published
+    C_F = C_M and r^2 < 1, so a rotational mobility far above C_F cannot break it either.
+    """
+    if n_contacts > 0:
+        mobility = max(cfg.cf, cfg.cm * cfg.bounding_radius * cfg.bounding_radius)
+        h = min(h, 0.5 / (mobility * cfg.stiffness * n_contacts))
+    for a in range(3):
+        dq[a] = cfg.cf * h * gen[a]
+        dq[a + 3] = cfg.cm * h * gen[a + 3]
+    return h
