@@ -45,6 +45,27 @@ def _get(analyser: str, *path: str) -> Callable[[dict[str, Any]], float | None]:
     return read
 
 
+def first_minimum(xi: Sequence[float], porosity: Sequence[float], within: float = 1.0) -> tuple[float, float] | None:
+    """(ξ, ε) of the lowest ring within ``within`` Dp of the wall: the radial profile's first minimum (about
+    0.5 Dp from the wall for cylinders and spheres of Dp = 1)."""
+    x = np.asarray(xi, dtype=float)
+    y = np.asarray([math.nan if v is None else v for v in porosity], dtype=float)
+    near = np.flatnonzero((x <= within) & np.isfinite(y))
+    if not len(near):
+        return None
+    i = near[np.argmin(y[near])]
+    return float(x[i]), float(y[i])
+
+
+def _radial_min(part: int) -> Callable[[dict[str, Any]], float | None]:
+    def read(report: dict[str, Any]) -> float | None:
+        result = _result(report, "radial") or {}
+        found = first_minimum(result["xi"], result["porosity"]) if result.get("xi") and result.get("porosity") else None
+        return None if found is None else found[part]
+
+    return read
+
+
 @dataclass(frozen=True)
 class Scalar:
     key: str
@@ -57,6 +78,8 @@ SCALARS: tuple[Scalar, ...] = (
     Scalar("montecarlo", "interior Monte Carlo ε", _get("montecarlo", "porosity")),
     Scalar("eps_fill_height", "geometric ε at the fill height", _get("geometric", "porosity")),
     Scalar("radial_mean", "radial ring mean ε", _get("radial", "mean")),
+    Scalar("radial_min", "radial profile's first minimum ε (lowest ring within 1 Dp of the wall)", _radial_min(1)),
+    Scalar("radial_min_xi", "wall distance of that minimum ξ / Dp", _radial_min(0)),
     Scalar("overlap_mean", "mean overlap / Dp", _get("overlap", "mean")),
     Scalar("elements", "elements", lambda r: float(r.get("counts", {}).get("elements", math.nan))),
     Scalar("fill_seconds", "fill time / s", lambda r: float(r.get("timings", {}).get("fill", math.nan))),
@@ -237,6 +260,16 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
             row += [st["mean"], st["sd"], st["ci_lo"], st["ci_hi"]]
         rows.append([None if isinstance(v, float) and math.isnan(v) else v for v in row])
     written = [write_table(out_dir / "summary.csv", columns, rows)]
+
+    from packbed.sweep import sensitivity
+
+    found = sensitivity.effects(groups)
+    if found:  # one knob at a time: rank the knobs
+        written.append(write_table(out_dir / "tornado.csv", ("base", "knob", "quantity", "value", "mean", "difference",
+                                                              "ci95_half_width"), sensitivity.effect_rows(found)))
+        plot = sensitivity.tornado(found, out_dir / "tornado.png")
+        if plot is not None:
+            written.append(plot)
 
     fig = Figure(figsize=(max(6.0, 0.9 * len(groups) + 3.0), 4.8), layout="constrained")
     ax = fig.add_subplot()

@@ -1,0 +1,120 @@
+"""docs/sensitivity.md from a finished sensitivity sweep: knobs ranked by effect, the tornado plot, every group's means.
+
+    packbed sweep configs/sweeps/sensitivity.yaml --out runs/sensitivity
+    python scripts/sensitivity_page.py runs/sensitivity [--out docs/sensitivity.md]
+
+The tornado plot is written beside the page (``<page stem>_tornado.png``). The sweep must be one knob
+at a time (a baseline group per base pipeline, every other group changing one key:
+packbed/sweep/sensitivity.py); the figures are the members' report.json values, nothing is rerun.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def shown_path(path: str | Path) -> str:
+    """``path`` relative to the repository (or the working directory), never an absolute path of this machine."""
+    path = Path(path).resolve()
+    for anchor in (ROOT, Path.cwd()):
+        try:
+            return path.relative_to(anchor).as_posix()
+        except ValueError:
+            continue
+    return path.name
+
+
+def cell(stats: dict[str, float], factor: float = 1.0) -> str:
+    if stats["n"] == 0:
+        return "–"
+    if stats["n"] == 1:
+        return f"{factor * stats['mean']:.4g} (1 seed)"
+    return f"{factor * stats['mean']:.4g} ± {factor * (stats['ci_hi'] - stats['mean']):.2g}"
+
+
+def page(sweep_dir: Path, out: Path) -> str:
+    from packbed.sweep import sensitivity
+    from packbed.sweep.ensemble import aggregate
+
+    description, groups = aggregate(sweep_dir)
+    found = sensitivity.effects(groups)
+    if not found:
+        raise SystemExit(f"{sweep_dir}: not a one-knob-at-a-time sweep with finished members (a baseline group per "
+                         "base pipeline, every other group changing one key)")
+    picture = out.with_name(f"{out.stem}_tornado.png")
+    sensitivity.tornado(found, picture)
+    finished = sum(len(g.reports) for g in groups)
+    total = finished + sum(len(g.missing) for g in groups)
+    seeds = sorted({s for g in groups for s in g.seeds})
+    sweep_file = shown_path(description["file"])
+    lines = [
+        "# Sensitivity: which knobs of the method move the result",
+        "",
+        "Made from one sweep, one knob at a time away from the case files as shipped (the published settings):",
+        "",
+        f"    packbed sweep {sweep_file} --out {shown_path(sweep_dir)}",
+        f"    python scripts/sensitivity_page.py {shown_path(sweep_dir)} --out {shown_path(out)}",
+        "",
+        f"{len(groups)} groups, {finished} of {total} members finished, seeds {', '.join(map(str, seeds))}. "
+        "Each value is the mean over the seeds ± the 95 % half-width of the mean (Student t). A knob's effect is "
+        "its groups' differences from the baseline; it is *beyond the seed scatter* when a difference exceeds the "
+        "combined half-widths of the two means. Interior porosity: the `montecarlo` analyser's value over its "
+        "interior window; first minimum: the lowest ring of the `radial` profile within 1 Dp of the wall; overlap: "
+        "the `overlap` analyser's mean.",
+        "",
+        f"![tornado plot]({picture.name})",
+        "",
+    ]
+    design = sensitivity.design(groups)
+    labels = {q[0]: q for q in sensitivity.QUANTITIES}
+    for base, (baseline, changed) in design.items():
+        lines += [f"## {base}", "", "Knobs ranked by their largest effect on each quantity:", ""]
+        lines += ["| quantity | knobs, largest effect first (difference at the farthest value; * beyond the seed scatter) |",
+                  "| --- | --- |"]
+        for key, label, factor, unit in sensitivity.QUANTITIES:
+            ranked = [e for e in found if e.base == base and e.quantity == key]
+            text = "; ".join(
+                f"{sensitivity.knob_label(e.knob)} {factor * max(e.points, key=lambda p: abs(p[2]))[2]:+.3g}"
+                f"{' ' + unit if unit else ''}{' *' if e.beyond_scatter else ''}" for e in ranked) or "–"
+            lines.append(f"| {label} | {text} |")
+        lines += ["", "| group | seeds | " + " | ".join(labels[k][1] + (f" / {labels[k][3]}" if labels[k][3] else "")
+                                                     for k in labels) + " | fill / s |",
+                  "| --- | --- | " + " | ".join("---" for _ in labels) + " | --- |"]
+        for name, g in [("baseline", baseline)] + [(f"{sensitivity.knob_label(k)} = {g.values[k]}", g) for k, g in changed]:
+            row = [cell(g.scalars[k], labels[k][2]) for k in labels]
+            fill = g.scalars["fill_seconds"]["mean"]
+            lines.append(f"| {name} | {len(g.reports)} | " + " | ".join(row) + f" | {fill:.3g} |"
+                         if math.isfinite(fill) else f"| {name} | {len(g.reports)} | " + " | ".join(row) + " | – |")
+        lines.append("")
+    missing = [m for g in groups for m in g.missing]
+    if missing:
+        lines += [f"Unfinished members (left out of the means): {', '.join(missing)}.", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sweep_dir", type=Path)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "sensitivity.md")
+    args = parser.parse_args(argv)
+    from packbed.bed import atomic_write_text
+    from packbed.errors import PackbedError
+
+    try:
+        text = page(args.sweep_dir, args.out)
+    except PackbedError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    atomic_write_text(args.out, text)
+    print(f"wrote {args.out} and {args.out.with_name(args.out.stem + '_tornado.png').name}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""The sensitivity report on a tiny one-knob-at-a-time sweep: tornado plot and table from packbed report,
+docs/sensitivity.md from scripts/sensitivity_page.py (issue 11). Slow: it fills ten tiny beds."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+
+import pytest
+
+from conftest import REPO, write_yaml
+from test_sweep import run_here, write_members
+
+pytestmark = pytest.mark.slow
+
+BASE = {
+    "name": "tiny",
+    "seed": 1,
+    "column": {"diameter": 4.0},
+    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
+    "settle": {"step": "adaptive"},
+    "stop": {"fill_height": None, "max_elements": 14},
+    "analysers": [
+        "geometric",
+        {"analyser": "montecarlo", "points": 5000, "z_min": 0.3, "z_max": 1.2},
+        {"analyser": "radial", "z_min": 0.3, "z_max": 1.2, "height": None, "stderr": 0.2,
+         "min_points_per_ring": 100, "max_points_per_ring": 200},
+        {"analyser": "overlap", "points": 1000},
+    ],
+}
+SWEEP = {
+    "name": "tinysens",
+    "seeds": [3, 4],
+    "matrix": [
+        {"pipeline": ["base.yaml"]},
+        {"pipeline": ["base.yaml"], "settle.stiffness": [50.0, 200.0]},
+        {"pipeline": ["base.yaml"], "settle.edge_check": [True]},
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory, plugins):
+    from packbed.pipeline import load_pipeline
+    from packbed.runner import execute
+    from packbed.sweep.spec import load_sweep
+
+    folder = tmp_path_factory.mktemp("sens")
+    write_yaml(folder / "base.yaml", BASE)
+    file = write_yaml(folder / "sweep.yaml", SWEEP)
+    out = folder / "out"
+    write_members(file, out, plugins)
+    for member in load_sweep(file, plugins).members:  # in this process: the generator is under test, not Dask
+        execute(load_pipeline(out / member.pipeline_file, plugins), plugins, out / member.id)
+    return folder, out
+
+
+def rows(path):
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_report_of_a_one_knob_sweep_draws_the_tornado(swept):
+    folder, out = swept
+    result = run_here("report", str(out))
+    assert result.returncode == 0, result.stderr
+    assert (out / "report" / "tornado.png").stat().st_size > 0
+    summary = {r["group"]: r for r in rows(out / "report" / "summary.csv")}
+    effects = rows(out / "report" / "tornado.csv")
+    assert {r["knob"] for r in effects} == {"settle.stiffness", "settle.edge_check"}
+    assert {r["quantity"] for r in effects} == {"montecarlo", "radial_min", "overlap_mean"}
+    baseline = summary["base"]
+    for r in effects:
+        group = next(g for g in summary.values() if g[r["knob"]] not in ("", None) and
+                     float(g[r["knob"]] == "True" if r["value"] == "True" else g[r["knob"]] or "nan") ==
+                     float(r["value"] == "True" if r["value"] == "True" else r["value"]))
+        expected = float(group[f"{r['quantity']}_mean"]) - float(baseline[f"{r['quantity']}_mean"])
+        assert float(r["difference"]) == pytest.approx(expected, abs=1e-12)
+        assert float(r["ci95_half_width"]) > 0
+    assert 0.0 < float(baseline["radial_min_mean"]) < 1.0 and 0.0 <= float(baseline["radial_min_xi_mean"]) <= 1.0
+
+
+def test_the_page_generator_ranks_the_knobs(swept, tmp_path):
+    folder, out = swept
+    spec = importlib.util.spec_from_file_location("sensitivity_page", REPO / "scripts" / "sensitivity_page.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    page = tmp_path / "sensitivity.md"
+    assert module.main([str(out), "--out", str(page)]) == 0
+    text = page.read_text()
+    assert (tmp_path / "sensitivity_tornado.png").stat().st_size > 0
+    assert "packbed sweep sweep.yaml --out out" in text and "![tornado plot](sensitivity_tornado.png)" in text
+    assert str(tmp_path) not in text and str(folder) not in text  # no path of this machine
+    assert "4 groups, 8 of 8 members finished" in text
+    from packbed.sweep import sensitivity
+    from packbed.sweep.ensemble import aggregate
+
+    found = [e for e in sensitivity.effects(aggregate(out)[1]) if e.quantity == "montecarlo"]
+    line = next(l for l in text.splitlines() if l.startswith("| interior porosity"))
+    in_line = sorted(("stiffness", "edge_check"), key=line.index)  # both are there, else index raises
+    assert [sensitivity.knob_label(e.knob) for e in found] == in_line
+    sizes = [e.size for e in found]
+    assert sizes == sorted(sizes, reverse=True) and all(math.isfinite(s) for s in sizes)
