@@ -49,6 +49,8 @@ def parse(argv: list[str] | None) -> tuple[argparse.ArgumentParser, argparse.Nam
                         help="results of earlier runs at the same scale: the page shows their sections too "
                              "(a section this run measures is this run's)")
     parser.add_argument("--merge-only", action="store_true", help="measure nothing: write the page from --merge")
+    parser.add_argument("--scale-budget", type=float, default=None, metavar="SECONDS",
+                        help="end the scale section's fill after this many wall seconds (the page says how far it got)")
     parser.add_argument("--engines-fill", type=float, default=None, metavar="DP",
                         help="fill height of the engines section's column (default: the scale's; the page states it)")
     return parser, parser.parse_args(argv)
@@ -61,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
         if not args.engines_fill > 0:
             parser.error(f"--engines-fill: a fill height in Dp above 0, got {args.engines_fill:g}")
         scale = dataclasses.replace(scale, pybullet_fill=args.engines_fill)
+    if args.scale_budget is not None and not args.scale_budget > 0:
+        parser.error(f"--scale-budget: seconds above 0, got {args.scale_budget:g}")
     if args.merge_only and not args.merge:
         parser.error("--merge-only needs --merge JSON ...")
     wanted = [x.strip() for x in args.sections.split(",") if x.strip()]
@@ -86,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     load_before = " / ".join(f"{x:.2f}" for x in os.getloadavg())
     plugins = load_plugins()
     ctx = Context(scale, plugins, Filler(plugins, log), available_presets(plugins), log)
+    ctx.shared["scale_budget"] = args.scale_budget
     for name, why in ctx.unavailable.items():
         if why:
             log(f"preset {name}: not available ({why})")
@@ -101,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         log(f"[{section.NAME}] {section_seconds[section.NAME]:.0f} s")
     command = "python benchmarks/run.py " + " ".join(
         [f"--{scale.name}"] + ([f"--sections {args.sections}"] if args.sections != ",".join(NAMES) else [])
-        + ([f"--engines-fill {args.engines_fill:g}"] if args.engines_fill is not None else []))
+        + ([f"--engines-fill {args.engines_fill:g}"] if args.engines_fill is not None else [])
+        + ([f"--scale-budget {args.scale_budget:g}"] if args.scale_budget is not None else []))
     results["meta"] = {
         "command": command,
         "scale": scale.name, "date": _dt.datetime.now().strftime("%Y-%m-%d %H:%M"), "version": packbed.__version__,

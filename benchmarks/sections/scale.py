@@ -62,10 +62,13 @@ def measure(ctx: Context) -> dict[str, Any]:
     run = Run(pipeline, ctx.plugins)
     init, cpu_init = time.perf_counter() - t0, time.process_time() - c0
     count = [0]
+    budget = ctx.shared.get("scale_budget")
 
     def progress(r):
         i = count[0]
         wall[i] = time.perf_counter() - t0
+        if budget is not None and wall[i] > budget:  # a shared machine's deadline: keep what was reached
+            r.state.finished, r.state.stop_reason = True, "budget"
         cpu[i] = time.process_time() - c0
         count[0] = i + 1
         if count[0] % every == 0:
@@ -94,7 +97,7 @@ def measure(ctx: Context) -> dict[str, Any]:
     z = np.array([r["z"] for r in records])
     steps = np.array([sum(s["steps"] for s in r["stages"]) for r in records], dtype=float)
     result = {
-        "diameter": diameter, "elements": n, "preset": FAST, "case": "c1 (cylinders D = H = 1, gravity only)",
+        "diameter": diameter, "elements": n, "target": elements, "budget": budget, "preset": FAST, "case": "c1 (cylinders D = H = 1, gravity only)",
         "seed": pipeline.seed, "height": float(z.max()), "init": init,
         "wall": float(wall[-1]), "cpu": float(cpu[-1]),
         "deciles": deciles,
@@ -117,15 +120,25 @@ def _gib(x: float) -> str:
 
 def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]]:
     s = res[NAME]
-    small = "" if s["elements"] >= 100_000 else scale.name
+    target = s.get("target", s["elements"])
+    small = "" if target >= 100_000 else scale.name
     largest = f"{s['largest']:,}" if s["largest"] else "–"
     measured = (f"{s['elements']:,} elements (Dc = {s['diameter']:g}, C1 fast, to {s['height']:.1f} Dp): last/first "
                 f"decile {fmt(s['ratio_wall'])}× wall, {fmt(s['ratio_cpu'])}× CPU; peak RSS {_gib(s['peak_rss'])}; "
                 f"{s['bytes_per_element'] / 1024:.1f} KiB per element, so about {largest} elements fit in "
                 f"{_gib(s['ram'])}")
+    reached = s["elements"] >= target
+
+    def judged(ratio: float) -> str:
+        if ratio > 1.2 or reached:
+            return verdict(ratio <= 1.2, small)
+        return f"not measured: {s['elements']:,} of {target:,} elements in the {s['budget']:g} s budget"
+
+    if not reached:
+        measured = f"stopped by the time budget at {s['elements']:,} of {target:,} elements: " + measured
     return [("issue 12: 100,000 elements (e.g. Dc = 50 to about 40 Dp) with the fast preset, last 10 % ≤ 1.2× the "
              "first 10 % per element, peak memory, the largest bed that fits in 24 GiB",
-             measured, verdict(s["ratio_wall"] <= 1.2, small), verdict(s["ratio_cpu"] <= 1.2, small))]
+             measured, judged(s["ratio_wall"]), judged(s["ratio_cpu"]))]
 
 
 def page(res: dict[str, Any], scale: Scale) -> str:
@@ -136,7 +149,10 @@ def page(res: dict[str, Any], scale: Scale) -> str:
     largest = f"{s['largest']:,}" if s["largest"] else "–"
     return (
         f"## A 100,000-element bed\n\n{s['case']}, fast preset, Dc = {s['diameter']:g}, stopped at "
-        f"{s['elements']:,} elements (seed {s['seed']}; the top centre reached {s['height']:.1f} Dp). Chosen as the "
+        + (f"{s['elements']:,} elements" if s["elements"] >= s.get("target", 0) else
+           f"{s['elements']:,} of its {s['target']:,} elements by the run's time budget ({s['budget']:g} s wall: "
+           "the machine was shared, see the load above)")
+        + f" (seed {s['seed']}; the top centre reached {s['height']:.1f} Dp). Chosen as the "
         "cheapest case per element (one stage); no analyser runs. Fill: "
         f"{s['wall']:.0f} s wall, {s['cpu']:.0f} s CPU (set-up {s['init']:.1f} s), {s['steps_per_element']:.0f} steps "
         f"per element, {s['step_capped']} element(s) at the step cap.\n\n"
