@@ -30,6 +30,8 @@ SCENES: dict[str, tuple[str, dict[str, Any]]] = {
     "c6_fast": ("configs/paper/c6.yaml", {"settle": {"preset": "fast"}, "stop": {"fill_height": 2.0}}),
     # three kinds at once (kernel tuples, per-kind parameters)
     "mixed_fast": ("configs/examples/mixed.yaml", {"stop": {"fill_height": None, "max_elements": 40}}),
+    # a mesh shape (distance grid) at its own scale: drawn scales share the grid, unscaled beds must not move
+    "mesh_fast": ("configs/examples/mesh_bean.yaml", {"stop": {"fill_height": None, "max_elements": 15}}),
     # the same paths on fewer elements, for the default test run
     "c1_fast_quick": ("configs/paper/c1.yaml", {"settle": {"preset": "fast"}, "stop": {"fill_height": 1.5}}),
     "c4_accurate_quick": ("configs/paper/c4.yaml",

@@ -257,7 +257,8 @@ def variant(shape: Any, values: Mapping[str, Any]) -> Any:
     """The shape of ``shape``'s class with ``values`` replacing its own (the same object when there are none)."""
     if not values:
         return shape
-    return type(shape)(**{**shape.values, **values})
+    derive = getattr(shape, "variant", None)  # packbed.shape.Shape has it; a duck-typed shape may not
+    return derive(values) if derive is not None else type(shape)(**{**shape.values, **values})
 
 
 def corner_text(values: Mapping[str, Any], fixed: Sequence[str] = ()) -> str:

@@ -85,20 +85,48 @@ class BedGeometry:
         self.edge_store = np.empty((0, 3), dtype=np.float64)
         self._param_used = 0
         self._edge_used = 0
+        self._shared: dict[int, list] = {}  # id(tail) -> [tail, first own float, region start, region end]
         self.kind_param_block = [self._store_params(shape) for shape in self.shapes]
         self.kind_edge_block = [self._store_edges(kind, shape) for kind, shape in enumerate(self.shapes)]
 
     # ---- stores ------------------------------------------------------------
-    def _store_params(self, shape: Any) -> tuple[int, int]:
-        vector = np.ascontiguousarray(shape.kernel_params(), dtype=np.float64).ravel()
-        start, length = self._param_used, vector.size
+    def _reserve_params(self, length: int) -> int:
+        start = self._param_used
         if start + length > self.param_store.size:
             grown = np.empty(max(2 * self.param_store.size, start + length, 64), dtype=np.float64)
             grown[:start] = self.param_store[:start]
             self.param_store = grown
-        self.param_store[start:start + length] = vector
         self._param_used += length
-        return start, length
+        return start
+
+    def _store_params(self, shape: Any) -> tuple[int, int]:
+        split = getattr(shape, "shared_kernel_params", None)
+        parts = split() if split is not None else None
+        if parts is not None:
+            return self._store_shared(*parts)
+        vector = np.ascontiguousarray(shape.kernel_params(), dtype=np.float64).ravel()
+        start = self._reserve_params(vector.size)
+        self.param_store[start:start + vector.size] = vector
+        return start, vector.size
+
+    def _store_shared(self, own: np.ndarray, tail: np.ndarray) -> tuple[int, int]:
+        """A block ``[own, <earlier owns>, tail]`` that ends with the one stored copy of ``tail``
+        (packbed/toolkit/shared.py: the layout, and why)."""
+        from packbed.toolkit.shared import RESERVE
+
+        own = np.ascontiguousarray(own, dtype=np.float64).ravel()
+        region = self._shared.get(id(tail))
+        if region is None or region[1] < region[2] + own.size:
+            start = self._reserve_params(RESERVE + tail.size)
+            self.param_store[start + RESERVE:start + RESERVE + tail.size] = tail
+            # the tail itself is kept so that its id() is not reused while the region is in use
+            region = [tail, start + RESERVE, start, start + RESERVE + tail.size]
+            self._shared[id(tail)] = region
+        _, free, floor, end = region
+        free -= own.size
+        self.param_store[free:free + own.size] = own
+        region[1] = free
+        return free, end - free
 
     def _store_edges(self, kind: int, shape: Any) -> tuple[int, int]:
         if self._edge_markers is None:

@@ -77,6 +77,18 @@ class Shape:
         """The thinnest dimension of the solid (a wall, a height), for marker-spacing checks."""
         raise NotImplementedError
 
+    def shared_kernel_params(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Optional: ``(own, tail)`` with :meth:`kernel_params` equal to ``own`` followed by ``tail``, where
+        ``tail`` is one array object that this shape's variants return too (a mesh's distance grid).
+        The frozen bed then stores the tail once for all of them (packbed/toolkit/shared.py); the kernel
+        must find the tail from the end of its vector. None (the default): nothing shared."""
+        return None
+
+    def variant(self, values: Mapping[str, Any]) -> "Shape":
+        """This shape with ``values`` (drawn per element) in place of its own. A shape that can derive a
+        variant cheaply (a mesh rescaled: the same grid, markers scaled) overrides this."""
+        return type(self)(**{**self.values, **values})
+
     # ---- shared ----------------------------------------------------------
     def describe(self) -> dict[str, Any]:
         return {"shape": self.name, **self.values}

@@ -22,6 +22,8 @@ QUICK = {
     "c4_accurate_quick": "2570831945500b44",
     "mixed_fast": "b00c6bd744b50d4d",
     "rings_exact": "08b3e0bc71b2f569",
+    # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
+    "mesh_fast": "e7c42073fe777242",
 }
 LONG = {
     "c1_fast": "18f1c6cc7fc6fe08",

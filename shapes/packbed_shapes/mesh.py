@@ -28,6 +28,7 @@ from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
 from packbed.schema import Param, ParamError
 from packbed.shape import Shape
 from packbed.toolkit.sdf import grid_depth, mesh_distance, signed_distance_grid
+from packbed.toolkit.shared import SharedTail
 from packbed.toolkit.surface import area_candidates, mesh_markers, ray_crossings
 
 #: Most grid nodes one mesh kind may take (32 bytes each: 128 MiB).
@@ -36,7 +37,12 @@ MAX_NODES = 4_000_000
 
 @njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
 def mesh_penetration(x, y, z, params):
-    depth, nx, ny, nz = grid_depth(x, y, z, params, 0)
+    # params: [s, <other elements' s>, grid, grid length]; a uniform scale s maps depth(p) = s depth_grid(p / s)
+    # with the normal unchanged, so one grid serves every scale of a mesh (s = 1 leaves every bit as it was)
+    s = params[0]
+    last = params.shape[0] - 1
+    depth, nx, ny, nz = grid_depth(x / s, y / s, z / s, params, last - int(params[last]))
+    depth *= s
     if nx == 0.0 and ny == 0.0 and nz == 0.0:  # deep inside, where the band's clamp leaves no gradient
         r = math.sqrt(x * x + y * y + z * z)
         if r > 0.0:
@@ -177,50 +183,98 @@ class MeshShape(Shape):
         except MeshError as exc:
             raise ParamError("file", str(exc)) from None
         mesh.apply_translation(-mesh.center_mass)
-        if self.values["diameter"] is not None:
-            width = 2.0 * float(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]).max())
-            mesh.apply_scale(self.values["diameter"] / width)
-        elif self.values["scale"] is not None:
-            mesh.apply_scale(self.values["scale"])
-        self.solid = mesh
+        self._width = 2.0 * float(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]).max())  # in the file's units
+        mesh.apply_scale(self._size())
+        self._solid = mesh
+        self._root = self  # the shape whose grid, markers and measures this one scales
+        self._ratio = 1.0  # this shape's size over the root's
         h = self.values["grid_spacing"]
         nodes = np.prod(np.ceil(mesh.extents / h + 2.0 * self.band / h + 6.0))
         if nodes > MAX_NODES:
             raise ParamError("grid_spacing", f"{h:g} gives a grid of {nodes:.3g} nodes for this mesh (at most "
                                              f"{MAX_NODES:.3g}); give a larger grid_spacing")
 
+    def _size(self) -> float:
+        """The factor from the file's units to this shape's size (centroid fixed)."""
+        if self.values["diameter"] is not None:
+            return self.values["diameter"] / self._width
+        return self.values["scale"] if self.values["scale"] is not None else 1.0
+
+    def variant(self, values):
+        """A drawn ``scale`` or ``diameter`` rescales this shape: the same file, distance grid and markers,
+        scaled by the size ratio, no new grid (the grid's spacing and band scale with it). Any other drawn
+        value builds a shape of its own."""
+        if not set(values) <= {"scale", "diameter"}:
+            return super().variant(values)
+        merged = {**self.values, **{key: self.params[key].check(value) for key, value in values.items()}}
+        if merged["scale"] is not None and merged["diameter"] is not None:
+            raise ParamError("diameter", "give scale or diameter, not both")
+        root = self._root
+        shape = object.__new__(type(self))
+        shape.values = merged
+        shape._width = root._width
+        shape._root = root
+        shape._ratio = shape._size() / root._size()
+        return shape
+
+    @cached_property
+    def solid(self):
+        """The mesh at this shape's size, centroid at the origin."""
+        if self._root is self:
+            return self._solid
+        solid = self._root.solid.copy()
+        solid.apply_scale(self._ratio)
+        return solid
+
     @property
     def band(self) -> float:
         """Half-width of the exact band: deep enough for any overlap the engine allows, at least six spacings."""
-        return max(10.0 * self.values["grid_spacing"], 0.05 * float(np.linalg.norm(self.solid.vertices, axis=1).max()))
+        if self._root is not self:
+            return self._ratio * self._root.band
+        return max(10.0 * self.values["grid_spacing"], 0.05 * float(np.linalg.norm(self._solid.vertices, axis=1).max()))
 
     @property
     def surface_tolerance(self) -> float:
         # the trilinear surface departs from the mesh by up to about a third of a spacing at sharp edges
-        return 0.35 * self.values["grid_spacing"]
+        return 0.35 * self.values["grid_spacing"] * self._ratio
+
+    @cached_property
+    def _grid(self) -> np.ndarray:
+        """The root's distance grid and, last, its length (so the kernel finds it from the end of its vector)."""
+        grid = signed_distance_grid(self._solid, self.values["grid_spacing"], self.band)
+        return np.concatenate([grid, [float(grid.size)]])
+
+    @cached_property
+    def _tail(self) -> SharedTail:
+        return SharedTail(self._grid)
+
+    def shared_kernel_params(self):
+        return np.array([self._ratio]), self._root._grid
 
     @cached_property
     def _params(self) -> np.ndarray:
-        return signed_distance_grid(self.solid, self.values["grid_spacing"], self.band)
+        return self._root._tail.block(np.array([self._ratio]))
 
     def kernel_params(self) -> np.ndarray:
         return self._params
 
     def volume(self) -> float:
-        return float(self.solid.volume)
+        return float(self._root._solid.volume) * self._ratio ** 3
 
     def bounding_radius(self) -> float:
-        return float(np.linalg.norm(self.solid.vertices, axis=1).max())
+        return float(np.linalg.norm(self._root._solid.vertices, axis=1).max()) * self._ratio
 
     def mesh(self):
         return self.solid.copy()
 
     def _markers(self, count: int, rim_density: float):
-        cache = self.__dict__.setdefault("_marker_cache", {})
+        root = self._root
+        cache = root.__dict__.setdefault("_marker_cache", {})
         key = (count, float(rim_density))
         if key not in cache:
-            cache[key] = mesh_markers(self.solid, count, rim_density)
-        return cache[key]
+            cache[key] = mesh_markers(root._solid, count, rim_density)
+        points, n_edges = cache[key]
+        return (points, n_edges) if root is self else (points * self._ratio, n_edges)
 
     def markers(self, count: int, rim_density: float = 1.0) -> np.ndarray:
         return self._markers(count, rim_density)[0].copy()
@@ -232,15 +286,17 @@ class MeshShape(Shape):
     @cached_property
     def _thinnest(self) -> float:
         """The thinnest wall: the 2nd percentile of the inward ray lengths from area-uniform surface points."""
-        points, normals = area_candidates(self.solid, 256)
-        tri = np.asarray(self.solid.triangles)
+        if self._root is not self:
+            return self._root._thinnest * self._ratio
+        points, normals = area_candidates(self._solid, 256)
+        tri = np.asarray(self._solid.triangles)
         lengths = []
         for p, n in zip(points, normals):
             start = p - 1e-9 * n
             hits = _ray_lengths(tri, start, -n)
             if len(hits):
                 lengths.append(hits.min())
-        return float(np.percentile(lengths, 2)) if lengths else float(self.solid.extents.min())
+        return float(np.percentile(lengths, 2)) if lengths else float(self._solid.extents.min())
 
     def min_feature(self) -> float:
         return self._thinnest
