@@ -133,17 +133,17 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
 
 def page(res: dict[str, Any], scale: Scale) -> str:
     p = res[NAME]
-    head = ["Dc", "threads", "elements", "wall s", "CPU s", "speed-up (wall)", "CPU / one thread's",
+    head = ["Dc", "threads", "elements", "wall s", "CPU s", "cores used (CPU / wall)", "speed-up (wall)", "CPU / one thread's",
             "repeats", "of them: bed top rose", "read where one froze", "bed hash", "same bed"]
     rows = []
     for block in p["sweep"]:
         for r in block["rows"]:
             rows.append([block["diameter"], r["threads"] if r["threads"] <= (p["cores"] or 2) else
                          f"{r['threads']} (more than the {p['cores']} cores)", r["elements"], r["wall"], r["cpu"],
-                         r["speedup_wall"], r["cpu_ratio"], f"{r['repeats']} ({fmt(100 * r['repeat_share'])} %)",
+                         r["cpu"] / r["wall"], r["speedup_wall"], r["cpu_ratio"], f"{r['repeats']} ({fmt(100 * r['repeat_share'])} %)",
                          r["repeats_top"], r["repeats_reach"], f"`{r['hash']}`",
                          "yes" if r["same_bed"] else "**no**"])
-    c6_rows = [[r["threads"], r["elements"], r["wall"], r["cpu"], r["speedup_wall"], r["cpu_ratio"],
+    c6_rows = [[r["threads"], r["elements"], r["wall"], r["cpu"], r["cpu"] / r["wall"], r["speedup_wall"], r["cpu_ratio"],
                 f"{r['repeats']} ({fmt(100 * r['repeat_share'])} %)", f"`{r['hash']}`",
                 "yes" if r["same_bed"] else "**no**"] for r in p["c6"]]
     stop = p["c6_stop"]
@@ -153,11 +153,15 @@ def page(res: dict[str, Any], scale: Scale) -> str:
             "them in their order; an element whose spawn height (the bed top) or whose grid reads an earlier one "
             "changed is settled again (a *repeat*), so the bed is the sequential one bit for bit "
             "(docs/engine.md, *Parallel settling*). Speed-up: one thread's wall time over N threads', in the same "
-            "run; the CPU column counts every thread (and the settles thrown away).\n\n"
+            "run; the CPU column counts every thread (and the settles thrown away). *Cores used* is the CPU time over "
+            "the wall time: where it stays the same for 2 threads as for 1, the machine gave the process no more "
+            "core time for its second thread (other jobs held the cores), and the wall speed-up cannot show; the CPU "
+            "ratio is then the measure of what parallel settling costs (repeats, threads), and on cores of its own "
+            "the speed-up would be at most N over that ratio.\n\n"
             f"C1's cylinders and stage (gravity alone), fast preset, in columns of Dc = 10, 20, 40, each filled with "
             f"0.6 Dc² × {p['fill_height']:g} elements (a bed about {p['fill_height']:g} Dp high):\n\n" + table(head, rows)
             + f"\n\nC6 (fast preset) to {c6_stop}:\n\n"
-            + table(["threads", "elements", "wall s", "CPU s", "speed-up (wall)", "CPU / one thread's", "repeats",
+            + table(["threads", "elements", "wall s", "CPU s", "cores used (CPU / wall)", "speed-up (wall)", "CPU / one thread's", "repeats",
                      "bed hash", "same bed"], c6_rows))
 
 
