@@ -222,17 +222,16 @@ def page(res: dict[str, Any], scale: Scale) -> str:
             f"fast preset, Dc = {z['concave_diameter']:g}, filled to {z['concave_fill']:g} Dp, seeds 101 to "
             f"{100 + z['seeds']}; creases rounded to 0.05 Dp (the shipped default) and sharp (crease_radius 0). "
             "capped: elements that reached the step cap (200,000 steps) without coming to rest.\n\n" + table(head, rows)
-            + "\n\nWhat caps them: the capped trilobes inspected while this section was written (Dc = 10, seeds 1 "
-            "and 3) sat still with a net force of 3 % of their weight, alternating every step between two "
-            "positions 0.002 Dp apart with the same six contacts: a period-2 cycle of the semi-implicit step. "
-            "A marker inside a concave surface (a crease, its fillet, a star's notch) goes deeper as it slides "
-            "(the depth's curvature is positive there), which the step's stiffness k J J^T leaves out, so the "
-            "step overshoots sideways and comes back. Rounding the creases shrinks that term (by about "
-            "depth / (crease radius + depth)); in the beds above it cut the capped elements from "
-            f"{sum(x['step_capped'] for x in r['concave'] if x['crease_radius'] == 0)} (sharp) to "
-            f"{sum(x['step_capped'] for x in r['concave'] if x['crease_radius'] > 0)} (0.05 Dp), but only a "
-            "step that counts the curvature, or shortens itself when the force reverses, removes it: that is "
-            "the engine's step, not the shapes' kernels.")
+            + "\n\nWhat capped them before the step's reversal rule: a capped trilobe (Dc = 10, seed 103) sat "
+            "still with a net force of 4 % of its weight, alternating every step between two poses 0.0025 Dp "
+            "apart with the same eight contacts, a period-2 cycle of the semi-implicit step. A marker inside a "
+            "concave surface (a crease, its fillet, a star's notch) goes deeper as it slides, a stiffness the "
+            "step's k J J^T leaves out, so a long adaptive step overshoots sideways and comes back as far. The "
+            "adaptive step now halves itself for the rest of the stage when two steps in a row go back "
+            "undiminished (docs/engine.md, \"Step reversals\"); the beds above were filled with that rule: "
+            f"{sum(x['step_capped'] for x in r['concave'] if x['crease_radius'] > 0)} elements at the cap with "
+            f"creases rounded to 0.05 Dp, {sum(x['step_capped'] for x in r['concave'] if x['crease_radius'] == 0)} "
+            "with sharp creases (crease_radius 0, not shipped and not in the target).")
     if r["zoo"]:
         head = ["shape", "preset", "elements", "ms/el", "steps/el", "capped", "overlap mean/Dp", "overlap max/Dp",
                 "analysis s"]
