@@ -98,4 +98,6 @@ def compile_contact(model: ContactModel, samples: tuple) -> tuple:
             first = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
             raise PluginError(f"contact model '{model.name}' ({type(model).__module__}.{type(model).__qualname__}): "
                               f"its contact function {python.__qualname__} does not compile: {first}") from None
-    return (_COMPILED[key],)
+    from packbed.kernels.cache import FunctionHandle
+
+    return (FunctionHandle(_COMPILED[key], signature),)

@@ -16,7 +16,7 @@ from packbed.errors import RunFailed
 from packbed.geometry import BedGeometry
 from packbed.contact import ContactModel, compile_contact
 from packbed.kernels import settle as K
-from packbed.kernels.cache import typed
+from packbed.kernels.cache import FunctionHandle, typed
 from packbed.kernels.fields import no_field
 from packbed.plugin import FIELD_FORCE_SIGNATURE
 from packbed.kernels.layout import ContactSeam, Mover, Stage, new_memory, new_pair_seeds, new_settings, new_stats
@@ -207,7 +207,7 @@ class Run:
         field_params = np.zeros((slots, max([p.size for p in params] + [1])))  # rows of any length
         for index, vector in enumerate(params):
             field_params[index, : vector.size] = vector
-        fields = tuple(kernels + [no_field] * (slots - n_fields))
+        fields = tuple(FunctionHandle(k, FIELD_FORCE_SIGNATURE) for k in kernels + [no_field] * (slots - n_fields))
         load = float(np.linalg.norm(uniform)) + sum(float(np.abs(p).max()) for p in params)
         return CompiledStage(stage.name, Stage(uniform, fields, field_params), n_fields, max(load, 1e-12))
 

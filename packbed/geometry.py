@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from packbed.kernels.cache import typed
+from packbed.kernels.cache import handle
 from packbed.kernels.layout import Frozen, Solids
 from packbed.kernels.rotation import quat_to_matrix
 from packbed.kernels.surface import no_surface
@@ -61,10 +61,10 @@ class BedGeometry:
         from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
 
         # class access: a numba dispatcher read off an instance becomes a bound method
-        self.kernels = padded([typed(type(shape).kernel, PENETRATION_SIGNATURE, _label(shape))
+        self.kernels = padded([handle(type(shape).kernel, PENETRATION_SIGNATURE, _label(shape))
                                for shape in self.shapes])
         # shapes without a surface kernel cannot use the exact contact model (the pipeline refuses it)
-        self.surfaces = padded([typed(type(shape).surface_kernel or no_surface, SURFACE_SIGNATURE, _label(shape))
+        self.surfaces = padded([handle(type(shape).surface_kernel or no_surface, SURFACE_SIGNATURE, _label(shape))
                                 for shape in self.shapes])
         self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes], dtype=np.float64)
         self.kind_volume = np.array([shape.volume() for shape in self.shapes], dtype=np.float64)

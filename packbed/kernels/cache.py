@@ -133,3 +133,46 @@ def typed(kernel: Any, signature: Any, what: str) -> Any:
             raise PluginError(f"{what}: its kernel {getattr(python, '__qualname__', python)} does not compile "
                               f"for {signature}: {first}") from None
     return _RECOMPILED[key]
+
+
+class FunctionHandle:
+    """A compiled kernel as the engine hands it to the settle kernel: numba reads its type (a function
+    of ``signature``) and its address off the handle.
+
+    Handed the dispatcher itself, numba types and unboxes it anew at every call: it unifies the
+    tuple's function types and looks up the compiled wrapper of each of the tuple's dispatchers twice
+    (shape, surface and field kernels, the contact function: about 20 per call), which cost more than
+    a fast element's steps (about 3 ms a call). The handle's type and address are computed once; the
+    compiled code and the types it is keyed on are the same, so are the beds and the cached kernels.
+    From Python it is the dispatcher: called, it calls the kernel; its other attributes are the dispatcher's.
+    """
+
+    __slots__ = ("dispatcher", "_numba_type_", "_address")
+
+    def __init__(self, dispatcher: Any, signature: Any):
+        from numba.core import types
+
+        self.dispatcher = dispatcher
+        self._numba_type_ = types.FunctionType(signature)
+        self._address: int | None = None
+
+    def __wrapper_address__(self) -> int:  # numba's wrapper address protocol
+        if self._address is None:
+            from numba.experimental.function_type import _get_wrapper_address
+
+            self._address = _get_wrapper_address(self.dispatcher, self._numba_type_.signature)
+        return self._address
+
+    def __call__(self, *args: Any) -> Any:
+        return self.dispatcher(*args)
+
+    def __getattr__(self, name: str) -> Any:  # the rest (py_func, signatures) is the dispatcher's
+        return getattr(self.dispatcher, name)
+
+    def __repr__(self) -> str:
+        return f"FunctionHandle({self.dispatcher!r})"
+
+
+def handle(kernel: Any, signature: Any, what: str) -> FunctionHandle:
+    """:func:`typed`, as a :class:`FunctionHandle`."""
+    return FunctionHandle(typed(kernel, signature, what), signature)
