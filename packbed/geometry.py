@@ -68,6 +68,7 @@ class BedGeometry:
                                 for shape in self.shapes])
         self.kind_brad = np.array([shape.bounding_radius() for shape in self.shapes], dtype=np.float64)
         self.kind_volume = np.array([shape.volume() for shape in self.shapes], dtype=np.float64)
+        self.kind_distance = np.array([bool(getattr(type(shape), "distance_outside", False)) for shape in self.shapes])
         largest = float(self.kind_brad.max()) if max_bounding_radius is None else float(max_bounding_radius)
         self.max_bounding_radius = max(largest, float(self.kind_brad.max()))
         self.reach = self.max_bounding_radius * 1.0000001
@@ -237,7 +238,7 @@ class BedGeometry:
         return Frozen(
             self.kernels, self.surfaces, self.kinds, self.param_store, self.param_start, self.param_len,
             self.centres, self.rots, self.brad, self.head, self.next, self.origin, self.cell, self.reach,
-            self.edge_store, self.edge_start, self.edge_len,
+            self.edge_store, self.edge_start, self.edge_len, self.kind_distance,
         )
 
     def solids(self) -> Solids:

@@ -27,6 +27,11 @@ class Shape:
     surface_kernel: ClassVar[Any] = None
     #: False for shapes whose spin about their axis matters to the bed.
     axisymmetric: ClassVar[bool] = True
+    #: True if, outside the solid, ``kernel`` returns minus the Euclidean distance to it (with a unit
+    #: normal): then every point within r of one at depth -d lies at depth below r - d, and the settle
+    #: step skips the marker patches that cannot reach the element (same beds, fewer depth tests).
+    #: Leave it False for an approximate depth (an interpolated distance grid, a -1 outside).
+    distance_outside: ClassVar[bool] = False
 
     def __init__(self, **values: Any):
         unknown = set(values) - set(self.params)

@@ -44,7 +44,10 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
     kernels, kinds = bed.kernels, bed.kinds
     param_store, param_start, param_len = bed.param_store, bed.param_start, bed.param_len
     centres, rots, brad = bed.centres, bed.rots, bed.brad
-    edges, edge_start, edge_len = bed.edges, bed.edge_start, bed.edge_len
+    edges, edge_start, edge_len, distance = bed.edges, bed.edge_start, bed.edge_len, bed.distance
+    # a patch that reaches no deeper into a neighbour than this is not tested against it (the margin:
+    # round-off of the two depths, so a marker the cut misses is outside by more than that)
+    reach_cut = (-cfg.seed_band if exact else 0.0) - 1e-9
     fields, field_params = stage.fields, stage.field_params
     self_kernel = kernels[self_kind]
     active, reached, reached_slot = neighbours.active, neighbours.reached, neighbours.reached_slot
@@ -75,10 +78,20 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
                 j = active[m]
                 dx, dy, dz = pcx - centres[j, 0], pcy - centres[j, 1], pcz - centres[j, 2]
                 limit = brad[j] + pr
-                if dx * dx + dy * dy + dz * dz < limit * limit:
-                    reached[n_reached] = j
-                    reached_slot[n_reached] = m
-                    n_reached += 1
+                if dx * dx + dy * dy + dz * dz >= limit * limit:
+                    continue
+                if distance[kinds[j]]:
+                    # j's depth at the patch centre is minus its distance there: no marker within pr of
+                    # it can lie deeper than depth + pr (deeper than -seed_band, where a seed counts)
+                    cx = rots[j, 0, 0] * dx + rots[j, 1, 0] * dy + rots[j, 2, 0] * dz
+                    cy = rots[j, 0, 1] * dx + rots[j, 1, 1] * dy + rots[j, 2, 1] * dz
+                    cz = rots[j, 0, 2] * dx + rots[j, 1, 2] * dy + rots[j, 2, 2] * dz
+                    depth, nlx, nly, nlz = kernels[kinds[j]](cx, cy, cz, param_store[param_start[j]:param_start[j] + param_len[j]])
+                    if depth + pr < reach_cut and nlx * nlx + nly * nly + nlz * nlz > 0.5:
+                        continue
+                reached[n_reached] = j
+                reached_slot[n_reached] = m
+                n_reached += 1
             patch_base = near_base and pcz - pr < 0.0
             patch_wall = near_wall and math.sqrt(pcx * pcx + pcy * pcy) + pr > column_radius
             if n_reached == 0 and not patch_base and not patch_wall and n_fields == 0:

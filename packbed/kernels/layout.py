@@ -104,6 +104,7 @@ class Frozen(NamedTuple):
     ``head``/``nxt``/``origin``/``cell`` are the linked-cell grid (kernels/grid.py); ``reach`` bounds
     every element's bounding radius, so a query padded by it misses no element whose centre lies in
     another cell (cells may be smaller than the largest element: kernels/grid.py).
+    ``distance[kind]``: the kind's kernel returns minus the distance outside (Shape.distance_outside).
     """
 
     kernels: tuple
@@ -123,6 +124,7 @@ class Frozen(NamedTuple):
     edges: np.ndarray
     edge_start: np.ndarray
     edge_len: np.ndarray
+    distance: np.ndarray
 
 
 class Solids(NamedTuple):

@@ -181,6 +181,7 @@ class Composite(Shape):
     params = {"parts": Param(list, DEFAULT_PARTS, help="the primitives: {type: sphere|cylinder|box, centre, axis, ...}")}
     kernel = composite_penetration
     surface_kernel = composite_surface
+    distance_outside = True
     axisymmetric = False
 
     def validate(self) -> None:

@@ -43,6 +43,7 @@ class Cylinder(Shape):
     }
     kernel = cylinder_penetration
     surface_kernel = cylinder_surface
+    distance_outside = True
 
     @property
     def radius(self) -> float:

@@ -66,6 +66,7 @@ class ExtrudedShape(Shape):
 
     kernel = extrusion_penetration
     surface_kernel = extrusion_surface
+    distance_outside = True
     axisymmetric = False
 
     def build_profile(self) -> P.Profile:

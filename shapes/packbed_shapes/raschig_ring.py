@@ -46,6 +46,7 @@ class RaschigRing(Shape):
     }
     kernel = ring_penetration
     surface_kernel = ring_surface
+    distance_outside = True
 
     def validate(self) -> None:
         if not self.values["inner_diameter"] < self.values["diameter"]:

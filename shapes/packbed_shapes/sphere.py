@@ -37,6 +37,7 @@ class Sphere(Shape):
     params = {"diameter": Param(float, 1.0, gt=0, help="diameter")}
     kernel = sphere_penetration
     surface_kernel = sphere_surface
+    distance_outside = True
 
     @property
     def radius(self) -> float:
