@@ -39,7 +39,11 @@ from typing import Any, Callable
 import numpy as np
 
 from packbed.engine import Drawn, Run
+from packbed.kernels.grid import gather_box
 from packbed.kernels.layout import new_stats
+from packbed.kernels.neighbours import INITIAL_SIZE
+
+NO_SLOTS = np.empty(0, dtype=np.int64)  # gather_box counts without keeping
 
 #: Elements drawn ahead per thread. More keeps the threads busy past a slow settle; fewer makes fewer
 #: repeats (an element further ahead sees more frozen before it, and more bed-top rises).
@@ -71,17 +75,33 @@ class Waiting:
 
 
 def still_valid(run: Run, settled: Settled) -> bool:
-    """True if the settle is what the sequential run computes for this element on today's bed."""
+    """True if the settle is what the sequential run computes for this element on today's bed.
+
+    An element frozen since the settle began changes it only (1) if its centre lies in the box of the
+    settle's grid queries: a query keeps an element, or casts a ray at it, only if its centre lies within
+    the query's own box (kernels/grid.py gather_near, kernels/freefall.py free_path), or (2) if it lies in a
+    cell a query read and so added one to the query's count of candidates, which matters only where the
+    count passes the query's buffer (at least neighbours.INITIAL_SIZE): it cannot where every element in
+    the box's cells fits that buffer.
+    """
     if settled.bed_top != run.state.bed_top:
         return False
     g = run.geometry
     if g.n == settled.n_frozen:
         return True
+    env = settled.envelope
+    new = g.centres[settled.n_frozen:g.n]
+    if np.any(np.all((new >= env[:3]) & (new <= env[3:]), axis=1)):
+        return False
     # the cells as geometry.add and kernels/grid.py compute them; unclipped, so a grid grown upwards since is covered
-    cells = np.floor((g.centres[settled.n_frozen:g.n] - g.origin) / g.cell)
-    lo = np.floor((settled.envelope[:3] - g.origin) / g.cell)
-    hi = np.floor((settled.envelope[3:] - g.origin) / g.cell)
-    return not bool(np.any(np.all((cells >= lo) & (cells <= hi), axis=1)))
+    cells = np.floor((new - g.origin) / g.cell)
+    lo = np.floor((env[:3] - g.origin) / g.cell)
+    hi = np.floor((env[3:] - g.origin) / g.cell)
+    if not np.any(np.all((cells >= lo) & (cells <= hi), axis=1)):
+        return True
+    # every element in those cells now, the new ones too, bounds any query's count then and in the sequential run
+    count = gather_box(env[0], env[1], env[2], env[3], env[4], env[5], g.head, g.next, g.origin, g.cell, NO_SLOTS)
+    return count <= INITIAL_SIZE
 
 
 def _settle(run: Run, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float) -> Settled:
