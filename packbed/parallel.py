@@ -8,10 +8,10 @@ sequential one as long as nothing it could have read has changed since:
 
 - the bed top it spawned from is still the bed top (else its spawn height,
   and so its whole path, differ), and
-- no element frozen after its settle started has its centre in a grid cell
-  that any of its grid queries touched (the kernel reports the box of them;
-  a cell outside it was never read, and the cells it did read hold the same
-  elements in the same order).
+- no element frozen after its settle started lies where one of its grid
+  queries could have kept it or cast a ray at it (the kernel reports the
+  box of its queries), nor in a cell they read unless those cells hold too
+  few elements for a query's count to pass its buffer (:func:`still_valid`).
 
 Every other input of the settle kernel is the element's own or fixed for the
 run (the grid's origin and cell size, the largest bounding radius), and the
@@ -21,11 +21,9 @@ waiting element is ever frozen, and nothing freezes while it settles, so its
 settle always holds: the fill never stalls. The threads do not wait for each
 other: a thread that ends takes the oldest element that needs a settle, while
 the main thread freezes. The frozen arrays are read while elements are added
-(in cells no running settle may keep, or its settle is thrown away); an add
-that would move the arrays waits until no settle runs. Stop rules, hooks, progress and checkpoints run at each
-freeze, in order, with the random generators put at their state after that
-element's draws, so a checkpoint or an interrupt sees what the sequential
-run would have had.
+(an add writes the new element's slots before its cell's head, so a settle
+meets it whole or not at all); an add that would move the arrays waits
+until no settle runs.
 """
 
 from __future__ import annotations
