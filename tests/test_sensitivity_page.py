@@ -102,3 +102,24 @@ def test_the_page_generator_ranks_the_knobs(swept, tmp_path):
     assert [sensitivity.knob_label(e.knob) for e in found] == in_line
     sizes = [e.size for e in found]
     assert sizes == sorted(sizes, reverse=True) and all(math.isfinite(s) for s in sizes)
+
+
+def test_the_cost_pilot_fills_the_baseline_and_the_named_value(swept, tmp_path):
+    folder, _ = swept
+    spec = importlib.util.spec_from_file_location("sweep_cost", REPO / "scripts" / "sweep_cost.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "cost.json"
+    assert module.main([str(folder / "sweep.yaml"), "--elements", "5", "--pilot", "settle.stiffness=200.0",
+                        "--full-elements", "base=14", "--json", str(out)]) == 0
+    import json
+
+    result = json.loads(out.read_text())
+    assert sorted(p["group"] for p in result["pilots"]) == ["base", "base_stiffness-200.0"]
+    assert all(p["elements"] == 5 and p["cpu"] > 0 for p in result["pilots"])
+    rows = {r["group"]: r for r in result["groups"]}
+    assert rows["base"]["piloted"] and rows["base_stiffness-200.0"]["piloted"] and not rows["base_stiffness-50.0"]["piloted"]
+    low, high = rows["base_stiffness-50.0"]["member_cpu_low"], rows["base_stiffness-50.0"]["member_cpu_high"]
+    assert {low, high} == {rows["base"]["member_cpu_low"], rows["base_stiffness-200.0"]["member_cpu_low"]}
+    assert result["total_cpu_hours"]["low"] * 3600 == pytest.approx(
+        sum(r["members"] * r["member_cpu_low"] for r in rows.values()))
