@@ -16,6 +16,7 @@ from packbed.errors import RunFailed
 from packbed.geometry import BedGeometry
 from packbed.contact import ContactModel, compile_contact
 from packbed.kernels import settle as K
+from packbed.kernels.dispatch import TypedCall
 from packbed.kernels.cache import FunctionHandle, typed
 from packbed.kernels.fields import no_field
 from packbed.plugin import FIELD_FORCE_SIGNATURE
@@ -34,6 +35,10 @@ LOAD_TRAVEL_FACTOR = 10.0
 #: Drawn element shapes kept with their markers and settings, so a histogram of a few values
 #: (or a resume) builds each once; continuous draws make a new one per element.
 VARIANT_CACHE = 256
+
+
+#: the settle kernel, typed once per argument layout instead of at every call (kernels/dispatch.py)
+_SETTLE = TypedCall(K.settle)
 
 
 def travel_cap(shape: Any, n_markers: int) -> float:
@@ -315,7 +320,7 @@ class Run:
         stats = self._stats if stats is None else stats
         stats[:] = 0
         bed = self.geometry.frozen() if bed is None else bed
-        K.settle(centre, quat, element.mover, bed, stage.forces, self.contact, settings, stats)
+        _SETTLE(centre, quat, element.mover, bed, stage.forces, self.contact, settings, stats)
 
     def settle(self, kind: int, centre: np.ndarray, quat: np.ndarray, element: ElementShape | None = None, *,
                settings: np.ndarray | None = None, stats: np.ndarray | None = None,
