@@ -84,7 +84,7 @@ def c4_stages():
 def test_c4_is_gravity_then_centrifugal_then_gravity(plugins):
     run = Run(load_pipeline(C4, plugins), plugins)
     assert [s.n_fields for s in run.stages] == [0, 1, 0]
-    assert run.stages[1].fields[0] is centrifugal_field
+    assert run.stages[1].fields[0].dispatcher is centrifugal_field
     assert run.pipeline.stages[1].forces[1].values["magnitude"] == 1.0
     for stage in run.stages:
         assert np.allclose(stage.uniform, [0.0, 0.0, -1.0])  # gravity in every stage
@@ -189,7 +189,7 @@ def test_dense_bed_sits_further_out_than_a_loose_one(plugins, c4_stages):
 def test_gravity_only_scenes_compile_no_field_force(plugins, config):
     run = Run(load_pipeline(REPO / config, plugins), plugins)
     assert all(stage.n_fields == 0 for stage in run.stages)
-    assert all(f is no_field for stage in run.stages for f in stage.fields)
+    assert all(f.dispatcher is no_field for stage in run.stages for f in stage.fields)
 
 
 def test_gravity_only_run_does_not_need_the_centrifugal_plugin(plugins, c4_stages, monkeypatch):
