@@ -167,6 +167,9 @@ class FunctionHandle:
         return self.dispatcher(*args)
 
     def __getattr__(self, name: str) -> Any:  # the rest (py_func, signatures) is the dispatcher's
+        if name.startswith("__") or name in FunctionHandle.__slots__:
+            # not while unpickling or copying, before the slots are set: that would recurse
+            raise AttributeError(name)
         return getattr(self.dispatcher, name)
 
     def __repr__(self) -> str:
