@@ -36,6 +36,12 @@ SCENES: dict[str, tuple[str, dict[str, Any]]] = {
     "c1_fast_quick": ("configs/paper/c1.yaml", {"settle": {"preset": "fast"}, "stop": {"fill_height": 1.5}}),
     "c4_accurate_quick": ("configs/paper/c4.yaml",
                           {"settle": {"preset": "accurate"}, "stop": {"fill_height": None, "max_elements": 40}}),
+    # the exact contact model through C4's centrifugal stage (the step-reversal rule changed the longer
+    # C4 exact bed unseen: no reference scene held one)
+    "c4_exact_quick": ("configs/paper/c4.yaml",
+                       {"settle": {"preset": "exact"}, "stop": {"fill_height": None, "max_elements": 40}}),
+    # a concave extrudate (profile shape kernel, crease contacts)
+    "trilobe_fast": ("configs/examples/trilobe.yaml", {"stop": {"fill_height": None, "max_elements": 40}}),
 }
 
 

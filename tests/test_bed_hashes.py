@@ -24,6 +24,9 @@ QUICK = {
     "rings_exact": "08b3e0bc71b2f569",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",
+    # taken after the step-reversal rule (1f45e5d), which changed longer C4 exact beds
+    "c4_exact_quick": "26f0596e66abf67a",
+    "trilobe_fast": "34d49e433afa90e2",
 }
 LONG = {
     "c1_fast": "18f1c6cc7fc6fe08",
