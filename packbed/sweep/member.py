@@ -66,7 +66,8 @@ def state(run_dir: Path) -> str:
     return "restart" if run_dir.is_dir() and is_run_dir(run_dir) else "foreign"
 
 
-def _cores() -> int:
+def host_cores() -> int:
+    """The cores this process may run on (its affinity where the OS tells it)."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
@@ -88,7 +89,7 @@ def member_threads(workers_by_host: dict[str, int]) -> int | None:
     except (ImportError, ValueError, AttributeError):
         return None
     count = workers_by_host.get(host)
-    return max(1, _cores() // count) if count else None
+    return max(1, host_cores() // count) if count else None
 
 
 def _claim(path: Path) -> tuple[int, float]:

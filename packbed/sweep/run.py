@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import signal
 import threading
 import time
@@ -25,7 +24,7 @@ from typing import Any, Callable
 
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.sweep.member import MemberInterrupted, lock_path, run_member, state
+from packbed.sweep.member import MemberInterrupted, host_cores, lock_path, run_member, state
 from packbed.runner import PIPELINE_NAME
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
@@ -42,13 +41,6 @@ class Outcome:
     skipped: int = 0
     failed: list[tuple[str, str]] = field(default_factory=list)
     results: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-def default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 def prepare(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
@@ -120,7 +112,7 @@ class Cluster:
             else:
                 # one single-threaded worker process per core: a member is one process and keeps its core busy
                 with _workers_ignore_ctrl_c():
-                    self.cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                    self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
                                                 processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                                 silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
