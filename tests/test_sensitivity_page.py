@@ -14,6 +14,15 @@ from test_sweep import run_here, write_members
 
 pytestmark = pytest.mark.slow
 
+
+def load_script(name: str):
+    """A script of scripts/ as a module (they are not a package)."""
+    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 BASE = {
     "name": "tiny",
     "seed": 1,
@@ -83,9 +92,7 @@ def test_report_of_a_one_knob_sweep_draws_the_tornado(swept):
 
 def test_the_page_generator_ranks_the_knobs(swept, tmp_path):
     folder, out = swept
-    spec = importlib.util.spec_from_file_location("sensitivity_page", REPO / "scripts" / "sensitivity_page.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("sensitivity_page")
     page = tmp_path / "sensitivity.md"
     assert module.main([str(out), "--out", str(page)]) == 0
     text = page.read_text()
@@ -106,9 +113,7 @@ def test_the_page_generator_ranks_the_knobs(swept, tmp_path):
 
 def test_the_cost_pilot_fills_the_baseline_and_the_named_value(swept, tmp_path):
     folder, _ = swept
-    spec = importlib.util.spec_from_file_location("sweep_cost", REPO / "scripts" / "sweep_cost.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("sweep_cost")
     out = tmp_path / "cost.json"
     assert module.main([str(folder / "sweep.yaml"), "--elements", "5", "--pilot", "settle.stiffness=200.0",
                         "--full-elements", "base=14", "--json", str(out)]) == 0
