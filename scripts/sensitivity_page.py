@@ -14,28 +14,16 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any
+
+from packbed.sweep import pages
 
 ROOT = Path(__file__).resolve().parents[1]
 
+cell = pages.cell
+
 
 def shown_path(path: str | Path) -> str:
-    """``path`` relative to the repository (or the working directory), never an absolute path of this machine."""
-    path = Path(path).resolve()
-    for anchor in (ROOT, Path.cwd()):
-        try:
-            return path.relative_to(anchor).as_posix()
-        except ValueError:
-            continue
-    return path.name
-
-
-def cell(stats: dict[str, float], factor: float = 1.0) -> str:
-    if stats["n"] == 0:
-        return "–"
-    if stats["n"] == 1:
-        return f"{factor * stats['mean']:.4g} (1 seed)"
-    return f"{factor * stats['mean']:.4g} ± {factor * (stats['ci_hi'] - stats['mean']):.2g}"
+    return pages.shown_path(path, (ROOT,))
 
 
 def page(sweep_dir: Path, out: Path) -> str:
