@@ -473,8 +473,9 @@ def describe_region(path: Path, info: dict) -> str:
               show_default=True, help="folder holding c1.yaml ... c6.yaml (not read with --report-only)")
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/study"), show_default=True,
               help="where the run directories go (overwritten)")
-@click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("docs"), show_default=True,
-              help="where validation.md and its figures go")
+@click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/study"), show_default=True,
+              help="where validation.md and its figures go (the shipped docs/validation.md is made from the "
+                   "validation sweep over seeds: scripts/validation_page.py)")
 @click.option("--preset", type=click.Choice(list(PRESETS)), default=None,
               help="override every case's settle preset (default: as the pipelines say: published, fixed step)")
 @click.option("--cases", default=",".join(("c1", "c2", "c3", "c4", "c5", "c6")), show_default=True,
@@ -482,7 +483,7 @@ def describe_region(path: Path, info: dict) -> str:
 @click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True, help="cases run at once")
 @click.option("--report-only", is_flag=True, help="run nothing: rewrite validation.md from the runs already in --runs")
 def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str, jobs: int, report_only: bool) -> None:
-    """Run the published study (C1-C6) and write docs/validation.md from it."""
+    """Run the published study (C1-C6), one seed per case, and write a validation page from it."""
     from packbed.study import main_command, rewrite_validation, run_study
 
     names = tuple(dict.fromkeys(name.strip() for name in cases.split(",") if name.strip()))  # in order, once each
