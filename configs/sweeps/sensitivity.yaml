@@ -25,22 +25,23 @@
 name: sensitivity
 seeds: [101, 102, 103]
 matrix:
+  # cheapest knobs first (the estimate above), so a sweep stopped and resumed across sessions has whole knobs early
   - pipeline: &cases [../paper/c1.yaml, ../paper/c4.yaml]
-  - pipeline: *cases
-    settle.eps_translation: [1.0e-6, 3.0e-6, 3.0e-5, 1.0e-4]
-  - pipeline: *cases
-    settle.eps_rotation: [1.0e-6, 3.0e-6, 3.0e-5, 1.0e-4]
-  - pipeline: *cases
-    settle.stiffness: [30.0, 300.0, 1000.0]
-  - pipeline: *cases
-    particles[0].markers: [250, 1500, 3000]
-  - pipeline: *cases
-    settle.time_step: [5.0e-4, 2.0e-3]
-  - pipeline: *cases
-    settle.scheme: [explicit]
   - pipeline: *cases
     settle.step: [adaptive]
   - pipeline: *cases
+    settle.edge_check: [true]
+  - pipeline: *cases
+    settle.scheme: [explicit]
+  - pipeline: *cases
+    settle.time_step: [5.0e-4, 2.0e-3]
+  - pipeline: *cases
+    settle.stiffness: [30.0, 300.0, 1000.0]
+  - pipeline: *cases
     settle.spawn_clearance: [0.1, 2.0, 5.0]
   - pipeline: *cases
-    settle.edge_check: [true]
+    settle.eps_translation: [1.0e-6, 3.0e-6, 3.0e-5, 1.0e-4]
+  - pipeline: *cases
+    particles[0].markers: [250, 1500, 3000]
+  - pipeline: *cases
+    settle.eps_rotation: [1.0e-6, 3.0e-6, 3.0e-5, 1.0e-4]
