@@ -21,11 +21,12 @@ QUICK = {
     "c1_fast_quick": "8050b191a439a6a1",
     "c4_accurate_quick": "2570831945500b44",
     "mixed_fast": "b00c6bd744b50d4d",
-    "rings_exact": "08b3e0bc71b2f569",
+    # the exact scenes taken after a point found again where a kept one was found replaces it (the spin fix,
+    # tests/test_exact_spin.py), which changes which points an exact element keeps
+    "rings_exact": "98c76a7bd43089c6",
+    "c4_exact_quick": "dc6b1a703acfb516",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",
-    # taken after the step-reversal rule (1f45e5d), which changed longer C4 exact beds
-    "c4_exact_quick": "26f0596e66abf67a",
     "trilobe_fast": "34d49e433afa90e2",
 }
 LONG = {

@@ -178,7 +178,8 @@ class PairSeeds(NamedTuple):
 class ContactMemory(NamedTuple):
     """A contact model's memory over one settle call (all steps of one element in one stage).
 
-    ``mover[:]``/``frozen[:]``: points kept on the mover (its frame) and on
+    ``mover[:]``/``frozen[:]``: points kept on the mover (its frame), found in
+    neighbour ``mover_owner[x]`` at world position ``mover_anchor[x]``, and on
     neighbour ``owner[x]`` (its frame), ``settings.contact_memory`` rows each;
     ``count``: how many the model has kept of each (it may use them as ring
     buffers); ``scratch``: 16 floats of work space.
@@ -189,6 +190,8 @@ class ContactMemory(NamedTuple):
     owner: np.ndarray
     count: np.ndarray
     scratch: np.ndarray
+    mover_owner: np.ndarray
+    mover_anchor: np.ndarray
 
 
 class ContactSeam(NamedTuple):
@@ -222,4 +225,5 @@ def new_pair_seeds(n):
 @njit(**JIT_OPTIONS)
 def new_memory(n):
     return ContactMemory(np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=np.int64),
-                         np.zeros(2, dtype=np.int64), np.empty(16))
+                         np.zeros(2, dtype=np.int64), np.empty(16), np.empty(n, dtype=np.int64),
+                         np.empty((n, 3)))

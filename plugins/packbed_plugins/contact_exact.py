@@ -169,6 +169,26 @@ def _to_local(centre, rot, px, py, pz):
 
 
 @jit_inline
+def refound_slot(kept, count, j, wx, wy, wz, spot):
+    """The row of a mover point kept in pair j where the pair's deepest point now lies again (world position
+    within ``spot`` of where that point was kept), or -1.
+
+    Such a point has slid away from the spot it stood for while the spot stayed where it was: the mover turned
+    under it (an axisymmetric body spinning about its axis changes no overlap). Kept beside the point found
+    again, it would go on pushing from beside the spot; enough of them drive the spin on for good.
+    """
+    n = min(count, kept.mover.shape[0])
+    best, slot = spot * spot, -1
+    for i in range(n):
+        if kept.mover_owner[i] == j:
+            dx, dy, dz = kept.mover_anchor[i, 0] - wx, kept.mover_anchor[i, 1] - wy, kept.mover_anchor[i, 2] - wz
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 <= best:
+                best, slot = d2, i
+    return slot
+
+
+@jit_inline
 def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
     """Climb every pair to its deepest points; keep those the markers miss by more than ``tolerance``.
 
@@ -192,9 +212,13 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
             depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, pj, centres[j],
                           rots[j], seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band, climb_tol, found)
             if depth > felt + tolerance:
-                slot = kept_count[0] % kept_mover.shape[0]
+                slot = refound_slot(kept, kept_count[0], j, found[0], found[1], found[2], tolerance)
+                if slot < 0:
+                    slot = kept_count[0] % kept_mover.shape[0]
+                    kept_count[0] += 1
                 kept_mover[slot, 0], kept_mover[slot, 1], kept_mover[slot, 2] = _to_local(c, R, found[0], found[1], found[2])
-                kept_count[0] += 1
+                kept.mover_owner[slot] = j
+                kept.mover_anchor[slot, 0], kept.mover_anchor[slot, 1], kept.mover_anchor[slot, 2] = found[0], found[1], found[2]
                 deepest = max(deepest, depth)
             # j's surface nearest the point found: where j's surface runs through the mover
             lx, ly, lz = _to_local(centres[j], rots[j], found[0], found[1], found[2])
