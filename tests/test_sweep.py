@@ -325,3 +325,52 @@ def test_ensemble_statistics_use_student_t_and_the_common_range_of_the_curves():
     assert curve["x"].tolist() == [1.0, 1.5, 2.0, 2.5, 3.0]
     assert curve["mean"] == pytest.approx([0.65, 0.55, 0.5, 0.49, 0.48])
     assert (curve["n"] == 2).all() and curve["ci_hi"][0] - curve["mean"][0] == pytest.approx(12.7062047 * 0.0707107 / 1.41421356, rel=1e-5)
+
+
+def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep(monkeypatch):
+    """Python's handler raises KeyboardInterrupt wherever the main thread is; code that swallows every exception
+    there (a finaliser does) used to leave the sweep running. The signal is noted and acted on between polls."""
+    from packbed.sweep import run as sweep_run
+
+    class Never:
+        status = "pending"
+
+        def done(self):
+            return False
+
+    class Client:
+        def submit(self, *args, **kwargs):
+            return Never()
+
+    class Swallowing:
+        """A cluster whose progress query swallows every exception, and sees Ctrl-C arrive inside it."""
+
+        def __init__(self, scheduler, workers):
+            self.client, self.dashboard, self.polls = Client(), "none", 0
+
+        def workers(self):
+            return 1
+
+        def workers_by_host(self):
+            return {"127.0.0.1": 1}
+
+        def running(self, keys):
+            self.polls += 1
+            if self.polls == 1:
+                try:
+                    signal.raise_signal(signal.SIGINT)
+                except BaseException:
+                    pass
+            if self.polls > 25:
+                raise AssertionError("the sweep went on after Ctrl-C")
+            return 1
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(sweep_run, "Cluster", Swallowing)
+    lines = []
+    with pytest.raises(KeyboardInterrupt):
+        sweep_run._submit_and_wait([{"id": "base/seed-1"}], sweep_run.Outcome(), 1, None, 1, lines.append, 0.0)
+    assert "rerun the same command to resume" in lines[-1]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is put back

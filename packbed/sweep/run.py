@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from packbed import interrupt
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
 from packbed.sweep.member import MemberInterrupted, host_cores, lock_path, run_member, state
@@ -193,25 +194,39 @@ def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, ech
         keys = set(futures)
         pending = dict(futures)
         last_line = time.monotonic()
-        while pending:
-            finished = [key for key, (_, future) in pending.items() if future.done()]
-            for key in finished:
-                job, future = pending.pop(key)
-                line = _collect(job, future, outcome)
-                echo(f"  [{outcome.done + outcome.skipped} done / {cluster.running(keys)} running / "
-                     f"{len(outcome.failed)} failed of {total}] {line}")
-                last_line = time.monotonic()
-            if pending and time.monotonic() - last_line >= progress_every:
-                echo(f"  [{outcome.done + outcome.skipped} done / {cluster.running(keys)} running / "
-                     f"{len(outcome.failed)} failed of {total}]")
-                last_line = time.monotonic()
-            if pending and not finished:
-                time.sleep(0.2)
+        with interrupt.catching():
+            _wait(pending, keys, cluster, outcome, total, echo, progress_every, last_line)
     except KeyboardInterrupt:
         echo("  interrupted: stopping the workers; rerun the same command to resume every unfinished member")
         raise
     finally:
         cluster.close()
+
+
+def _wait(pending, keys, cluster, outcome: Outcome, total: int, echo, progress_every: float, last_line: float) -> None:
+    """Collect the members as they finish, with a progress line at least every ``progress_every`` seconds.
+
+    Ctrl-C (or SIGTERM) is noted (packbed.interrupt) and turned into KeyboardInterrupt here, between two
+    polls. Raised by Python's own handler wherever the main thread happens to be, it can land where it is
+    swallowed (an exception in a finaliser of the Dask client's objects is printed and dropped), and the sweep
+    would go on as if nothing had been pressed.
+    """
+    while pending:
+        if interrupt.received() is not None:
+            raise KeyboardInterrupt
+        finished = [key for key, (_, future) in pending.items() if future.done()]
+        for key in finished:
+            job, future = pending.pop(key)
+            line = _collect(job, future, outcome)
+            echo(f"  [{outcome.done + outcome.skipped} done / {cluster.running(keys)} running / "
+                 f"{len(outcome.failed)} failed of {total}] {line}")
+            last_line = time.monotonic()
+        if pending and time.monotonic() - last_line >= progress_every:
+            echo(f"  [{outcome.done + outcome.skipped} done / {cluster.running(keys)} running / "
+                 f"{len(outcome.failed)} failed of {total}]")
+            last_line = time.monotonic()
+        if pending and not finished:
+            time.sleep(0.2)
 
 
 def _collect(job: dict[str, Any], future: Any, outcome: Outcome) -> str:
