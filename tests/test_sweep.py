@@ -369,8 +369,9 @@ def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep(monkeypatch):
             pass
 
     monkeypatch.setattr(sweep_run, "Cluster", Swallowing)
+    before = signal.getsignal(signal.SIGINT)  # ignored, where the test run was started in the background
     lines = []
     with pytest.raises(KeyboardInterrupt):
         sweep_run._submit_and_wait([{"id": "base/seed-1"}], sweep_run.Outcome(), 1, None, 1, lines.append, 0.0)
     assert "rerun the same command to resume" in lines[-1]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is put back
+    assert signal.getsignal(signal.SIGINT) is before  # the handler is put back

@@ -141,15 +141,25 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
     assert same_bed(victim, reference)
 
 
-def test_ctrl_c_stops_the_sweep_with_every_running_member_checkpointed(tmp_path):
+def _ignoring_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("started", ["foreground", "background"])
+def test_ctrl_c_stops_the_sweep_with_every_running_member_checkpointed(tmp_path, started):
     """SIGINT to the whole foreground group, as Ctrl-C in a terminal: exit 130, no worker traceback, and the
-    running member leaves a checkpoint for the rerun (no member process outlives the sweep)."""
+    running member leaves a checkpoint for the rerun (no member process outlives the sweep).
+
+    ``background``: started as a shell without job control starts ``cmd &``, with SIGINT ignored; a signal
+    sent to it on purpose still stops it, as it stops ``packbed run``. (The sweep used to put the ignored
+    handler back and run on; this test failed so whenever the test run itself had been started that way.)"""
     write_yaml(tmp_path / "base.yaml", dict(BASE, stop={"fill_height": None, "max_elements": 400}))
     sweep_file = write_yaml(tmp_path / "sweep.yaml", dict(SWEEP, seeds=[31]))
     member = tmp_path / "out" / "base" / "seed-31"
     sweep = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", str(sweep_file), "--out",
                               str(tmp_path / "out"), "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             stdin=subprocess.DEVNULL, text=True, start_new_session=True)
+                             stdin=subprocess.DEVNULL, text=True, start_new_session=True,
+                             preexec_fn=_ignoring_sigint if started == "background" else None)
     try:
         wait_for(lambda: elements_saved(member) >= 5, "the member's first checkpoints")
         os.killpg(sweep.pid, signal.SIGINT)
