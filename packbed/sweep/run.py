@@ -207,9 +207,10 @@ def _wait(pending, keys, cluster, outcome: Outcome, total: int, echo, progress_e
     """Collect the members as they finish, with a progress line at least every ``progress_every`` seconds.
 
     Ctrl-C (or SIGTERM) is noted (packbed.interrupt) and turned into KeyboardInterrupt here, between two
-    polls. Raised by Python's own handler wherever the main thread happens to be, it can land where it is
-    swallowed (an exception in a finaliser of the Dask client's objects is printed and dropped), and the sweep
-    would go on as if nothing had been pressed.
+    polls, whatever handler the process started with: a sweep started in the background by a shell without
+    job control inherits an ignored SIGINT, and kept it, so a signal sent to it on purpose was lost (a run
+    always took it); and Python's own handler raises wherever the main thread happens to be, where code that
+    swallows every exception (a finaliser) can drop it.
     """
     while pending:
         if interrupt.received() is not None:
