@@ -53,6 +53,10 @@ def spread(stats: dict[str, float]) -> str:
     return f" ({stats['sd']:.2g})" if math.isfinite(stats["sd"]) else ""
 
 
+def times(ratio: float) -> str:
+    return f" ({ratio:.1f}×)" if math.isfinite(ratio) else ""
+
+
 def centrifugal(report: dict[str, Any]) -> float:
     return max((f.get("magnitude", 0.0) for stage in report["pipeline"]["stages"] for f in stage["forces"]
                 if f["force"] == "centrifugal"), default=0.0)
@@ -69,8 +73,10 @@ def swing(group) -> tuple[float, float]:
     if curve is None:
         return math.nan, math.nan
     half = curve["ci_hi"] - curve["mean"]
-    return oscillation({"xi": curve["x"].tolist(), "porosity": curve["mean"].tolist(),
-                        "stderr": [h if math.isfinite(h) else 0.0 for h in half.tolist()]})
+    if not all(math.isfinite(h) for h in half.tolist()):  # one seed: no band to measure the swing against
+        return oscillation({"xi": curve["x"].tolist(), "porosity": curve["mean"].tolist(),
+                            "stderr": [1.0] * len(half)})[0], math.nan
+    return oscillation({"xi": curve["x"].tolist(), "porosity": curve["mean"].tolist(), "stderr": half.tolist()})
 
 
 def revision() -> str:
@@ -174,7 +180,8 @@ def page(sweep_dir: Path, out: Path) -> str:
             lines.append(
                 f"| {a.reports[0]['pipeline']['column']['diameter']:g} | {loose.upper()} | "
                 f"{pages.cell(a.scalars['montecarlo'])} | {dense.upper()} | {pages.cell(b.scalars['montecarlo'])} | "
-                f"{diff:+.4f} ± {half:.2g} | {sl:.3f} ({zl:.0f}×) | {sd:.3f} ({zd:.0f}×) |")
+                f"{diff:+.4f}{f' ± {half:.2g}' if math.isfinite(half) else ' (one seed of one case)'} | "
+                f"{sl:.3f}{times(zl)} | {sd:.3f}{times(zd)} |")
 
     lines += ["", "## Near the wall", "",
               "The radial profile's first minimum: the lowest ring within 1 Dp of the wall, per seed, then averaged.",
