@@ -128,7 +128,8 @@ def page(sweep_dir: Path, out: Path) -> str:
         f"    packbed report {shown_path(sweep_dir)}",
         f"    python scripts/validation_page.py {shown_path(sweep_dir)} --out {shown_path(out)}",
         "",
-        f"packbed {done[0].reports[0].get('packbed_version', '?')}{revision()}. {finished} of {total} members finished, "
+        f"Page written by packbed {done[0].reports[0].get('packbed_version', '?')}{revision()}. {finished} of {total} "
+        "members finished, "
         f"seeds {', '.join(map(str, seeds))}; kernel threads per member: {', '.join(map(str, threads))}. "
         f"The members' fill and analysis times add up to {member_hours:.2f} hours; the sweep took "
         f"{span_hours(sweep_dir, done):.2f} hours from start to its last report. Every number and figure below comes "
@@ -164,7 +165,9 @@ def page(sweep_dir: Path, out: Path) -> str:
             f"{pages.cell(s['montecarlo'])}{spread(s['montecarlo'])} | "
             f"{pages.cell(s['eps_fill_height'])}{h} | {pages.cell(s['fill_seconds'], 1 / 60.0, '.3g')} |")
 
-    lines += ["", "## Loose against dense", "",
+    lines += ["", "Fill time: each member's own wall time of filling, with as many members at once as the cluster had "
+              "workers (docs/ensembles.md gives what they shared the machine with).",
+              "", "## Loose against dense", "",
               "The same column filled without and with the centrifugal stage. The difference of the interior Monte "
               "Carlo means has its 95 % interval from Welch's t. The radial swing is the peak-to-trough range of the "
               "seed-mean radial profile for 1.5 ≤ ξ ≤ 4 (past the first wall layer), and in brackets that range over "
