@@ -62,7 +62,7 @@ def run_study(
         for future in [pool.submit(_run_case, *item) for item in todo]:
             future.result()
     wall = time.perf_counter() - start
-    record = {"command": command, "wall_seconds": wall, "preset": preset, "revision": _revision()}
+    record = {"command": command, "wall_seconds": wall, "preset": preset, "revision": revision()}
     (runs / "study.json").write_text(json.dumps(record, indent=1))
     return rewrite_validation(runs, docs, cases=cases)
 
@@ -83,13 +83,13 @@ def rewrite_validation(runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES
                             preset=study["preset"], revision=study.get("revision", ""), note=note)
 
 
-def _revision() -> str:
-    """`` at commit abc1234`` when run from a git checkout, else nothing."""
+def revision(checkout: Path | None = None) -> str:
+    """`` at commit abc1234`` when ``checkout`` (default: the working directory) is a git checkout, else nothing."""
     import subprocess
 
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
-                             cwd=Path.cwd())  # the checkout the study is run from
+                             cwd=checkout or Path.cwd())  # default: the checkout the study is run from
     except (OSError, subprocess.SubprocessError):
         return ""
     return f" at commit {out.stdout.strip()}" if out.returncode == 0 and out.stdout.strip() else ""

@@ -10,7 +10,6 @@ packbed/sweep/sensitivity.py); the figures are the members' report.json values, 
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -87,21 +86,8 @@ def page(sweep_dir: Path, out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep_dir", type=Path)
-    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "sensitivity.md")
-    args = parser.parse_args(argv)
-    from packbed.bed import atomic_write_text
-    from packbed.errors import PackbedError
-
-    try:
-        text = page(args.sweep_dir, args.out)
-    except PackbedError as exc:
-        print(exc, file=sys.stderr)
-        return 2
-    atomic_write_text(args.out, text)
-    print(f"wrote {args.out} and {args.out.with_name(args.out.stem + '_tornado.png').name}", file=sys.stderr)
-    return 0
+    return pages.main(argv, description=__doc__.split("\n\n")[0], default_out=ROOT / "docs" / "sensitivity.md",
+                      write_page=page, wrote=lambda out: f"wrote {out} and {out.with_name(out.stem + '_tornado.png').name}")
 
 
 if __name__ == "__main__":

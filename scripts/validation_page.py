@@ -12,10 +12,8 @@ the geometric plateau and the interior Monte Carlo value, each over its analyser
 
 from __future__ import annotations
 
-import argparse
 import math
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -79,14 +77,6 @@ def swing(group) -> tuple[float, float]:
     return oscillation({"xi": curve["x"].tolist(), "porosity": curve["mean"].tolist(), "stderr": half.tolist()})
 
 
-def revision() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10, cwd=ROOT)
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    return f" at commit {out.stdout.strip()}" if out.returncode == 0 and out.stdout.strip() else ""
-
-
 def span_hours(sweep_dir: Path, groups) -> float:
     """Hours from the sweep's description being written to its last report: its wall time when run in one go."""
     start = (sweep_dir / "sweep.json").stat().st_mtime
@@ -96,6 +86,7 @@ def span_hours(sweep_dir: Path, groups) -> float:
 
 def page(sweep_dir: Path, out: Path) -> str:
     from packbed.plots import write_outputs as run_figures
+    from packbed.study import revision
     from packbed.sweep.ensemble import _result, aggregate, windows
     from packbed.sweep.ensemble import write_outputs as group_figures
 
@@ -128,7 +119,7 @@ def page(sweep_dir: Path, out: Path) -> str:
         f"    packbed report {shown_path(sweep_dir)}",
         f"    python scripts/validation_page.py {shown_path(sweep_dir)} --out {shown_path(out)}",
         "",
-        f"Page written by packbed {done[0].reports[0].get('packbed_version', '?')}{revision()}. {finished} of {total} "
+        f"Page written by packbed {done[0].reports[0].get('packbed_version', '?')}{revision(ROOT)}. {finished} of {total} "
         "members finished, "
         f"seeds {', '.join(map(str, seeds))}; kernel threads per member: {', '.join(map(str, threads))}. "
         f"The members' fill and analysis times add up to {member_hours:.2f} hours; the sweep took "
@@ -241,21 +232,8 @@ def page(sweep_dir: Path, out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep_dir", type=Path)
-    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "validation.md")
-    args = parser.parse_args(argv)
-    from packbed.bed import atomic_write_text
-    from packbed.errors import PackbedError
-
-    try:
-        text = page(args.sweep_dir, args.out)
-    except PackbedError as exc:
-        print(exc, file=sys.stderr)
-        return 2
-    atomic_write_text(args.out, text)
-    print(f"wrote {args.out} and its figures in {args.out.parent / args.out.stem}", file=sys.stderr)
-    return 0
+    return pages.main(argv, description=__doc__.split("\n\n")[0], default_out=ROOT / "docs" / "validation.md",
+                      write_page=page, wrote=lambda out: f"wrote {out} and its figures in {out.parent / out.stem}")
 
 
 if __name__ == "__main__":

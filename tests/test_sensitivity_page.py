@@ -10,7 +10,7 @@ import math
 import pytest
 
 from conftest import REPO, write_yaml
-from test_sweep import run_here, write_members
+from test_sweep import run_here, run_members_here
 
 pytestmark = pytest.mark.slow
 
@@ -51,17 +51,11 @@ SWEEP = {
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory, plugins):
-    from packbed.pipeline import load_pipeline
-    from packbed.runner import execute
-    from packbed.sweep.spec import load_sweep
-
     folder = tmp_path_factory.mktemp("sens")
     write_yaml(folder / "base.yaml", BASE)
     file = write_yaml(folder / "sweep.yaml", SWEEP)
     out = folder / "out"
-    write_members(file, out, plugins)
-    for member in load_sweep(file, plugins).members:  # in this process: the generator is under test, not Dask
-        execute(load_pipeline(out / member.pipeline_file, plugins), plugins, out / member.id)
+    run_members_here(file, out, plugins)
     return folder, out
 
 

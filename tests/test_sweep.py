@@ -176,6 +176,16 @@ def write_members(file: Path, out: Path, plugins) -> None:
     prepare(load_sweep(file, plugins), out)
 
 
+def run_members_here(file: Path, out: Path, plugins) -> None:
+    """Every member of the sweep file run in this process, for tests of what reads a sweep (not of Dask)."""
+    from packbed.pipeline import load_pipeline
+    from packbed.runner import execute
+
+    write_members(file, out, plugins)
+    for member in load_sweep(file, plugins).members:
+        execute(load_pipeline(out / member.pipeline_file, plugins), plugins, out / member.id)
+
+
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
     """One sweep of 2 groups x 2 seeds on a real LocalCluster with 2 worker processes. Member

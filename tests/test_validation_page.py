@@ -13,7 +13,7 @@ import pytest
 from conftest import write_yaml
 from test_sensitivity_page import BASE, load_script
 from test_study_page import IMAGE, MACHINE_PATH
-from test_sweep import write_members
+from test_sweep import run_members_here
 
 LOOSE = copy.deepcopy(BASE)
 LOOSE["analysers"][0] = {"analyser": "geometric", "plateau_margin": 0.3}  # a tiny bed has no 2 Dp margins
@@ -27,18 +27,12 @@ SWEEP = {"name": "tinyvalidation", "seeds": [5, 6], "matrix": {"pipeline": ["c1.
 
 @pytest.fixture(scope="module")
 def page(tmp_path_factory, plugins):
-    from packbed.pipeline import load_pipeline
-    from packbed.runner import execute
-    from packbed.sweep.spec import load_sweep
-
     folder = tmp_path_factory.mktemp("validation")
     write_yaml(folder / "c1.yaml", LOOSE)
     write_yaml(folder / "c4.yaml", DENSE)
     file = write_yaml(folder / "sweep.yaml", SWEEP)
     out = folder / "out"
-    write_members(file, out, plugins)
-    for member in load_sweep(file, plugins).members:  # in this process: the page is under test, not Dask
-        execute(load_pipeline(out / member.pipeline_file, plugins), plugins, out / member.id)
+    run_members_here(file, out, plugins)
     path = folder / "docs" / "validation.md"
     path.parent.mkdir()
     (path.parent / "validation").mkdir()

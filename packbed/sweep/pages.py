@@ -8,9 +8,11 @@ half-width the same way.
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 
 def shown_path(path: str | Path, anchors: Sequence[Path] = ()) -> str:
@@ -32,3 +34,23 @@ def cell(stats: dict[str, float], factor: float = 1.0, digits: str = ".4g") -> s
     if stats["n"] == 1:
         return f"{factor * stats['mean']:{digits}} (1 seed)"
     return f"{factor * stats['mean']:{digits}} ± {factor * (stats['ci_hi'] - stats['mean']):.2g}"
+
+
+def main(argv: list[str] | None, *, description: str, default_out: Path, write_page: Callable[[Path, Path], str],
+         wrote: Callable[[Path], str]) -> int:
+    """A page script's command line: ``SWEEP_DIR [--out PAGE]``; the page is written whole or not at all."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("sweep_dir", type=Path)
+    parser.add_argument("--out", type=Path, default=default_out)
+    args = parser.parse_args(argv)
+    from packbed.bed import atomic_write_text
+    from packbed.errors import PackbedError
+
+    try:
+        text = write_page(args.sweep_dir, args.out)
+    except PackbedError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    atomic_write_text(args.out, text)
+    print(wrote(args.out), file=sys.stderr)
+    return 0

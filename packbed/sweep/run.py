@@ -191,11 +191,8 @@ def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, ech
             job = {**job, "workers_by_host": by_host}
             key = f"packbed-member-{token}-{job['id']}"
             futures[key] = (job, cluster.client.submit(run_member, job, key=key, pure=False, retries=SIGNAL_RETRIES))
-        keys = set(futures)
-        pending = dict(futures)
-        last_line = time.monotonic()
         with interrupt.catching():
-            _wait(pending, keys, cluster, outcome, total, echo, progress_every, last_line)
+            _wait(futures, cluster, outcome, total, echo, progress_every)
     except KeyboardInterrupt:
         echo("  interrupted: stopping the workers; rerun the same command to resume every unfinished member")
         raise
@@ -203,7 +200,7 @@ def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, ech
         cluster.close()
 
 
-def _wait(pending, keys, cluster, outcome: Outcome, total: int, echo, progress_every: float, last_line: float) -> None:
+def _wait(futures, cluster, outcome: Outcome, total: int, echo, progress_every: float) -> None:
     """Collect the members as they finish, with a progress line at least every ``progress_every`` seconds.
 
     Ctrl-C (or SIGTERM) is noted (packbed.interrupt) and turned into KeyboardInterrupt here, between two
@@ -212,6 +209,9 @@ def _wait(pending, keys, cluster, outcome: Outcome, total: int, echo, progress_e
     always took it); and Python's own handler raises wherever the main thread happens to be, where code that
     swallows every exception (a finaliser) can drop it.
     """
+    keys = set(futures)
+    pending = dict(futures)
+    last_line = time.monotonic()
     while pending:
         if interrupt.received() is not None:
             raise KeyboardInterrupt
