@@ -21,10 +21,10 @@ QUICK = {
     "c1_fast_quick": "8050b191a439a6a1",
     "c4_accurate_quick": "2570831945500b44",
     "mixed_fast": "b00c6bd744b50d4d",
-    # the exact scenes taken after a point found again where a kept one was found replaces it (the spin fix,
-    # tests/test_exact_spin.py), which changes which points an exact element keeps
-    "rings_exact": "98c76a7bd43089c6",
-    "c4_exact_quick": "dc6b1a703acfb516",
+    # the exact scenes taken after each pair's climb became a few trials per step, going on from where the
+    # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps
+    "rings_exact": "f03cc8a546dd9031",
+    "c4_exact_quick": "fe0364464956d55a",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",
     "trilobe_fast": "34d49e433afa90e2",

@@ -15,7 +15,7 @@ import pytest
 
 from conftest import SMALL, merged
 from packbed.errors import PipelineError
-from packbed_plugins.contact_exact import climb, exact_contact
+from packbed_plugins.contact_exact import TRACK_TRIALS, climb, exact_contact
 from packbed.kernels.rotation import quat_to_matrix
 from packbed_shapes.cylinder import Cylinder
 from packbed_shapes.raschig_ring import RaschigRing
@@ -89,20 +89,19 @@ def _grid_max_depth(shape_s, centre_s, rot_s, shape_t, centre_t, rot_t, count=40
     return max(kern(x, y, z, params)[0] for x, y, z in local)
 
 
-def _climb(shape_s, centre_s, rot_s, shape_t, centre_t, rot_t, seed_local):
-    out = np.empty(6)
+def _climb(shape_s, centre_s, rot_s, shape_t, centre_t, rot_t, seed_local, step=0.1, trials=200):
+    out = np.empty(7)
     surfaces = (type(shape_s).surface_kernel, type(shape_t).surface_kernel)
     kernels = (type(shape_s).kernel, type(shape_t).kernel)
     depth = climb(surfaces, 0, shape_s.kernel_params(), centre_s, rot_s, kernels, 1, shape_t.kernel_params(),
-                     centre_t, rot_t, *seed_local, 0.1, 1e-8, out)
+                  centre_t, rot_t, *seed_local, step, 1e-8, trials, out)
     return depth, out
 
 
-def test_climb_finds_a_rim_crossing_that_markers_miss():
-    """Two cylinders whose rims cross: the 750 markers of either miss most of the overlap; the climb finds all of it."""
+def _crossing_rims():
+    """Two cylinders whose rims cross, b tilted 45 degrees about x and 30 about z, its lower rim in a's top rim."""
     a, b = Cylinder(), Cylinder()
     ca, ra = _placed(a, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
-    # b tilted 45 degrees about x and 30 about z, its lower rim poking into a's top rim region
     qb = np.array([math.cos(math.pi / 8), math.sin(math.pi / 8), 0.0, 0.0])
     qz = np.array([math.cos(math.pi / 12), 0.0, 0.0, math.sin(math.pi / 12)])
     w1, x1, y1, z1 = qz
@@ -110,6 +109,12 @@ def test_climb_finds_a_rim_crossing_that_markers_miss():
     q = np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
                   w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
     cb, rb = _placed(b, [0.78, 0.05, 1.05], q)
+    return a, ca, ra, b, cb, rb
+
+
+def test_climb_finds_a_rim_crossing_that_markers_miss():
+    """Two cylinders whose rims cross: the 750 markers of either miss most of the overlap; the climb finds all of it."""
+    a, ca, ra, b, cb, rb = _crossing_rims()
     truth = _grid_max_depth(b, cb, rb, a, ca, ra)
     assert truth > 0.005  # the configuration overlaps
     markers = b.markers(750) @ rb.T + cb
@@ -124,6 +129,26 @@ def test_climb_finds_a_rim_crossing_that_markers_miss():
     loc_b = rb.T @ (out[:3] - cb)
     assert abs(type(b).kernel(*loc_b, b.kernel_params())[0]) < 1e-9
     assert abs(type(a).kernel(*(ra.T @ (out[:3] - ca)), a.kernel_params())[0] - depth) < 1e-12
+
+
+def test_climb_in_per_step_pieces_reaches_the_climb_from_scratch():
+    """The settle kernel gives each pair's climb TRACK_TRIALS trials per step, each step going on from the
+    point and step where the last stopped: on a still pair, a few steps of that end where one climb with
+    every trial it needs does, and no single piece goes shallower than the point it started from."""
+    a, ca, ra, b, cb, rb = _crossing_rims()
+    markers = b.markers(750) @ rb.T + cb
+    local = (markers - ca) @ ra
+    seed = b.markers(750)[int(np.argmax([type(a).kernel(x, y, z, a.kernel_params())[0] for x, y, z in local]))]
+    whole, whole_out = _climb(b, cb, rb, a, ca, ra, seed)
+    point, step, depths = seed, 0.1, []
+    for _ in range(40):
+        depth, out = _climb(b, cb, rb, a, ca, ra, point, step=step, trials=TRACK_TRIALS)
+        depths.append(depth)
+        point, step = rb.T @ (out[:3] - cb), max(out[6], 1e-8)
+    assert np.all(np.diff(depths) >= 0.0)
+    assert depths[0] < whole - 1e-4  # one piece alone does not get there
+    assert depths[-1] == pytest.approx(whole, abs=1e-7)
+    assert np.linalg.norm(out[:3] - whole_out[:3]) < 1e-4
 
 
 def test_climb_respects_a_rings_hole():

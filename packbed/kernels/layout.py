@@ -181,8 +181,10 @@ class ContactMemory(NamedTuple):
     ``mover[:]``/``frozen[:]``: points kept on the mover (its frame), found in
     neighbour ``mover_owner[x]`` at world position ``mover_anchor[x]``, and on
     neighbour ``owner[x]`` (its frame), ``settings.contact_memory`` rows each;
-    ``count``: how many the model has kept of each (it may use them as ring
-    buffers); ``scratch``: 16 floats of work space.
+    ``count``: how many the model has kept of each, and ``count[2]`` how many
+    ``pairs`` rows it uses (it may use them as ring buffers); ``pairs``: as many
+    rows of 16 floats, a model's own state per neighbour; ``scratch``: 32 floats
+    of work space. ``pairs`` and ``scratch`` are zero at the start of the call.
     """
 
     mover: np.ndarray
@@ -192,6 +194,7 @@ class ContactMemory(NamedTuple):
     scratch: np.ndarray
     mover_owner: np.ndarray
     mover_anchor: np.ndarray
+    pairs: np.ndarray
 
 
 class ContactSeam(NamedTuple):
@@ -225,5 +228,5 @@ def new_pair_seeds(n):
 @njit(**JIT_OPTIONS)
 def new_memory(n):
     return ContactMemory(np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=np.int64),
-                         np.zeros(2, dtype=np.int64), np.empty(16), np.empty(n, dtype=np.int64),
-                         np.empty((n, 3)))
+                         np.zeros(3, dtype=np.int64), np.zeros(32), np.empty(n, dtype=np.int64),
+                         np.empty((n, 3)), np.zeros((n, 16)))

@@ -32,6 +32,18 @@ NORMAL_PROBE = 1e-4
 #: A climb ends when its step is below this share of the tolerance.
 CLIMB_RESOLUTION = 1e-3
 
+#: Trials a pair's climb makes per step. Each goes on from the point and step where the pair's climb stopped
+#: the step before (its step at least as long as the mover's travel since), so over a few steps it converges
+#: as far as a climb from scratch at every step, at a fraction of the trials: the mover moves little per step.
+TRACK_TRIALS = 8
+
+# memory.scratch: [0:7] a climb's point, normal and final step; [7] 1 once the mover's pose is noted, [8:11]
+# and [11:20] its centre and rotation at the last call
+_POSED, _CENTRE, _ROTATION = 7, 8, 11
+# memory.pairs, a row per neighbour: [0] its index, [1:4] and [4] the mover's climb point (its frame) and
+# step (0: none yet), [5:8] and [8] the same for the neighbour's climb (the neighbour's frame)
+_PAIR, _MOVER_POINT, _MOVER_STEP, _FROZEN_POINT, _FROZEN_STEP = 0, 1, 4, 5, 8
+
 # Every kernel below runs at every step and allocates nothing: compiled without reference counting
 # (jit_inline), a call no longer pays an atomic increment and decrement per array it is handed or slices
 # (centres[j], rots[j], a neighbour's parameters), which took about a sixth of an exact fill.
@@ -55,7 +67,7 @@ def depth_in(kernels, kind, params, centre, rot, px, py, pz):
 
 @jit_inline
 def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params, t_centre, t_rot,
-           lx, ly, lz, step, tol, out):
+           lx, ly, lz, step, tol, iterations, out):
     """The deepest point of solid S's surface inside solid T, climbing from S's surface point l (S's frame).
 
     Each trial moves the point a step into T (against T's outward normal) and back
@@ -64,13 +76,14 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
     local search: it finds the overlap's deepest point near the seed, to within
     ``tol``, wherever that lies between markers (on a rim, a face or a crossing
     of two rims). Returns the depth; ``out`` gets the point and T's outward
-    normal there, both world frame.
+    normal there, both world frame, and ``out[6]`` the step it stopped at (below ``tol`` once it has
+    converged; a climb out of ``iterations`` goes on from there at the next step).
     """
     px = s_centre[0] + s_rot[0, 0] * lx + s_rot[0, 1] * ly + s_rot[0, 2] * lz
     py = s_centre[1] + s_rot[1, 0] * lx + s_rot[1, 1] * ly + s_rot[1, 2] * lz
     pz = s_centre[2] + s_rot[2, 0] * lx + s_rot[2, 1] * ly + s_rot[2, 2] * lz
     depth, nx, ny, nz = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz)
-    for _ in range(200):
+    for _ in range(iterations):
         if step < tol:
             break
         # T's inward direction in S's frame
@@ -103,6 +116,7 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
         nx, ny, nz = -gx / g, -gy / g, -gz / g
     out[0], out[1], out[2] = px, py, pz
     out[3], out[4], out[5] = nx, ny, nz
+    out[6] = step
     return depth
 
 
@@ -189,16 +203,62 @@ def refound_slot(kept, count, j, wx, wy, wz, spot):
 
 
 @jit_inline
-def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
-    """Climb every pair to its deepest points; keep those the markers miss by more than ``tolerance``.
+def travel_since_last_call(c, R, radius, scratch):
+    """How far any point of the mover (within ``radius`` of its centre) may have moved since the last call:
+    |dc| + |dR|_F radius (the Frobenius norm bounds the rotation's own); notes the pose for the next."""
+    travel = np.inf
+    if scratch[_POSED] != 0.0:
+        dx, dy, dz = c[0] - scratch[_CENTRE], c[1] - scratch[_CENTRE + 1], c[2] - scratch[_CENTRE + 2]
+        turned = 0.0
+        for a in range(3):
+            for b in range(3):
+                d = R[a, b] - scratch[_ROTATION + 3 * a + b]
+                turned += d * d
+        travel = math.sqrt(dx * dx + dy * dy + dz * dz) + math.sqrt(turned) * radius
+    scratch[_POSED] = 1.0
+    scratch[_CENTRE], scratch[_CENTRE + 1], scratch[_CENTRE + 2] = c[0], c[1], c[2]
+    for a in range(3):
+        for b in range(3):
+            scratch[_ROTATION + 3 * a + b] = R[a, b]
+    return travel
 
-    ``seeds`` (layout.PairSeeds) start the climbs from no further than ``band`` outside;
-    found points go to ``kept`` (layout.ContactMemory). Returns the deepest depth found.
+
+@jit_inline
+def pair_row(pairs, count, j):
+    """The row of ``pairs`` that holds neighbour j's climbs, a fresh one (the oldest, once all are used) if none."""
+    n = min(count[2], pairs.shape[0])
+    for r in range(n):
+        if pairs[r, _PAIR] == j:
+            return r
+    r = count[2] % pairs.shape[0]
+    count[2] += 1
+    for a in range(pairs.shape[1]):
+        pairs[r, a] = 0.0
+    pairs[r, _PAIR] = j
+    return r
+
+
+@jit_inline
+def _to_world(centre, rot, lx, ly, lz):
+    return (centre[0] + rot[0, 0] * lx + rot[0, 1] * ly + rot[0, 2] * lz,
+            centre[1] + rot[1, 0] * lx + rot[1, 1] * ly + rot[1, 2] * lz,
+            centre[2] + rot[2, 0] * lx + rot[2, 1] * ly + rot[2, 2] * lz)
+
+
+@jit_inline
+def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel, kept):
+    """Climb every pair towards its deepest points; keep those the markers miss by more than ``tolerance``.
+
+    ``seeds`` (layout.PairSeeds) start the climbs from no further than ``band`` outside, unless the pair's
+    climb of the step before stopped at a point as deep (then it goes on from there, its step at least
+    ``travel``, the mover's since then); found points go to ``kept`` (layout.ContactMemory). Returns the
+    deepest depth found.
     """
     kernels, surfaces, kinds, centres, rots = bed.kernels, bed.surfaces, bed.kinds, bed.centres, bed.rots
     self_kind, self_params = mover.kind, mover.params
     seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
     kept_mover, kept_frozen, kept_owner, kept_count, found = kept.mover, kept.frozen, kept.owner, kept.count, kept.scratch
+    pairs = kept.pairs
     climb_tol = CLIMB_RESOLUTION * tolerance
     deepest = 0.0
     for m in range(n_active):
@@ -209,8 +269,18 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
         seeded = False
         ex, ey, ez = 0.0, 0.0, 0.0
         if seed_depth[m] > -band:
+            row = pair_row(pairs, kept_count, j)
+            sx, sy, sz, step = seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band
+            if pairs[row, _MOVER_STEP] > 0.0:
+                tx, ty, tz = pairs[row, _MOVER_POINT], pairs[row, _MOVER_POINT + 1], pairs[row, _MOVER_POINT + 2]
+                wx, wy, wz = _to_world(c, R, tx, ty, tz)
+                if depth_in(kernels, kj, pj, centres[j], rots[j], wx, wy, wz)[0] >= seed_depth[m]:
+                    sx, sy, sz, step = tx, ty, tz, min(band, max(pairs[row, _MOVER_STEP], travel))
             depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, pj, centres[j],
-                          rots[j], seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band, climb_tol, found)
+                          rots[j], sx, sy, sz, step, climb_tol, TRACK_TRIALS, found)
+            pairs[row, _MOVER_POINT], pairs[row, _MOVER_POINT + 1], pairs[row, _MOVER_POINT + 2] = _to_local(
+                c, R, found[0], found[1], found[2])
+            pairs[row, _MOVER_STEP] = max(found[6], climb_tol)
             if depth > felt + tolerance:
                 slot = refound_slot(kept, kept_count[0], j, found[0], found[1], found[2], tolerance)
                 if slot < 0:
@@ -230,14 +300,24 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, kept):
                 seeded = True
             else:
                 # of the two seeds, climb from the deeper
-                px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
-                py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
-                pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
+                px, py, pz = _to_world(centres[j], rots[j], ex, ey, ez)
                 if depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0] < edge_depth[m]:
                     ex, ey, ez = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2]
         if seeded:
+            row = pair_row(pairs, kept_count, j)
+            step = band
+            if pairs[row, _FROZEN_STEP] > 0.0:
+                tx, ty, tz = pairs[row, _FROZEN_POINT], pairs[row, _FROZEN_POINT + 1], pairs[row, _FROZEN_POINT + 2]
+                wx, wy, wz = _to_world(centres[j], rots[j], tx, ty, tz)
+                px, py, pz = _to_world(centres[j], rots[j], ex, ey, ez)
+                if depth_in(kernels, self_kind, self_params, c, R, wx, wy, wz)[0] >= depth_in(
+                        kernels, self_kind, self_params, c, R, px, py, pz)[0]:
+                    ex, ey, ez, step = tx, ty, tz, min(band, max(pairs[row, _FROZEN_STEP], travel))
             depth = climb(surfaces, kj, pj, centres[j], rots[j], kernels, self_kind, self_params,
-                          c, R, ex, ey, ez, band, climb_tol, found)
+                          c, R, ex, ey, ez, step, climb_tol, TRACK_TRIALS, found)
+            pairs[row, _FROZEN_POINT], pairs[row, _FROZEN_POINT + 1], pairs[row, _FROZEN_POINT + 2] = _to_local(
+                centres[j], rots[j], found[0], found[1], found[2])
+            pairs[row, _FROZEN_STEP] = max(found[6], climb_tol)
             if depth > felt + tolerance:
                 slot = kept_count[1] % kept_frozen.shape[0]
                 kept_frozen[slot, 0], kept_frozen[slot, 1], kept_frozen[slot, 2] = _to_local(
@@ -253,7 +333,8 @@ def exact_contact(c, R, mover, bed, active, n_active, seeds, memory, params, set
     a climb per pair for new ones. ``params[0]``: the tolerance."""
     cfg = settings[0]
     found, deepest = kept_contacts(cfg.stiffness, c, R, mover, bed, active, n_active, seeds, memory, K, gen)
-    climbed = discover(c, R, mover, bed, active, n_active, seeds, cfg.seed_band, params[0], memory)
+    travel = travel_since_last_call(c, R, cfg.bounding_radius, memory.scratch)
+    climbed = discover(c, R, mover, bed, active, n_active, seeds, cfg.seed_band, params[0], travel, memory)
     return found, max(deepest, climbed)
 
 
