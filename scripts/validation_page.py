@@ -78,7 +78,8 @@ def swing(group) -> tuple[float, float]:
 
 
 def span_hours(sweep_dir: Path, groups) -> float:
-    """Hours from the sweep's description being written to its last report: its wall time when run in one go."""
+    """Hours from the sweep's description being written (at every start, a resume too) to its last report: the
+    wall time of the sweep's last run."""
     start = (sweep_dir / "sweep.json").stat().st_mtime
     ends = [(sweep_dir / g.dir / f"seed-{seed}" / "report.json").stat().st_mtime for g in groups for seed in g.seeds]
     return (max(ends) - start) / 3600.0 if ends else math.nan
@@ -123,8 +124,8 @@ def page(sweep_dir: Path, out: Path) -> str:
         "members finished, "
         f"seeds {', '.join(map(str, seeds))}; kernel threads per member: {', '.join(map(str, threads))}. "
         f"The members' fill and analysis times add up to {member_hours:.2f} hours; the sweep took "
-        f"{span_hours(sweep_dir, done):.2f} hours from start to its last report. Every number and figure below comes "
-        "from these runs; packbed's values are not tuned to any published figure.",
+        f"{span_hours(sweep_dir, done):.2f} hours from its last start (a resume counts) to its last report. "
+        "Every number and figure below comes from these runs; packbed's values are not tuned to any published figure.",
         "",
         "Each value is the mean over the seeds ± the half-width of its 95 % confidence interval (Student t over the "
         "seeds: the bed-to-bed scatter, which contains the Monte Carlo noise); the sample standard deviation over the "
