@@ -50,6 +50,18 @@ def _engines() -> list[tuple[str, Any, Any, float]]:
     return out, missing
 
 
+def _version(label: str) -> str:
+    """The installed distribution of an engine: its speed moves between releases (and an older PyBullet wheel
+    built for NumPy 1 does not import beside NumPy 2)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    name = label.split()[0].lower()
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return "?"
+
+
 def _bed(result, diameter: float):
     from packbed.bed import Bed
 
@@ -82,7 +94,8 @@ def measure(ctx: Context) -> dict[str, Any]:
     rows = []
     for label, module, settings, dt in engines:
         result = module.fill(settings(diameter=diameter, fill_height=s.pybullet_fill, seed=1, time_step=dt))
-        row = {"engine": label, "dt": dt, "elements": result.elements, "wall": result.seconds, "cpu": result.cpu,
+        row = {"engine": label, "version": _version(label), "dt": dt, "elements": result.elements,
+               "wall": result.seconds, "cpu": result.cpu,
                "per_element": result.seconds / result.elements, "cpu_per_element": result.cpu / result.elements,
                "porosity": geometric_porosity(result.centres, diameter, CYLINDER_VOLUME, h),
                "own_penetration_mean": float(result.penetration.mean()),
@@ -176,7 +189,7 @@ def page(res: dict[str, Any], scale: Scale) -> str | None:
         rows.append([r["engine"], r["elements"], r["wall"], r["cpu"], 1e3 * r["cpu_per_element"], *ratios, r["porosity"],
                      100 * r["overlap_mean"], 100 * r["overlap_max"],
                      100 * r["own_penetration_max"] if "own_penetration_max" in r else "–"])
-    runs = "; ".join(f"{r['engine']}: {r['batches']} batches ({r['capped_batches']} hit the cap), {r['steps']:,} steps, "
+    runs = "; ".join(f"{r['engine']}{' (' + r['version'] + ')' if r.get('version') else ''}: {r['batches']} batches ({r['capped_batches']} hit the cap), {r['steps']:,} steps, "
                      f"{r['made_static']:,} bodies made static" for r in e["engines"])
     st = e["engines"][0]["settings"]
     packbed_repeats = next((r.get("repeats", 1) for r in e["packbed"] if r.get("engine") == f"packbed {FAST}"), 1)
