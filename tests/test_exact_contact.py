@@ -90,7 +90,7 @@ def _grid_max_depth(shape_s, centre_s, rot_s, shape_t, centre_t, rot_t, count=40
 
 
 def _climb(shape_s, centre_s, rot_s, shape_t, centre_t, rot_t, seed_local, step=0.1, trials=200):
-    out = np.empty(7)
+    out = np.empty(4)
     surfaces = (type(shape_s).surface_kernel, type(shape_t).surface_kernel)
     kernels = (type(shape_s).kernel, type(shape_t).kernel)
     depth = climb(surfaces, 0, shape_s.kernel_params(), centre_s, rot_s, kernels, 1, shape_t.kernel_params(),
@@ -144,7 +144,7 @@ def test_climb_in_per_step_pieces_reaches_the_climb_from_scratch():
     for _ in range(40):
         depth, out = _climb(b, cb, rb, a, ca, ra, point, step=step, trials=TRACK_TRIALS)
         depths.append(depth)
-        point, step = rb.T @ (out[:3] - cb), max(out[6], 1e-8)
+        point, step = rb.T @ (out[:3] - cb), max(out[3], 1e-8)
     assert np.all(np.diff(depths) >= 0.0)
     assert depths[0] < whole - 1e-4  # one piece alone does not get there
     assert depths[-1] == pytest.approx(whole, abs=1e-7)
@@ -158,7 +158,7 @@ def test_climb_respects_a_rings_hole():
     cs, rs = _placed(ball, [0.07, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])  # reaches r = 0.32, the wall is at 0.3
     depth, out = _climb(ball, cs, rs, ring, cr, rr, np.array([0.25, 0.0, 0.0]))
     assert depth == pytest.approx(0.02, abs=1e-6)
-    assert out[3] == pytest.approx(-1.0, abs=1e-6)  # pushed back into the bore
+    np.testing.assert_allclose(out[:3], [0.32, 0.0, 0.0], atol=1e-6)  # the ball's side in the inner wall
     cs2, _ = _placed(ball, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])  # centred: no overlap at all
     depth, _ = _climb(ball, cs2, rs, ring, cr, rr, np.array([0.25, 0.0, 0.0]))
     assert depth == pytest.approx(-0.05, abs=1e-6)

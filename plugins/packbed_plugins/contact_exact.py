@@ -26,9 +26,6 @@ from packbed.schema import Param
 #: left behind by a sliding contact, make room).
 MAX_KEPT = 64
 
-#: Half-width of the central differences that give a found point's normal (Dp).
-NORMAL_PROBE = 1e-4
-
 #: A climb ends when its step is below this share of the tolerance.
 CLIMB_RESOLUTION = 1e-3
 
@@ -37,7 +34,7 @@ CLIMB_RESOLUTION = 1e-3
 #: as far as a climb from scratch at every step, at a fraction of the trials: the mover moves little per step.
 TRACK_TRIALS = 8
 
-# memory.scratch: [0:7] a climb's point, normal and final step; [7] 1 once the mover's pose is noted, [8:11]
+# memory.scratch: [0:4] a climb's point and final step; [7] 1 once the mover's pose is noted, [8:11]
 # and [11:20] its centre and rotation at the last call
 _POSED, _CENTRE, _ROTATION = 7, 8, 11
 # memory.pairs, a row per neighbour: [0] its index, [1:4] and [4] the mover's climb point (its frame) and
@@ -75,9 +72,10 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
     one that does not halves the step, until the step is below ``tol``. This is a
     local search: it finds the overlap's deepest point near the seed, to within
     ``tol``, wherever that lies between markers (on a rim, a face or a crossing
-    of two rims). Returns the depth; ``out`` gets the point and T's outward
-    normal there, both world frame, and ``out[6]`` the step it stopped at (below ``tol`` once it has
-    converged; a climb out of ``iterations`` goes on from there at the next step).
+    of two rims). Returns the depth; ``out`` gets the point (world frame) and ``out[3]`` the step it
+    stopped at (below ``tol`` once it has converged; a climb out of ``iterations`` goes on from there at
+    the next step). No normal: a point kept is pushed along T's kernel normal wherever it then lies
+    (:func:`kept_contacts`).
     """
     px = s_centre[0] + s_rot[0, 0] * lx + s_rot[0, 1] * ly + s_rot[0, 2] * lz
     py = s_centre[1] + s_rot[1, 0] * lx + s_rot[1, 1] * ly + s_rot[1, 2] * lz
@@ -102,21 +100,8 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
             depth, nx, ny, nz = d2, mx, my, mz
         else:
             step *= 0.5
-    # The normal by central differences of T's depth: where the deepest point sits on an edge of T
-    # (two faces meet, and the kernel's face normal flips with the last digits of the search) this
-    # gives their blend, which turns smoothly with the pose; on a face it is the face normal.
-    gx = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px + NORMAL_PROBE, py, pz)[0] - depth_in(
-        kernels, t_kind, t_params, t_centre, t_rot, px - NORMAL_PROBE, py, pz)[0]
-    gy = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py + NORMAL_PROBE, pz)[0] - depth_in(
-        kernels, t_kind, t_params, t_centre, t_rot, px, py - NORMAL_PROBE, pz)[0]
-    gz = depth_in(kernels, t_kind, t_params, t_centre, t_rot, px, py, pz + NORMAL_PROBE)[0] - depth_in(
-        kernels, t_kind, t_params, t_centre, t_rot, px, py, pz - NORMAL_PROBE)[0]
-    g = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if g > 0.0:
-        nx, ny, nz = -gx / g, -gy / g, -gz / g
     out[0], out[1], out[2] = px, py, pz
-    out[3], out[4], out[5] = nx, ny, nz
-    out[6] = step
+    out[3] = step
     return depth
 
 
@@ -280,7 +265,7 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
                           rots[j], sx, sy, sz, step, climb_tol, TRACK_TRIALS, found)
             pairs[row, _MOVER_POINT], pairs[row, _MOVER_POINT + 1], pairs[row, _MOVER_POINT + 2] = _to_local(
                 c, R, found[0], found[1], found[2])
-            pairs[row, _MOVER_STEP] = max(found[6], climb_tol)
+            pairs[row, _MOVER_STEP] = max(found[3], climb_tol)
             if depth > felt + tolerance:
                 slot = refound_slot(kept, kept_count[0], j, found[0], found[1], found[2], tolerance)
                 if slot < 0:
@@ -317,7 +302,7 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
                           c, R, ex, ey, ez, step, climb_tol, TRACK_TRIALS, found)
             pairs[row, _FROZEN_POINT], pairs[row, _FROZEN_POINT + 1], pairs[row, _FROZEN_POINT + 2] = _to_local(
                 centres[j], rots[j], found[0], found[1], found[2])
-            pairs[row, _FROZEN_STEP] = max(found[6], climb_tol)
+            pairs[row, _FROZEN_STEP] = max(found[3], climb_tol)
             if depth > felt + tolerance:
                 slot = kept_count[1] % kept_frozen.shape[0]
                 kept_frozen[slot, 0], kept_frozen[slot, 1], kept_frozen[slot, 2] = _to_local(
