@@ -22,8 +22,9 @@ QUICK = {
     "c4_accurate_quick": "2570831945500b44",
     "mixed_fast": "b00c6bd744b50d4d",
     # the exact scenes taken after each pair's climb became a few trials per step, going on from where the
-    # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps
-    "rings_exact": "f03cc8a546dd9031",
+    # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps;
+    # the ring scene again after the adaptive step's progress test, which fires in it (no other scene here)
+    "rings_exact": "5ad3be791e0f8fcb",
     "c4_exact_quick": "fe0364464956d55a",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",

@@ -44,13 +44,16 @@ from packbed.kernels.neighbours import (
 )
 from packbed.kernels.rotation import quat_to_matrix, rotate_by_vector
 from packbed.kernels.step import (
+    CYCLE_WINDOW,
     REVERSAL_STREAK,
     at_rest,
     cap_travel,
     explicit_step,
+    going_round,
     reversal,
     semi_implicit_step,
     step_size,
+    travel_of,
 )
 
 # the records' layouts and the statuses, where tests and the engine have always found them
@@ -107,6 +110,12 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     h_limit = np.inf  # the longest step the reversal test still allows (kernels/step.py, reversal)
     reversals = 0
     streak = 0  # consecutive steps that reversed the step before without shrinking
+    # the progress test's window: where it started, the path since and its longest step
+    window_c = np.empty(3)
+    window_q = np.empty(4)
+    window_steps = 0
+    window_path = 0.0
+    window_h = 0.0
 
     steps = 0
     skipped = 0.0
@@ -157,6 +166,7 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
                 invalidate(neighbours)
                 have_last = False  # a jump is no step: the reversal test starts again
                 streak = 0
+                window_steps = 0
                 continue
         if cfg.free_fall_only:
             status = STATUS_FALL_ENDED
@@ -195,11 +205,27 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
             for a in range(6):
                 last[a] = dq[a]
             have_last = True
+        if cfg.adaptive:
+            if window_steps == 0:
+                window_c[0], window_c[1], window_c[2] = c[0], c[1], c[2]
+                window_q[0], window_q[1], window_q[2], window_q[3] = q[0], q[1], q[2], q[3]
+                window_path = 0.0
+                window_h = 0.0
+            window_path += travel_of(dq, radius)
+            window_h = max(window_h, h)
+            window_steps += 1
         c[0] += dq[0]
         c[1] += dq[1]
         c[2] += dq[2]
         rotate_by_vector(q, dq[3], dq[4], dq[5])
         steps += 1
+        if cfg.adaptive and window_steps == CYCLE_WINDOW:
+            window_steps = 0
+            if going_round(window_path, c, q, window_c, window_q, radius):
+                # a long way round to nearly where it was: a cycle through contacts that appear inside its long
+                # steps, too long for the reversal test (docs/engine.md, "Step reversals"); halve its longest step
+                h_limit = max(cfg.dt, 0.5 * window_h)
+                reversals += 1
         sim_time += h
         if not (math.isfinite(c[0]) and math.isfinite(c[1]) and math.isfinite(c[2]) and math.isfinite(q[0])):
             status = STATUS_NONFINITE

@@ -98,6 +98,35 @@ def cap_travel(dq, radius, max_travel):
 REVERSAL_STREAK = 2
 
 
+#: The adaptive step's progress test: every CYCLE_WINDOW steps, a path (marker travel, rotation counted at the
+#: bounding radius) more than CYCLE_RATIO times as long as the way it got halves the step.
+CYCLE_WINDOW = 32
+CYCLE_RATIO = 4.0
+
+
+@jit_inline
+def travel_of(dq, radius):
+    """How far step ``dq`` carries a marker at most: translation plus rotation at ``radius``."""
+    return math.sqrt(dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2]) + radius * math.sqrt(
+        dq[3] * dq[3] + dq[4] * dq[4] + dq[5] * dq[5])
+
+
+@jit_inline
+def moved_between(c, q, c0, q0, radius):
+    """How far the pose (c, q) is from (c0, q0) in marker travel: |dc| + radius * the angle between them."""
+    dx, dy, dz = c[0] - c0[0], c[1] - c0[1], c[2] - c0[2]
+    dot = abs(q[0] * q0[0] + q[1] * q0[1] + q[2] * q0[2] + q[3] * q0[3])
+    half = math.sqrt(max(0.0, 1.0 - min(dot, 1.0) ** 2))  # sin of half the angle
+    return math.sqrt(dx * dx + dy * dy + dz * dz) + radius * 2.0 * math.asin(min(half, 1.0))
+
+
+@jit_inline
+def going_round(path, c, q, c0, q0, radius):
+    """True if a window of steps whose markers travelled ``path`` ended (c, q) much nearer its start (c0, q0) than
+    that: a slide or a fall goes the way it travels, a converging approach nearly so, a cycle comes back."""
+    return path > CYCLE_RATIO * moved_between(c, q, c0, q0, radius)
+
+
 @jit_inline
 def reversal(dq, last, radius):
     """True if step ``dq`` turns back on step ``last`` (negative dot product) without being shorter.
