@@ -4,6 +4,7 @@ at the step cap can be half the cost of a fill.
 
     python benchmarks/preset_fill.py c4 300                  # configs/paper/c4.yaml, exact preset, seed of the file
     python benchmarks/preset_fill.py raschig_rings 150 --preset exact --seed 3   # configs/examples/raschig_rings.yaml
+    python benchmarks/preset_fill.py c4 300 --tolerance 1e-3  # the exact contact model's tolerance (default 1e-4 Dp)
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("elements", type=int)
     parser.add_argument("--preset", default="exact")
     parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--tolerance", type=float, default=None,
+                        help="the exact contact model's tolerance, in Dp (settle.contact: {model: exact, tolerance: ...})")
     args = parser.parse_args(argv)
 
     from packbed.analyser import AnalysisContext
@@ -41,6 +44,8 @@ def main(argv: list[str]) -> int:
                             REPO / "configs" / "examples" / f"{args.case}.yaml") if p.is_file())
     data, _ = load_yaml(file)
     apply_preset(data, args.preset)
+    if args.tolerance is not None:
+        data["settle"]["contact"] = {"model": "exact", "tolerance": args.tolerance}
     data["stop"] = {"fill_height": None, "max_elements": args.elements}
     data["analysers"] = [{"analyser": "overlap", "points": 750_000}]
     if args.seed is not None:
