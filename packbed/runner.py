@@ -33,6 +33,7 @@ from packbed.engine import Run
 from packbed import interrupt, rundir
 from packbed.errors import PackbedError, PluginError, RunFailed
 from packbed.pipeline import Pipeline, build_pipeline, one_line
+from packbed.provenance import source_revision
 from packbed.report import REPORT_NAME
 
 BED_NAME = "bed.npz"
@@ -165,6 +166,7 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
     report: dict[str, Any] = {
         "complete": True,
         "packbed_version": __version__,
+        "packbed_source": source_revision(),  # the commit of the checkout it ran from, None for an installed copy
         "python": sys.version.split()[0],
         "machine": platform.machine(),
         "threads": numba.get_num_threads(),  # the analysers' threads: timings depend on it

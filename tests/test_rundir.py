@@ -213,3 +213,12 @@ def test_a_folder_packbed_wrote_whole_is_its_own(tmp_path):
     (out / "notes").rmdir()
     rundir.clear(out)
     assert sorted(p.name for p in out.iterdir()) == []
+
+
+def test_a_run_reports_the_code_it_ran(tmp_path, quick):
+    """The commit of the checkout this session imported packbed from, or None for an installed copy."""
+    from packbed.provenance import source_revision
+
+    out = tmp_path / "run"
+    assert cli("run", str(quick), "--out", str(out), "--quiet").exit_code == 0
+    assert json.loads((out / "report.json").read_text())["packbed_source"] == source_revision()
