@@ -87,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     from packbed.manager import load_plugins
 
     start = time.perf_counter()
+    commit = git_commit()  # the code this process imports now, not what the checkout holds when it ends
     load_before = " / ".join(f"{x:.2f}" for x in os.getloadavg())
     plugins = load_plugins()
     ctx = Context(scale, plugins, Filler(plugins, log), available_presets(plugins), log)
@@ -111,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     results["meta"] = {
         "command": command,
         "scale": scale.name, "date": _dt.datetime.now().strftime("%Y-%m-%d %H:%M"), "version": packbed.__version__,
-        "commit": git_commit(), "machine": f"{platform.machine()} {platform.processor() or platform.system()}",
+        "commit": commit, "machine": f"{platform.machine()} {platform.processor() or platform.system()}",
         "cores": os.cpu_count(), "python": platform.python_version(), "numba": numba.__version__,
         "load_before": load_before, "load_after": " / ".join(f"{x:.2f}" for x in os.getloadavg()),
         "seconds": time.perf_counter() - start, "section_seconds": section_seconds, "unavailable": ctx.unavailable,

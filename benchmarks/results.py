@@ -43,7 +43,9 @@ def merge_results(current: dict[str, Any], earlier: list[dict[str, Any]], paths:
     """One page's results from several runs: each section from the latest run that measured it."""
     merged: dict[str, Any] = {}
     sources: dict[str, Any] = {}
-    for data in [*earlier, current] if current else earlier:
+    # by the runs' dates, not the order given: a glob lists the files by name
+    runs = sorted(earlier, key=lambda data: data["meta"].get("date", ""))
+    for data in [*runs, current] if current else runs:
         meta = data["meta"]
         for section in SECTIONS:
             if section.NAME in data:

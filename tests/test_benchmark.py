@@ -59,6 +59,12 @@ def test_merge_takes_each_section_from_the_latest_run_and_names_it(tmp_path):
     assert merged["meta"]["sources"]["cases"]["commit"] == "aaa"
     assert merged["meta"]["sources"]["growth"]["commit"] == "bbb"
     assert merged["meta"]["command"].endswith("--merge /elsewhere/old.json")
+    # merged files alone: the later run's section wins whatever order a glob lists the files in
+    later = _results("python benchmarks/run.py --full --sections cases", "ccc", cases={"v": 3})
+    later["meta"]["date"] = "2026-12-14 09:00"
+    for files in ([old, later], [later, old]):
+        merged = bench.results.merge_results({}, files)
+        assert merged["cases"] == {"v": 3} and merged["growth"] == {"v": 1}
     # a results file of another scale is refused, not mixed in
     import argparse
 
