@@ -55,6 +55,10 @@ def page(sweep_dir: Path, out: Path) -> str:
         "interior window; first minimum: the lowest ring of the `radial` profile within 1 Dp of the wall; overlap: "
         "the `overlap` analyser's mean.",
         "",
+        *([f"**The sweep is not finished:** {total - finished} members are missing, and "
+           f"{sum(1 for g in groups if not g.reports)} of the {len(groups)} groups have none yet (their rows say –). "
+           "Rerunning the sweep command resumes it where it stopped; the page is then made again. Until then the "
+           "ranking covers only the knobs with finished members.", ""] if finished < total else []),
         f"![tornado plot]({picture.name})",
         "",
     ]
