@@ -69,6 +69,26 @@ def small_run(build, plugins):
     return _run
 
 
+@pytest.fixture
+def recorded(build, plugins):
+    """``recorded(pipeline_dict, case_file) -> (run, centre, quat)``: a recorded element's frozen neighbours
+    (the case's ``centres``/``quats``, kind 0) in a run of that pipeline, and its own pose to settle from."""
+    import json
+
+    import numpy as np
+
+    from packbed.engine import Run
+
+    def _recorded(data: dict[str, Any], case_file: Path):
+        case = json.loads(Path(case_file).read_text())
+        run = Run(build(data), plugins)
+        for centre, quat in zip(case["centres"], case["quats"]):
+            run.geometry.add(0, np.array(centre), np.array(quat))
+        return run, np.array(case["centre"]), np.array(case["quat"])
+
+    return _recorded
+
+
 def write_yaml(path: Path, data: dict[str, Any]) -> Path:
     import yaml
 

@@ -8,7 +8,6 @@ step's K = k J J^T leaves out. Kept: its pose at the cap and the frozen elements
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -27,18 +26,10 @@ TRILOBE_BED = {
 }
 
 
-def _recorded_run(build, plugins):
-    from packbed.engine import Run
-
-    case = json.loads(CASE.read_text())
-    run = Run(build(TRILOBE_BED), plugins)
-    for centre, quat in zip(case["centres"], case["quats"]):
-        run.geometry.add(0, np.array(centre), np.array(quat))
-    return run, np.array(case["centre"]), np.array(case["quat"])
 
 
-def test_recorded_crease_element_comes_to_rest(build, plugins):
-    run, centre, quat = _recorded_run(build, plugins)
+def test_recorded_crease_element_comes_to_rest(recorded):
+    run, centre, quat = recorded(TRILOBE_BED, CASE)
     start = centre.copy()
     record = run.settle(0, centre, quat)
     stage = record["stages"][0]

@@ -10,10 +10,7 @@ normal, drove the spin on. Kept: its pose after the free fall and the frozen ele
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-
-import numpy as np
 
 CASE = Path(__file__).resolve().parent / "data" / "spin_cap_cylinder.json"
 
@@ -26,14 +23,8 @@ C4_EXACT_GRAVITY = {
 }
 
 
-def test_recorded_spinning_cylinder_comes_to_rest(build, plugins):
-    from packbed.engine import Run
-
-    case = json.loads(CASE.read_text())
-    run = Run(build(C4_EXACT_GRAVITY), plugins)
-    for centre, quat in zip(case["centres"], case["quats"]):
-        run.geometry.add(0, np.array(centre), np.array(quat))
-    centre, quat = np.array(case["centre"]), np.array(case["quat"])
+def test_recorded_spinning_cylinder_comes_to_rest(recorded):
+    run, centre, quat = recorded(C4_EXACT_GRAVITY, CASE)
     record = run.settle(0, centre, quat)
     stage = record["stages"][0]
     # kept points beside the spot they were found for drove a spin to the cap (20,000 steps here)

@@ -10,7 +10,6 @@ so the reversal test never fired; the progress test (kernels/step.py, CYCLE_WIND
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -31,14 +30,9 @@ C4_EXACT = {
 }
 
 
-def test_recorded_cycling_cylinder_comes_to_rest(build, plugins):
-    from packbed.engine import Run
-
-    case = json.loads(CASE.read_text())
-    run = Run(build(C4_EXACT), plugins)
-    for centre, quat in zip(case["centres"], case["quats"]):
-        run.geometry.add(0, np.array(centre), np.array(quat))
-    record = run.settle(0, np.array(case["centre"]), np.array(case["quat"]))
+def test_recorded_cycling_cylinder_comes_to_rest(recorded):
+    run, centre, quat = recorded(C4_EXACT, CASE)
+    record = run.settle(0, centre, quat)
     stage = record["stages"][1]
     # without the progress test the centrifugal stage cycles to the cap (20,000 steps here)
     assert record["status"] == 0, stage
