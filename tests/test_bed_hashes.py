@@ -23,9 +23,10 @@ QUICK = {
     "mixed_fast": "b00c6bd744b50d4d",
     # the exact scenes taken after each pair's climb became a few trials per step, going on from where the
     # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps;
-    # the ring scene again after the adaptive step's progress test, which fires in it (no other scene here)
-    "rings_exact": "5ad3be791e0f8fcb",
-    "c4_exact_quick": "fe0364464956d55a",
+    # the ring scene again after the adaptive step's progress test, which fires in it (no other scene here);
+    # both again once a point found again within the mover's travel of a kept one replaced it
+    "rings_exact": "3b0123c0bbb61c3f",
+    "c4_exact_quick": "25da5c66d414d22b",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",
     "trilobe_fast": "34d49e433afa90e2",

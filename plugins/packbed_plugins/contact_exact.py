@@ -245,6 +245,9 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
     kept_mover, kept_frozen, kept_owner, kept_count, found = kept.mover, kept.frozen, kept.owner, kept.count, kept.scratch
     pairs = kept.pairs
     climb_tol = CLIMB_RESOLUTION * tolerance
+    # a deepest point within the mover's travel since the step before of where a point of the pair was kept is
+    # that spot found again (refound_slot): the mover's own jitter, not a new place of the overlap
+    spot = max(tolerance, travel) if travel < np.inf else tolerance
     deepest = 0.0
     for m in range(n_active):
         j = active[m]
@@ -267,7 +270,7 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
                 c, R, found[0], found[1], found[2])
             pairs[row, _MOVER_STEP] = max(found[3], climb_tol)
             if depth > felt + tolerance:
-                slot = refound_slot(kept, kept_count[0], j, found[0], found[1], found[2], tolerance)
+                slot = refound_slot(kept, kept_count[0], j, found[0], found[1], found[2], spot)
                 if slot < 0:
                     slot = kept_count[0] % kept_mover.shape[0]
                     kept_count[0] += 1
