@@ -253,6 +253,7 @@ class Run:
         v["max_steps"] = s["max_steps"]
         v["adaptive"] = s["step"] == "adaptive"
         v["explicit"] = s["scheme"] == "explicit"
+        v["solved_sizing"] = s["step_sizing"] == "solved"
         v["max_disp"] = s["max_displacement"]
         v["column_radius"] = self.pipeline.column_radius
         v["skin"] = s["skin"]

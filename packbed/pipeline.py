@@ -42,6 +42,8 @@ SETTLE = {
                     help="semi-implicit step, or the published explicit one with its step cap h <= 0.5/(C_F k n)"),
     "max_displacement": Param(float, 0.01, gt=0, le=0.5, help="adaptive step: largest marker travel per step, in Dp"),
     "max_step_factor": Param(float, 1000.0, ge=1, help="adaptive step: largest step as a multiple of dt"),
+    "step_sizing": Param(str, "explicit", choices=("explicit", "solved"),
+                         help="adaptive step: sized by its explicit travel, or lengthened until the solved step travels max_displacement"),
     "spawn_clearance": Param(float, 0.5, ge=0, le=100, help="gap between the bed top and a new element's lowest point"),
     "skin": Param(float, 0.1, gt=0, le=10, help="neighbour-list margin"),
     "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),

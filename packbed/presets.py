@@ -13,6 +13,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # overlaps near 0.1 % Dp: stiffer contacts, four times the markers, rims four times as dense
     "precise": {"step": "adaptive", "edge_check": True, "rim_density": 4.0, "stiffness": 1000.0, "markers": 3000},
     # accuracy tier 2: the 750 markers keep the contact patch (stable rest on flat faces), the exact
-    # model adds each pair's deepest surface points, so no overlap hides between markers
-    "exact": {"step": "adaptive", "edge_check": True, "contact": "exact", "stiffness": 1000.0},
+    # model adds each pair's deepest surface points, so no overlap hides between markers; against its stiff
+    # contacts a step sized by its explicit travel travels two thirds of it, so the solved step is sized instead
+    "exact": {"step": "adaptive", "step_sizing": "solved", "edge_check": True, "contact": "exact", "stiffness": 1000.0},
 }

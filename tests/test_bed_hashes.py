@@ -24,8 +24,9 @@ QUICK = {
     # the exact scenes taken after each pair's climb became a few trials per step, going on from where the
     # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps;
     # the ring scene again after the adaptive step's progress test, which fires in it (no other scene here);
-    # both again once a point found again within the mover's travel of a kept one replaced it
-    "rings_exact": "3b0123c0bbb61c3f",
+    # both again once a point found again within the mover's travel of a kept one replaced it; the ring scene
+    # again once the exact preset sized its steps by their solved travel (settle.step_sizing: solved)
+    "rings_exact": "ee2f6cb860711cc7",
     "c4_exact_quick": "25da5c66d414d22b",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",

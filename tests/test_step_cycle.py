@@ -25,7 +25,9 @@ C4_EXACT = {
     "stages": [{"name": "gravity", "forces": ["gravity"]},
                {"name": "gravity+centrifugal", "forces": ["gravity", {"force": "centrifugal", "magnitude": 1.0}]},
                {"name": "gravity-final", "forces": ["gravity"]}],
-    "settle": {"preset": "exact", "max_steps": 20000},
+    # as recorded: steps sized by their explicit travel (the exact preset's solved sizing rests this element
+    # with no halving, so it no longer reaches the cycle this test is about)
+    "settle": {"preset": "exact", "step_sizing": "explicit", "max_steps": 20000},
     "stop": {"fill_height": 20.0}, "analysers": [],
 }
 

@@ -17,7 +17,7 @@ from packbed.kernels.layout import new_memory, new_pair_seeds
 from packbed.kernels.freefall import free_path
 from packbed.kernels.neighbours import active_neighbours, new_neighbour_list, refresh_neighbours
 from packbed.kernels.rotation import quat_to_matrix
-from packbed.kernels.step import at_rest, cap_travel, semi_implicit_step, step_size
+from packbed.kernels.step import STRETCH_BELOW, at_rest, cap_travel, semi_implicit_step, step_size, stretched_step, travel_of
 
 C4_STAGES = [
     {"name": "gravity", "forces": ["gravity"]},
@@ -139,6 +139,41 @@ def test_semi_implicit_step_matches_twin():
         dq = np.zeros(6)
         semi_implicit_step(np.triu(K_full), np.concatenate([force, moment]), h, cf, cm, dq, np.empty((7, 6)))
         np.testing.assert_allclose(dq, naive.semi_implicit_step(K_full, force, moment, h, cf, cm), rtol=1e-9, atol=1e-14)
+
+
+def test_stretched_step_travels_its_target_and_no_further():
+    """The solved step sized by its travel (settle.step_sizing: solved): against stiff contacts it is
+    lengthened until it travels the target, never beyond the target or h_max; one that travels enough is
+    the plain semi-implicit step."""
+    rng = np.random.default_rng(12)
+    radius, target, cf, cm = 0.7, 0.01, 1.0, 1.0
+    stretched = 0
+    for _ in range(200):
+        J = rng.normal(size=(rng.integers(0, 8), 6))
+        K_full = rng.uniform(10.0, 1e4) * J.T @ J
+        gen = np.concatenate([rng.normal(size=3), rng.normal(size=3)]) * rng.uniform(0.01, 10.0)
+        h, h_max = 10.0 ** rng.uniform(-3, -1), 1.0
+        plain = naive.semi_implicit_step(K_full, gen[:3], gen[3:], h, cf, cm)
+        dq = np.zeros(6)
+        taken = stretched_step(np.triu(K_full), gen.copy(), h, h_max, target, cf, cm, radius, dq, np.empty((7, 6)),
+                               np.empty((7, 6)))
+        solved = naive.semi_implicit_step(K_full, gen[:3], gen[3:], taken, cf, cm)
+        # the step solved at the length taken, shortened to the target where it goes beyond
+        np.testing.assert_allclose(dq, solved * min(1.0, target / travel_of(solved, radius)) if taken > h else solved,
+                                   rtol=1e-9, atol=1e-14)
+        assert h <= taken <= h_max
+        if travel_of(plain, radius) >= STRETCH_BELOW * target:
+            assert taken == h
+        else:
+            assert travel_of(dq, radius) <= target * (1 + 1e-9)
+            stretched += taken > h
+            if taken < h_max:
+                assert travel_of(dq, radius) > travel_of(plain, radius)
+    assert stretched > 30
+    # at h_max already: the step as sized
+    dq = np.zeros(6)
+    assert stretched_step(np.zeros((6, 6)), np.ones(6), 1.0, 1.0, target, cf, cm, radius, dq, np.empty((7, 6)),
+                          np.empty((7, 6))) == 1.0
 
 
 def test_travel_cap_and_step_size(small_run):

@@ -47,6 +47,7 @@ SETTINGS = np.dtype(
         ("seed_band", np.float64),  # a seed no further than this outside counts (4 travel caps, about a marker spacing)
         ("contact_memory", np.int64),  # points per body the contact model may keep in one settle call
         ("explicit", np.bool_),  # the published explicit step (capped by contact count) instead of the semi-implicit one
+        ("solved_sizing", np.bool_),  # adaptive step: lengthened until the solved step travels max_disp (step.stretched_step)
     ],
     align=True,
 )

@@ -53,6 +53,7 @@ from packbed.kernels.step import (
     reversal,
     semi_implicit_step,
     step_size,
+    stretched_step,
     travel_of,
 )
 
@@ -105,6 +106,7 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     gen = np.zeros(6)
     dq = np.zeros(6)
     work = np.empty((7, 6))  # the step's factorisation
+    saved = np.empty((7, 6))  # the step's K and [F ; M], for a lengthened step
     last = np.zeros(6)  # the step before, for the reversal test
     have_last = False
     h_limit = np.inf  # the longest step the reversal test still allows (kernels/step.py, reversal)
@@ -190,6 +192,9 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
         h = min(step_size(cfg, f_norm, m_norm), h_limit)
         if cfg.explicit:
             h = explicit_step(gen, h, n_contacts + n_exact, cfg, dq)
+        elif cfg.adaptive and cfg.solved_sizing:
+            h = stretched_step(K, gen, h, min(cfg.max_step_factor * cfg.dt, h_limit),
+                               min(cfg.max_disp, cfg.load_travel), cf, cfg.cm, radius, dq, work, saved)
         else:
             semi_implicit_step(K, gen, h, cf, cfg.cm, dq, work)
         if cap_travel(dq, radius, cfg.max_travel):

@@ -75,6 +75,43 @@ def semi_implicit_step(K, gen, h, cf, cm, dq, work):
 
 
 @jit_inline
+def stretched_step(K, gen, h, h_max, target, cf, cm, radius, dq, work, saved):
+    """The semi-implicit step of length ``h``, lengthened (up to ``h_max``) so that it travels ``target`` when it
+    falls short; returns the step length taken. ``saved`` (7, 6) is scratch.
+
+    The adaptive step is sized by the explicit travel h (C_F |F| + C_M |M| R_b), but the solved step damps
+    every direction its contacts hold stiff: against stiff contacts (k = 1000, kept points) a step travels
+    about two thirds of that estimate (C4, exact preset), and the element takes as many more steps to get as
+    far. Along each of the step's eigen-directions the travel, h c / (1 + h c k), grows at most in
+    proportion to h, so the step lengthened by target / travel goes about ``target`` (shortened to it where
+    it goes beyond): the bound that keeps a step from driving a marker deep into a new contact.
+    """
+    if h >= h_max:
+        semi_implicit_step(K, gen, h, cf, cm, dq, work)
+        return h
+    for a in range(6):
+        for b in range(a, 6):
+            saved[a, b] = K[a, b]
+        saved[6, a] = gen[a]
+    semi_implicit_step(K, gen, h, cf, cm, dq, work)
+    travel = travel_of(dq, radius)
+    if travel <= 0.0 or travel >= STRETCH_BELOW * target:
+        return h
+    longer = min(h_max, h * target / travel)
+    for a in range(6):
+        for b in range(a, 6):
+            K[a, b] = saved[a, b]
+        gen[a] = saved[6, a]
+    semi_implicit_step(K, gen, longer, cf, cm, dq, work)
+    travel = travel_of(dq, radius)
+    if travel > target:
+        # the bound holds in the step's own metric (C-weighted); marker travel differs from it by a bounded factor
+        for a in range(6):
+            dq[a] *= target / travel
+    return longer
+
+
+@jit_inline
 def cap_travel(dq, radius, max_travel):
     """Shorten ``dq`` so no marker (within ``radius`` of the centre) travels more than ``max_travel``;
     True if it was shortened."""
@@ -89,6 +126,11 @@ def cap_travel(dq, radius, max_travel):
             dq[a] *= scale
         return True
     return False
+
+
+#: A solved step that travels less than this share of the adaptive step's target is lengthened
+#: (:func:`stretched_step`).
+STRETCH_BELOW = 0.9
 
 
 #: Steps in a row that must each reverse the one before without shrinking before the adaptive step is
