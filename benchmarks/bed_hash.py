@@ -32,6 +32,10 @@ SCENES: dict[str, tuple[str, dict[str, Any]]] = {
     "mixed_fast": ("configs/examples/mixed.yaml", {"stop": {"fill_height": None, "max_elements": 40}}),
     # a mesh shape (distance grid) at its own scale: drawn scales share the grid, unscaled beds must not move
     "mesh_fast": ("configs/examples/mesh_bean.yaml", {"stop": {"fill_height": None, "max_elements": 15}}),
+    # the published method as the case files give it (fixed step, k = 100)
+    "c1_published": ("configs/paper/c1.yaml", {"stop": {"fill_height": 6.0}}),
+    "c1_published_quick": ("configs/paper/c1.yaml", {"stop": {"fill_height": 1.5}}),
+    "c4_published_quick": ("configs/paper/c4.yaml", {"stop": {"fill_height": None, "max_elements": 40}}),
     # the same paths on fewer elements, for the default test run
     "c1_fast_quick": ("configs/paper/c1.yaml", {"settle": {"preset": "fast"}, "stop": {"fill_height": 1.5}}),
     "c4_accurate_quick": ("configs/paper/c4.yaml",
@@ -57,9 +61,16 @@ def bed_hash(bed: Any) -> str:
 def scene_data(name: str) -> tuple[dict[str, Any], str]:
     import yaml
 
+    from packbed.study import apply_preset
+
     file, overrides = SCENES[name]
     data = yaml.safe_load((REPO / file).read_text())
     data["analysers"] = []
+    preset = (overrides.get("settle") or {}).get("preset")
+    if preset:
+        # the case files name every published settle key; merged under a preset, their `step: fixed` and
+        # `stiffness: 100` would win over it and the scene would not run the preset it is named after
+        apply_preset(data, preset)
     for key, value in overrides.items():
         data[key] = {**(data.get(key) or {}), **value}
     return data, str(REPO / file)

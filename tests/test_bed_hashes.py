@@ -18,23 +18,29 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from bed_hash import bed_hash, fill_scene  # noqa: E402
 
 QUICK = {
-    "c1_fast_quick": "8050b191a439a6a1",
-    "c4_accurate_quick": "2570831945500b44",
+    # the published method (the case files' own settle keys)
+    "c1_published_quick": "8050b191a439a6a1",
+    "c4_published_quick": "745ef7499a8b0514",
+    # the presets, taken once benchmarks/bed_hash.py applied them over the case files' settle keys (before, the
+    # files' `step: fixed` and `stiffness: 100` won: "c1_fast_quick" was the published run above)
+    "c1_fast_quick": "f388e545304d023a",
+    "c1_fast": "8314f08cb5f12740",
+    "c4_accurate_quick": "112015f88898252e",
+    "c4_accurate": "82f3360e952ea779",
+    "c4_exact_quick": "86fea291f3204a10",
     "mixed_fast": "b00c6bd744b50d4d",
     # the exact scenes taken after each pair's climb became a few trials per step, going on from where the
     # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps;
     # the ring scene again after the adaptive step's progress test, which fires in it (no other scene here);
-    # both again once a point found again within the mover's travel of a kept one replaced it; the ring scene
-    # again once the exact preset sized its steps by their solved travel (settle.step_sizing: solved)
+    # again once a point found again within the mover's travel of a kept one replaced it, and once the exact
+    # preset sized its steps by their solved travel (settle.step_sizing: solved)
     "rings_exact": "ee2f6cb860711cc7",
-    "c4_exact_quick": "25da5c66d414d22b",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",
     "trilobe_fast": "34d49e433afa90e2",
 }
 LONG = {
-    "c1_fast": "18f1c6cc7fc6fe08",
-    "c4_accurate": "63cf3e5d76f5cae4",
+    "c1_published": "18f1c6cc7fc6fe08",
 }
 
 
