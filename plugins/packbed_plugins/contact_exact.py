@@ -39,7 +39,7 @@ TRACK_TRIALS = 8
 _POSED, _CENTRE, _ROTATION = 7, 8, 11
 # memory.pairs, a row per neighbour: [0] its index, [1:4] and [4] the mover's climb point (its frame) and
 # step (0: none yet), [5:8] and [8] the same for the neighbour's climb (the neighbour's frame)
-_PAIR, _MOVER_POINT, _MOVER_STEP, _FROZEN_POINT, _FROZEN_STEP = 0, 1, 4, 5, 8
+_PAIR, _MOVER_POINT, _FROZEN_POINT = 0, 1, 5
 
 # Every kernel below runs at every step and allocates nothing: compiled without reference counting
 # (jit_inline), a call no longer pays an atomic increment and decrement per array it is handed or slices
@@ -231,6 +231,27 @@ def _to_world(centre, rot, lx, ly, lz):
 
 
 @jit_inline
+def tracked_climb(surfaces, kernels, s_kind, s_params, s_centre, s_rot, t_kind, t_params, t_centre, t_rot,
+                  sx, sy, sz, seed_depth, pairs, row, column, band, travel, climb_tol, found):
+    """One side of a pair: the climb over solid S's surface into T, from S's point s (S's frame, ``seed_depth``
+    deep in T) with the first step ``band``, or on from where this side's climb stopped the step before if that
+    point is at least as deep (its step then at least ``travel``). The point and step reached go back to
+    ``pairs[row, column:column + 4]`` (S's frame); ``found`` gets them in the world. Returns the depth."""
+    step = band
+    if pairs[row, column + 3] > 0.0:
+        tx, ty, tz = pairs[row, column], pairs[row, column + 1], pairs[row, column + 2]
+        wx, wy, wz = _to_world(s_centre, s_rot, tx, ty, tz)
+        if depth_in(kernels, t_kind, t_params, t_centre, t_rot, wx, wy, wz)[0] >= seed_depth:
+            sx, sy, sz, step = tx, ty, tz, min(band, max(pairs[row, column + 3], travel))
+    depth = climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params, t_centre, t_rot,
+                  sx, sy, sz, step, climb_tol, TRACK_TRIALS, found)
+    pairs[row, column], pairs[row, column + 1], pairs[row, column + 2] = _to_local(s_centre, s_rot, found[0], found[1],
+                                                                                  found[2])
+    pairs[row, column + 3] = max(found[3], climb_tol)
+    return depth
+
+
+@jit_inline
 def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel, kept):
     """Climb every pair towards its deepest points; keep those the markers miss by more than ``tolerance``.
 
@@ -255,20 +276,12 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
         pj = element_params(bed, j)
         felt = max(seed_depth[m], edge_depth[m], 0.0)
         seeded = False
-        ex, ey, ez = 0.0, 0.0, 0.0
+        ex, ey, ez, e_depth = 0.0, 0.0, 0.0, 0.0
         if seed_depth[m] > -band:
             row = pair_row(pairs, kept_count, j)
-            sx, sy, sz, step = seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], band
-            if pairs[row, _MOVER_STEP] > 0.0:
-                tx, ty, tz = pairs[row, _MOVER_POINT], pairs[row, _MOVER_POINT + 1], pairs[row, _MOVER_POINT + 2]
-                wx, wy, wz = _to_world(c, R, tx, ty, tz)
-                if depth_in(kernels, kj, pj, centres[j], rots[j], wx, wy, wz)[0] >= seed_depth[m]:
-                    sx, sy, sz, step = tx, ty, tz, min(band, max(pairs[row, _MOVER_STEP], travel))
-            depth = climb(surfaces, self_kind, self_params, c, R, kernels, kj, pj, centres[j],
-                          rots[j], sx, sy, sz, step, climb_tol, TRACK_TRIALS, found)
-            pairs[row, _MOVER_POINT], pairs[row, _MOVER_POINT + 1], pairs[row, _MOVER_POINT + 2] = _to_local(
-                c, R, found[0], found[1], found[2])
-            pairs[row, _MOVER_STEP] = max(found[3], climb_tol)
+            depth = tracked_climb(surfaces, kernels, self_kind, self_params, c, R, kj, pj, centres[j], rots[j],
+                                  seed_point[m, 0], seed_point[m, 1], seed_point[m, 2], seed_depth[m], pairs, row,
+                                  _MOVER_POINT, band, travel, climb_tol, found)
             if depth > felt + tolerance:
                 slot = refound_slot(kept, kept_count[0], j, found[0], found[1], found[2], spot)
                 if slot < 0:
@@ -281,31 +294,17 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
             # j's surface nearest the point found: where j's surface runs through the mover
             lx, ly, lz = _to_local(centres[j], rots[j], found[0], found[1], found[2])
             ex, ey, ez = surfaces[kj](lx, ly, lz, pj)
+            px, py, pz = _to_world(centres[j], rots[j], ex, ey, ez)
+            e_depth = depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0]
             seeded = True
-        if edge_depth[m] > -band:
-            if not seeded:
-                ex, ey, ez = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2]
-                seeded = True
-            else:
-                # of the two seeds, climb from the deeper
-                px, py, pz = _to_world(centres[j], rots[j], ex, ey, ez)
-                if depth_in(kernels, self_kind, self_params, c, R, px, py, pz)[0] < edge_depth[m]:
-                    ex, ey, ez = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2]
+        if edge_depth[m] > -band and (not seeded or e_depth < edge_depth[m]):
+            # of the two seeds, climb from the deeper
+            ex, ey, ez, e_depth = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2], edge_depth[m]
+            seeded = True
         if seeded:
             row = pair_row(pairs, kept_count, j)
-            step = band
-            if pairs[row, _FROZEN_STEP] > 0.0:
-                tx, ty, tz = pairs[row, _FROZEN_POINT], pairs[row, _FROZEN_POINT + 1], pairs[row, _FROZEN_POINT + 2]
-                wx, wy, wz = _to_world(centres[j], rots[j], tx, ty, tz)
-                px, py, pz = _to_world(centres[j], rots[j], ex, ey, ez)
-                if depth_in(kernels, self_kind, self_params, c, R, wx, wy, wz)[0] >= depth_in(
-                        kernels, self_kind, self_params, c, R, px, py, pz)[0]:
-                    ex, ey, ez, step = tx, ty, tz, min(band, max(pairs[row, _FROZEN_STEP], travel))
-            depth = climb(surfaces, kj, pj, centres[j], rots[j], kernels, self_kind, self_params,
-                          c, R, ex, ey, ez, step, climb_tol, TRACK_TRIALS, found)
-            pairs[row, _FROZEN_POINT], pairs[row, _FROZEN_POINT + 1], pairs[row, _FROZEN_POINT + 2] = _to_local(
-                centres[j], rots[j], found[0], found[1], found[2])
-            pairs[row, _FROZEN_STEP] = max(found[3], climb_tol)
+            depth = tracked_climb(surfaces, kernels, kj, pj, centres[j], rots[j], self_kind, self_params, c, R,
+                                  ex, ey, ez, e_depth, pairs, row, _FROZEN_POINT, band, travel, climb_tol, found)
             if depth > felt + tolerance:
                 slot = kept_count[1] % kept_frozen.shape[0]
                 kept_frozen[slot, 0], kept_frozen[slot, 1], kept_frozen[slot, 2] = _to_local(
