@@ -55,6 +55,9 @@ def page(sweep_dir: Path, out: Path) -> str:
         "interior window; first minimum: the lowest ring of the `radial` profile within 1 Dp of the wall; overlap: "
         "the `overlap` analyser's mean.",
         "",
+        "Members by the packbed revision that ran them (report.json `packbed_source`; 'not recorded': runs "
+        f"before it was): {pages.revisions([r for g in groups for r in g.reports])}.",
+        "",
         *([f"**The sweep is not finished:** {total - finished} members are missing, and "
            f"{sum(1 for g in groups if not g.reports)} of the {len(groups)} groups have none yet (their rows say –). "
            "Rerunning the sweep command resumes it where it stopped; the page is then made again. Until then the "

@@ -125,7 +125,9 @@ def page(sweep_dir: Path, out: Path) -> str:
         f"seeds {', '.join(map(str, seeds))}; kernel threads per member: {', '.join(map(str, threads))}. "
         f"The members' fill and analysis times add up to {member_hours:.2f} hours; the sweep took "
         f"{span_hours(sweep_dir, done):.2f} hours from its last start (a resume counts) to its last report. "
-        "Every number and figure below comes from these runs; packbed's values are not tuned to any published figure.",
+        "Every number and figure below comes from these runs; packbed's values are not tuned to any published figure. "
+        f"Members by the packbed revision that ran them (report.json `packbed_source`): "
+        f"{pages.revisions([r for g in done for r in g.reports])}.",
         "",
         "Each value is the mean over the seeds ± the half-width of its 95 % confidence interval (Student t over the "
         "seeds: the bed-to-bed scatter, which contains the Monte Carlo noise); the sample standard deviation over the "

@@ -94,6 +94,7 @@ def test_the_page_generator_ranks_the_knobs(swept, tmp_path):
     assert "packbed sweep sweep.yaml --out out" in text and "![tornado plot](sensitivity_tornado.png)" in text
     assert str(tmp_path) not in text and str(folder) not in text  # no path of this machine
     assert "4 groups, 8 of 8 members finished" in text
+    assert "Members by the packbed revision that ran them" in text
     from packbed.sweep import sensitivity
     from packbed.sweep.ensemble import aggregate
 
@@ -122,3 +123,10 @@ def test_the_cost_pilot_fills_the_baseline_and_the_named_value(swept, tmp_path):
     assert {low, high} == {rows["base"]["member_cpu_low"], rows["base_stiffness-200.0"]["member_cpu_low"]}
     assert result["total_cpu_hours"]["low"] * 3600 == pytest.approx(
         sum(r["members"] * r["member_cpu_low"] for r in rows.values()))
+
+
+def test_members_are_counted_by_the_revision_that_ran_them():
+    from packbed.sweep.pages import revisions
+
+    reports = [{"packbed_source": "d444fa2"}] * 3 + [{"packbed_source": "1d50dbe"}, {}, {"packbed_source": None}]
+    assert revisions(reports) == "d444fa2 (3), not recorded (2), 1d50dbe (1)"

@@ -1,4 +1,4 @@
-"""What the documentation pages made from sweeps share: how a path and a group's statistic are shown.
+"""What the documentation pages made from sweeps share: how a path, a group's statistic and the members' source are shown.
 
 scripts/validation_page.py and scripts/sensitivity_page.py write docs/*.md
 from a finished sweep; both must show the commands that made them without a
@@ -34,6 +34,15 @@ def cell(stats: dict[str, float], factor: float = 1.0, digits: str = ".4g") -> s
     if stats["n"] == 1:
         return f"{factor * stats['mean']:{digits}} (1 seed)"
     return f"{factor * stats['mean']:{digits}} ± {factor * (stats['ci_hi'] - stats['mean']):.2g}"
+
+
+def revisions(reports: Sequence[dict]) -> str:
+    """Which packbed source made the members (report.json ``packbed_source``), most members first: a sweep
+    resumed across sessions runs on whatever the checkout held each time."""
+    from collections import Counter
+
+    counts = Counter(report.get("packbed_source") or "not recorded" for report in reports)
+    return ", ".join(f"{revision} ({n})" for revision, n in sorted(counts.items(), key=lambda item: (-item[1], item[0])))
 
 
 def main(argv: list[str] | None, *, description: str, default_out: Path, write_page: Callable[[Path, Path], str],
