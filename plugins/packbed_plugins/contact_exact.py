@@ -106,20 +106,23 @@ def climb(surfaces, s_kind, s_params, s_centre, s_rot, kernels, t_kind, t_params
 
 
 @jit_inline
-def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
+def kept_contacts(k, c, R, radius, mover, bed, active, n_active, seeds, band, kept, K, gen):
     """Contacts at the points kept so far; returns (contacts, deepest). A kept point deeper than a
     pair's seed becomes the seed.
 
     The mover's kept points are tested in every neighbour, the neighbours' in the
     mover (as the edge check tests edge markers).
     """
-    kernels, kinds, centres, rots = bed.kernels, bed.kinds, bed.centres, bed.rots
+    kernels, kinds, centres, rots, brad = bed.kernels, bed.kinds, bed.centres, bed.rots, bed.brad
     self_kind, self_params = mover.kind, mover.params
     seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
     kept_frozen, kept_owner = kept.frozen, kept.owner
     n_kept = min(kept.count[0], kept.mover.shape[0])
     n_kept_frozen = min(kept.count[1], kept.frozen.shape[0])
     kept_mover = kept.mover
+    # a point further than ``band`` outside a body's bounding sphere is no contact and no seed that counts
+    # (discover climbs from seeds within band), so it is not tested at all
+    mover_reach = radius + band
     contacts = 0
     deepest = 0.0
     for x in range(n_kept):
@@ -127,10 +130,14 @@ def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
         ax = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
         ay = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
         az = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+        px, py, pz = c[0] + ax, c[1] + ay, c[2] + az
         for m in range(n_active):
             j = active[m]
-            depth, nwx, nwy, nwz = depth_in(kernels, kinds[j], element_params(bed, j), centres[j], rots[j],
-                                            c[0] + ax, c[1] + ay, c[2] + az)
+            dx, dy, dz = px - centres[j, 0], py - centres[j, 1], pz - centres[j, 2]
+            reach = brad[j] + band
+            if dx * dx + dy * dy + dz * dz >= reach * reach:
+                continue
+            depth, nwx, nwy, nwz = depth_in(kernels, kinds[j], element_params(bed, j), centres[j], rots[j], px, py, pz)
             if depth > seed_depth[m]:
                 seed_depth[m] = depth
                 seed_point[m, 0], seed_point[m, 1], seed_point[m, 2] = lx, ly, lz
@@ -147,6 +154,9 @@ def kept_contacts(k, c, R, mover, bed, active, n_active, seeds, kept, K, gen):
             px = centres[j, 0] + rots[j, 0, 0] * ex + rots[j, 0, 1] * ey + rots[j, 0, 2] * ez
             py = centres[j, 1] + rots[j, 1, 0] * ex + rots[j, 1, 1] * ey + rots[j, 1, 2] * ez
             pz = centres[j, 2] + rots[j, 2, 0] * ex + rots[j, 2, 1] * ey + rots[j, 2, 2] * ez
+            dx, dy, dz = px - c[0], py - c[1], pz - c[2]
+            if dx * dx + dy * dy + dz * dz >= mover_reach * mover_reach:
+                continue
             depth, nwx, nwy, nwz = depth_in(kernels, self_kind, self_params, c, R, px, py, pz)
             if depth > edge_depth[m]:
                 edge_depth[m] = depth
@@ -319,7 +329,8 @@ def exact_contact(c, R, mover, bed, active, n_active, seeds, memory, params, set
     """The exact model's contact function (packbed.contact's seam): the kept points' contacts, then
     a climb per pair for new ones. ``params[0]``: the tolerance."""
     cfg = settings[0]
-    found, deepest = kept_contacts(cfg.stiffness, c, R, mover, bed, active, n_active, seeds, memory, K, gen)
+    found, deepest = kept_contacts(cfg.stiffness, c, R, cfg.bounding_radius, mover, bed, active, n_active, seeds,
+                                   cfg.seed_band, memory, K, gen)
     travel = travel_since_last_call(c, R, cfg.bounding_radius, memory.scratch)
     climbed = discover(c, R, mover, bed, active, n_active, seeds, cfg.seed_band, params[0], travel, memory)
     return found, max(deepest, climbed)
