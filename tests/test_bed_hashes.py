@@ -27,14 +27,14 @@ QUICK = {
     "c1_fast": "8314f08cb5f12740",
     "c4_accurate_quick": "112015f88898252e",
     "c4_accurate": "82f3360e952ea779",
-    "c4_exact_quick": "86fea291f3204a10",
+    "c4_exact_quick": "b073512fe654fcb4",  # again at 4 trials per climb and step
     "mixed_fast": "b00c6bd744b50d4d",
     # the exact scenes taken after each pair's climb became a few trials per step, going on from where the
     # step before stopped (docs/engine.md, "The exact contact model"), which changes which points it keeps;
     # the ring scene again after the adaptive step's progress test, which fires in it (no other scene here);
-    # again once a point found again within the mover's travel of a kept one replaced it, and once the exact
-    # preset sized its steps by their solved travel (settle.step_sizing: solved)
-    "rings_exact": "ee2f6cb860711cc7",
+    # again once a point found again within the mover's travel of a kept one replaced it, once the exact
+    # preset sized its steps by their solved travel (settle.step_sizing: solved), and at 4 trials per climb
+    "rings_exact": "1469929ecfcb5f38",
     # taken before mesh variants shared their kind's grid (the kernel vector gained a scale and a trailer)
     "mesh_fast": "e7c42073fe777242",
     "trilobe_fast": "34d49e433afa90e2",

@@ -32,7 +32,9 @@ CLIMB_RESOLUTION = 1e-3
 #: Trials a pair's climb makes per step. Each goes on from the point and step where the pair's climb stopped
 #: the step before (its step at least as long as the mover's travel since), so over a few steps it converges
 #: as far as a climb from scratch at every step, at a fraction of the trials: the mover moves little per step.
-TRACK_TRIALS = 8
+#: Fewer than 4 find the points late (mean overlap a fifth higher); more cost time and gain nothing measurable
+#: (docs/engine.md, "Where a settle step's time goes").
+TRACK_TRIALS = 4
 
 # memory.scratch: [0:4] a climb's point and final step; [7] 1 once the mover's pose is noted, [8:11]
 # and [11:20] its centre and rotation at the last call
