@@ -8,8 +8,11 @@ top made static. The engine modules only say how their engine does each step.
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
@@ -157,3 +160,31 @@ def geometric_porosity(centres: np.ndarray, diameter: float, element_volume: flo
     """eps(h) = 1 - N(h) V_p / (pi Rc^2 h), N(h) the centres below h (packbed's geometric analyser)."""
     n_below = int(np.count_nonzero(centres[:, 2] <= h))
     return 1.0 - n_below * element_volume / (math.pi * (0.5 * diameter) ** 2 * h)
+
+
+def on_the_ground(centres: np.ndarray, engine: str) -> None:
+    """A body that fell through the ground would be a set-up bug, not a result."""
+    if not (centres[:, 2] > -1.0).all():
+        raise RuntimeError(f"{np.count_nonzero(centres[:, 2] <= -1.0)} {engine} bodies fell through the ground")
+
+
+def command_line(fill: Callable[[Any], FillResult], settings_type: type, description: str,
+                 extra: dict[str, Any] | None = None) -> None:
+    """An engine module's ``main``: one fill of the column from the command line, its figures as JSON."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--diameter", type=float, default=10.0)
+    parser.add_argument("--fill-height", type=float, default=20.0)
+    parser.add_argument("--time-step", type=float, default=1.0 / 120.0)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    result = fill(settings_type(diameter=args.diameter, fill_height=args.fill_height, seed=args.seed,
+                                time_step=args.time_step))
+    h = min(args.fill_height, float(result.centres[:, 2].max()))
+    print(json.dumps({
+        "elements": result.elements, "seconds": result.seconds, "cpu": result.cpu,
+        "cpu_per_element": result.cpu / result.elements, "steps": result.steps, "batches": result.batches,
+        "capped_batches": result.capped_batches, "made_static": result.made_static,
+        "porosity": geometric_porosity(result.centres, args.diameter, CYLINDER_VOLUME, h), "h": h,
+        "penetration_mean": float(result.penetration.mean()), "penetration_max": float(result.penetration.max()),
+        **(extra or {}),
+    }, indent=1))

@@ -19,8 +19,6 @@ Run alone: ``python benchmarks/mujoco_fill.py --diameter 10 --fill-height 5``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -28,12 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 try:
-    from .batches import (BOUNDING_RADIUS, CYLINDER_HEIGHT, CYLINDER_RADIUS, CYLINDER_VOLUME, GRAVITY, BatchSettings,
-                          FillResult, batch_positions, bed_top_and_static, geometric_porosity, random_quaternion_wxyz,
+    from .batches import (BOUNDING_RADIUS, CYLINDER_HEIGHT, CYLINDER_RADIUS, GRAVITY, BatchSettings, FillResult,
+                          batch_positions, bed_top_and_static, command_line, on_the_ground, random_quaternion_wxyz,
                           wall_boxes)
 except ImportError:  # run as a script: this folder is on the path, the package is not
-    from batches import (BOUNDING_RADIUS, CYLINDER_HEIGHT, CYLINDER_RADIUS, CYLINDER_VOLUME, GRAVITY, BatchSettings,
-                         FillResult, batch_positions, bed_top_and_static, geometric_porosity, random_quaternion_wxyz,
+    from batches import (BOUNDING_RADIUS, CYLINDER_HEIGHT, CYLINDER_RADIUS, GRAVITY, BatchSettings, FillResult,
+                         batch_positions, bed_top_and_static, command_line, on_the_ground, random_quaternion_wxyz,
                          wall_boxes)
 
 ENGINE = "MuJoCo"
@@ -171,28 +169,12 @@ def fill(s: MujocoSettings) -> FillResult:
     quats = np.array([final[e][1] for e in range(n)])
     seconds, cpu = time.perf_counter() - start, time.process_time() - cpu0
     depth = scene.penetration(n)
-    if not (centres[:, 2] > -1.0).all():  # a body that fell through the ground would be a set-up bug
-        raise RuntimeError(f"{np.count_nonzero(centres[:, 2] <= -1.0)} MuJoCo bodies fell through the ground")
+    on_the_ground(centres, ENGINE)
     return FillResult(centres, quats, seconds, cpu, steps, batches, capped, made_static, depth, settings=vars(s).copy())
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--diameter", type=float, default=10.0)
-    parser.add_argument("--fill-height", type=float, default=20.0)
-    parser.add_argument("--time-step", type=float, default=1.0 / 120.0)
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    result = fill(MujocoSettings(diameter=args.diameter, fill_height=args.fill_height, seed=args.seed,
-                                 time_step=args.time_step))
-    h = min(args.fill_height, float(result.centres[:, 2].max()))
-    print(json.dumps({
-        "elements": result.elements, "seconds": result.seconds, "cpu": result.cpu,
-        "cpu_per_element": result.cpu / result.elements, "steps": result.steps, "batches": result.batches,
-        "capped_batches": result.capped_batches, "made_static": result.made_static,
-        "porosity": geometric_porosity(result.centres, args.diameter, CYLINDER_VOLUME, h), "h": h,
-        "penetration_mean": float(result.penetration.mean()), "penetration_max": float(result.penetration.max()),
-    }, indent=1))
+    command_line(fill, MujocoSettings, __doc__.split("\n\n")[0])
 
 
 if __name__ == "__main__":

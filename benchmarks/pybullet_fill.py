@@ -31,8 +31,6 @@ Run alone: ``python benchmarks/pybullet_fill.py --diameter 10 --fill-height 5 --
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -41,11 +39,11 @@ import numpy as np
 
 try:
     from .batches import (BOUNDING_RADIUS, CYLINDER_HEIGHT, CYLINDER_RADIUS, CYLINDER_VOLUME, GRAVITY, BatchSettings,
-                          FillResult, axis_of, batch_positions, bed_top_and_static, geometric_porosity,
+                          FillResult, axis_of, batch_positions, bed_top_and_static, command_line, on_the_ground,
                           random_quaternion_wxyz, surface_speed, wall_boxes)
 except ImportError:  # run as a script: this folder is on the path, the package is not
     from batches import (BOUNDING_RADIUS, CYLINDER_HEIGHT, CYLINDER_RADIUS, CYLINDER_VOLUME, GRAVITY, BatchSettings,
-                         FillResult, axis_of, batch_positions, bed_top_and_static, geometric_porosity,
+                         FillResult, axis_of, batch_positions, bed_top_and_static, command_line, on_the_ground,
                          random_quaternion_wxyz, surface_speed, wall_boxes)
 
 ENGINE = "PyBullet"
@@ -136,29 +134,12 @@ def fill(s: BulletSettings) -> FillResult:
                     depth[index[body]] = max(depth[index[body]], penetration)
     finally:
         p.disconnect(client)
-    if not (centres[:, 2] > -1.0).all():  # a body that fell through the ground would be a set-up bug
-        raise RuntimeError(f"{np.count_nonzero(centres[:, 2] <= -1.0)} PyBullet bodies fell through the ground")
+    on_the_ground(centres, ENGINE)
     return FillResult(centres, quats, seconds, cpu, steps, batches, capped, made_static, depth, settings=vars(s).copy())
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--diameter", type=float, default=10.0)
-    parser.add_argument("--fill-height", type=float, default=20.0)
-    parser.add_argument("--time-step", type=float, default=1.0 / 120.0)
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    result = fill(BulletSettings(diameter=args.diameter, fill_height=args.fill_height, seed=args.seed,
-                                 time_step=args.time_step))
-    h = min(args.fill_height, float(result.centres[:, 2].max()))
-    print(json.dumps({
-        "elements": result.elements, "seconds": result.seconds, "cpu": result.cpu,
-        "cpu_per_element": result.cpu / result.elements, "steps": result.steps, "batches": result.batches,
-        "capped_batches": result.capped_batches, "made_static": result.made_static,
-        "porosity": geometric_porosity(result.centres, args.diameter, CYLINDER_VOLUME, h), "h": h,
-        "penetration_mean": float(result.penetration.mean()), "penetration_max": float(result.penetration.max()),
-        "bounding_radius": BOUNDING_RADIUS,
-    }, indent=1))
+    command_line(fill, BulletSettings, __doc__.split("\n\n")[0], extra={"bounding_radius": BOUNDING_RADIUS})
 
 
 if __name__ == "__main__":
