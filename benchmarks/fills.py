@@ -80,7 +80,7 @@ class Fill:
     init: float  # seconds to set the run up (markers, grid) before the first element
     wall: np.ndarray  # seconds since the run was created, after element i froze
     cpu: np.ndarray  # process CPU seconds, same clock points
-    split: np.ndarray  # (n, 4) running totals of run.timings: spawn, free fall, contact, freeze
+    split: np.ndarray  # (n, 3) running totals of run.timings: spawn, settle (free fall and contact), freeze
     steps: np.ndarray  # stepped (not jumped) steps of element i, all stages
     jumped: np.ndarray  # free-fall steps replaced by jumps
     status: np.ndarray
@@ -99,7 +99,7 @@ class Fill:
 
     def summary(self, n: int | None = None) -> dict[str, Any]:
         n = self.n if n is None else n
-        split = self.split[n - 1] if n else np.zeros(4)
+        split = self.split[n - 1] if n else np.zeros(3)
         return {
             "elements": n,
             "wall": float(self.wall[n - 1]) if n else 0.0,
@@ -107,7 +107,7 @@ class Fill:
             "init": self.init,
             "per_element": float(self.wall[n - 1] / n) if n else float("nan"),
             "cpu_per_element": float(self.cpu[n - 1] / n) if n else float("nan"),
-            "spawn": float(split[0]), "free_fall": float(split[1]), "contact": float(split[2]), "freeze": float(split[3]),
+            "spawn": float(split[0]), "settle": float(split[1]), "freeze": float(split[2]),
             "steps_per_element": float(self.steps[:n].mean()) if n else float("nan"),
             "jumped_per_element": float(self.jumped[:n].mean()) if n else float("nan"),
             "step_capped": int(np.count_nonzero(self.status[:n] == 1)),
@@ -156,7 +156,7 @@ class Filler:
         def progress(r):
             wall.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
-            split.append(tuple(r.timings[k] for k in ("spawn", "free_fall", "contact", "freeze")))
+            split.append(tuple(r.timings[k] for k in ("spawn", "settle", "freeze")))
 
         run.fill(progress=progress)
         records = run.state.records
@@ -271,7 +271,7 @@ def median_summary(fills: list[Fill]) -> dict[str, Any]:
     """The first fill's summary with the per-element times replaced by their medians over the repeats."""
     out = fills[0].summary()
     summaries = [f.summary() for f in fills]
-    for key in ("wall", "cpu", "per_element", "cpu_per_element", "spawn", "free_fall", "contact", "freeze"):
+    for key in ("wall", "cpu", "per_element", "cpu_per_element", "spawn", "settle", "freeze"):
         out[key] = float(np.median([x[key] for x in summaries]))
     out["repeats"] = len(fills)
     return out

@@ -156,7 +156,7 @@ class Run:
         self.stages = [self._compile_stage(stage) for stage in pipeline.stages]
         self.state = RunState(rng=np.random.default_rng(pipeline.seed),
                               draw_rng=np.random.default_rng([pipeline.seed, dist.DRAW_SALT]) if self.drawing else None)
-        self.timings = {"spawn": 0.0, "free_fall": 0.0, "contact": 0.0, "freeze": 0.0}
+        self.timings = {"spawn": 0.0, "settle": 0.0, "freeze": 0.0}
         self._n_capped = 0
         self._n_travel_capped = 0
         self._n_reversals = 0
@@ -262,7 +262,6 @@ class Run:
         v["bounding_radius"] = shape.bounding_radius()
         v["field_scale"] = 1.0 / n_markers
         v["lookahead"] = 4.0 * self.geometry.reach  # two cells of a grid sized for the largest element
-        v["free_fall_only"] = False
         v["edge_check"] = bool(s["edge_check"])
         cap = travel_cap(shape, n_markers) if cap is None else cap
         v["max_travel"] = cap
@@ -347,19 +346,11 @@ class Run:
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
             v["n_fields"] = stage.n_fields
             v["load_travel"] = LOAD_TRAVEL_FACTOR * stage.load / v["stiffness"]
-            dropped = 0.0
-            if index == 0 and v["freefall"]:
-                # the fall from the spawn point, timed on its own; the kernel resumes the same motion
-                t0 = time.perf_counter()
-                v["free_fall_only"] = True
-                self._call_settle(kind, centre, quat, stage, settings, element, stats, bed)
-                v["free_fall_only"] = False
-                _grow(envelope, stats)
-                dropped = float(stats[0]["skipped"])
-                timings["free_fall"] += time.perf_counter() - t0
+            # one kernel call per stage, its free fall included: a call costs as much as 50 contact steps (numba
+            # unboxes every argument group), and the fall timed apart was a tenth of a fast element
             t0 = time.perf_counter()
             self._call_settle(kind, centre, quat, stage, settings, element, stats, bed)
-            timings["contact"] += time.perf_counter() - t0
+            timings["settle"] += time.perf_counter() - t0
             _grow(envelope, stats)
             st = stats[0]
             record["stages"].append(
@@ -367,7 +358,7 @@ class Run:
                     "stage": stage.name,
                     "status": int(st["status"]),
                     "steps": int(st["steps"]),
-                    "free_fall_steps": float(st["skipped"]) + dropped,
+                    "free_fall_steps": float(st["skipped"]),
                     "contacts": int(st["contacts"]),
                     "exact_contacts": int(st["exact_contacts"]),  # the contact model's own (the exact model's kept points)
                     "max_depth": float(st["max_depth"]),
@@ -554,4 +545,7 @@ class Run:
         # a checkpoint written before the reversal test has none
         self._n_reversals = sum(int(stage.get("step_reversals", 0)) for r in self.state.records for stage in r["stages"])
         self.restored = n
-        self.timings.update(snapshot["timings"])
+        timings = dict(snapshot["timings"])
+        if "free_fall" in timings or "contact" in timings:  # a checkpoint of the engine that timed the fall apart
+            timings["settle"] = timings.pop("free_fall", 0.0) + timings.pop("contact", 0.0)
+        self.timings.update(timings)

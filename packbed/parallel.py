@@ -109,7 +109,7 @@ def _settle(run: Run, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float)
     centre = run.spawn_centre(drawn, bed_top)
     quat = drawn.quat.copy()
     envelope = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
-    timings = {"free_fall": 0.0, "contact": 0.0}
+    timings = {"settle": 0.0}
     record = run.settle(drawn.kind, centre, quat, drawn.element, settings=drawn.element.settings.copy(),
                         stats=new_stats(), timings=timings, bed=bed, envelope=envelope)
     return Settled(n_frozen, bed_top, centre, quat, record, envelope, timings, time.perf_counter() - t0)
@@ -164,8 +164,7 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
                 run.freeze(waiting.drawn.kind, waiting.drawn.element, done.centre, done.quat, done.record,
                            waiting.draw_seconds + done.seconds)
                 run.timings["spawn"] += waiting.draw_seconds
-                run.timings["free_fall"] += done.timings["free_fall"]
-                run.timings["contact"] += done.timings["contact"]
+                run.timings["settle"] += done.timings["settle"]
                 run.timings["freeze"] += time.perf_counter() - t0
                 hook.packbed_element_frozen(run=run, index=done.record["index"], record=done.record)
                 if progress:

@@ -82,3 +82,16 @@ def test_resume_hook_is_specified():
     spec = hookspecs.packbed_run_resumed
     assert spec.__doc__ and "resume" in spec.__doc__
     assert list(spec.__code__.co_varnames[: spec.__code__.co_argcount]) == ["run", "elements"]
+
+
+def test_a_checkpoint_that_timed_the_fall_apart_resumes_with_one_settle_time(small_run):
+    """Checkpoints written before the engine settled in one kernel call per stage hold the fall's time and the
+    contact stepping's apart; a resume adds them into the one settle time, not beside it."""
+    run = small_run(stop={"max_elements": 3, "fill_height": None})
+    run.fill()
+    snapshot = run.snapshot()
+    snapshot["timings"] = {"spawn": 0.25, "free_fall": 0.5, "contact": 2.0, "freeze": 0.125}
+    again = small_run(stop={"max_elements": 3, "fill_height": None})
+    bed = run.bed()
+    again.restore(snapshot, bed.kinds, bed.centres, bed.quats, run.state.records)
+    assert again.timings == {"spawn": 0.25, "settle": 2.5, "freeze": 0.125}

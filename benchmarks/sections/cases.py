@@ -47,18 +47,23 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
              f"{fmt(1e3 * fast[0]['per_element'])} ms/element", "met", "met")]
 
 
+def _settle_seconds(row: dict[str, Any]) -> float:
+    """Settle time of a row; runs before the engine settled in one call per stage timed the free fall apart."""
+    return row["settle"] if "settle" in row else row["free_fall"] + row["contact"]
+
+
 def page(res: dict[str, Any], scale: Scale) -> str:
     c = res[NAME]
-    head = ["case", "Dc", "preset", "elements", "wall s", "ms/el", "CPU ms/el", "spawn", "free fall", "contact",
-            "freeze", "analysis", "steps/el", "jumped/el", "capped", "ε geom."]
+    head = ["case", "Dc", "preset", "elements", "wall s", "ms/el", "CPU ms/el", "spawn", "settle", "freeze",
+            "analysis", "steps/el", "jumped/el", "capped", "ε geom."]
     rows = [[r["case"].upper(), r["diameter"], r["preset"], r["elements"], r["wall"], 1e3 * r["per_element"],
-             1e3 * r["cpu_per_element"], r["spawn"], r["free_fall"], r["contact"], r["freeze"], r["analysis"],
+             1e3 * r["cpu_per_element"], r["spawn"], _settle_seconds(r), r["freeze"], r["analysis"],
              r["steps_per_element"], r["jumped_per_element"], r["step_capped"], r["porosity"]] for r in c["rows"]]
     stop = (f"fast preset filled to {scale.case_fill:g} Dp" if scale.case_fill else "filled to the case files' 20 Dp")
     ref = (f"; published preset stopped after {scale.case_reference_elements} elements (its first elements, on the base)"
            if scale.case_reference_elements else "")
     return (f"## C1–C6: where the time goes\n\nCase files `configs/paper/c1..c6.yaml`, {stop}{ref}. "
-            "Split columns are seconds (spawn, free fall, contact stepping, freeze; analysis: the case "
+            "Split columns are seconds (spawn, settle: free fall and contact stepping, freeze; analysis: the case "
             "file's analysers with the reduced overlap grid). steps/el: stepped steps per element over all "
             "stages; jumped/el: free-fall steps replaced by one jump.\n\n" + table(head, rows))
 

@@ -38,7 +38,6 @@ SETTINGS = np.dtype(
         ("field_scale", np.float64),  # a field force's share per marker (1 / markers)
         ("n_fields", np.int64),  # field forces of the stage
         ("lookahead", np.float64),  # longest free-fall jump tested at once
-        ("free_fall_only", np.bool_),  # return once free fall ends (lets the caller time the fall apart)
         ("edge_check", np.bool_),  # also test frozen neighbours' edge markers against the mover
         ("max_travel", np.float64),  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
         ("load_travel", np.float64),  # stage load / k: the depth at which a new contact carries the whole load
@@ -82,7 +81,6 @@ STATS = np.dtype(
 STATUS_REST = 0
 STATUS_CAPPED = 1
 STATUS_NONFINITE = 2
-STATUS_FALL_ENDED = 3  # only with settings.free_fall_only
 
 
 def new_settings() -> np.ndarray:

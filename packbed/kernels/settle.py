@@ -60,7 +60,6 @@ from packbed.kernels.step import (
 # the records' layouts and the statuses, where tests and the engine have always found them
 from packbed.kernels.layout import (  # noqa: F401
     STATUS_CAPPED,
-    STATUS_FALL_ENDED,
     STATUS_NONFINITE,
     STATUS_REST,
     ContactSeam,
@@ -170,9 +169,6 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
                 streak = 0
                 window_steps = 0
                 continue
-        if cfg.free_fall_only:
-            status = STATUS_FALL_ENDED
-            break
 
         n_contacts, n_exact, max_depth = assemble_contacts(
             c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact, memory, K, gen
