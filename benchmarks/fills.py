@@ -161,7 +161,7 @@ class Filler:
         run.fill(progress=progress)
         records = run.state.records
         result = Fill(
-            data=data, run=run, init=init, wall=np.array(wall), cpu=np.array(cpu), split=np.array(split).reshape(-1, 4),
+            data=data, run=run, init=init, wall=np.array(wall), cpu=np.array(cpu), split=np.array(split).reshape(-1, 3),
             steps=np.array([sum(s["steps"] for s in r["stages"]) for r in records], dtype=float),
             jumped=np.array([sum(s["free_fall_steps"] for s in r["stages"]) for r in records], dtype=float),
             status=np.array([r["status"] for r in records]), z=np.array([r["z"] for r in records]),
