@@ -5,6 +5,7 @@ case file's fixed step dropped so the preset decides it), seeds 101-108,
 analysed by ``geometric`` only (the fill is what a sweep schedules). Timed,
 in this order: every member pipeline as a plain ``packbed run`` in a fresh
 process, one after the other (the baseline, interpreter start included), then
+the same runs two at a time (no Dask: what the two cores allow), then
 ``packbed sweep --workers 1`` and ``packbed sweep --workers 2`` into fresh
 directories (a local cluster, its start included). Throughput ratio: sweep
 wall time on 1 worker over that on 2. Scheduling overhead per member: the
@@ -52,6 +53,23 @@ def _sweep_file(folder: Path, fill: float | None) -> Path:
     return path
 
 
+def _timed_two_at_a_time(commands: list[list[str]]) -> float:
+    """Wall seconds of ``commands`` run two at a time, each as its own process: what the cores give without Dask."""
+    start = time.perf_counter()
+    queue, running = list(commands), []
+    while queue or running:
+        while queue and len(running) < 2:
+            running.append(subprocess.Popen(queue.pop(0), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                            stdin=subprocess.DEVNULL, text=True))
+        time.sleep(0.02)
+        for child in [c for c in running if c.poll() is not None]:
+            running.remove(child)
+            if child.returncode != 0:
+                raise RuntimeError(f"{' '.join(child.args[2:4])} failed ({child.returncode}): "
+                                   f"{child.stderr.read().strip()[-400:]}")
+    return time.perf_counter() - start
+
+
 def _timed(args: list[str]) -> float:
     start = time.perf_counter()
     done = subprocess.run(args, capture_output=True, text=True, stdin=subprocess.DEVNULL)
@@ -78,6 +96,10 @@ def measure(ctx: Context) -> dict[str, Any]:
         for index, pipeline in enumerate(pipelines):
             plain.append(_timed([*PACKBED, "run", str(pipeline), "--out", str(tmp / "plain" / str(index)), "--quiet"]))
             ctx.log(f"  plain run {index + 1}/{len(pipelines)}: {plain[-1]:.2f} s")
+        # the same runs two at a time, no Dask: the throughput ratio the two cores allow
+        paired = _timed_two_at_a_time([[*PACKBED, "run", str(p), "--out", str(tmp / "paired" / str(i)), "--quiet"]
+                                       for i, p in enumerate(pipelines)])
+        ctx.log(f"  plain runs two at a time: {paired:.2f} s")
         elements = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["counts"]["elements"]
                     for i in range(len(pipelines))]
         fills = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["timings"]["fill"]
@@ -96,11 +118,13 @@ def measure(ctx: Context) -> dict[str, Any]:
                 if not all(np.array_equal(a[k], b[k]) for k in a.files):
                     raise RuntimeError(f"{pipeline.stem}: the sweep's bed differs from the plain run's")
         shutil.rmtree(tmp / "plain", ignore_errors=True)
+        shutil.rmtree(tmp / "paired", ignore_errors=True)
     load["after"] = os.getloadavg()
     total_plain = float(sum(plain))
     return {
         "members": len(plain), "fill_height": fill if fill is not None else 20.0, "elements": elements,
         "plain_seconds": plain, "plain_total": total_plain, "plain_median": float(np.median(plain)),
+        "plain_two_at_a_time": paired, "plain_ratio": total_plain / paired,
         "fill_seconds_median": float(np.median(fills)),
         "sweep_seconds": {str(k): v for k, v in walls.items()},
         "ratio": walls[1] / walls[2],
@@ -119,13 +143,16 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     note = reduced(scale)
     return [(f"sweep of {sw['members']} C1 fast members: 2 workers ≥ {TARGET_RATIO}× the throughput of 1",
              f"{sw['ratio']:.2f}× ({fmt(sw['sweep_seconds']['1'])} s vs {fmt(sw['sweep_seconds']['2'])} s wall, "
-             f"{sw['cores']} cores, load {sw['load']['before'][0]:.1f} before)",
+             f"{sw['cores']} cores, load {sw['load']['before'][0]:.1f} before"
+             + (f"; plain runs two at a time: {sw['plain_ratio']:.2f}×" if "plain_ratio" in sw else "") + ")",
              verdict(ok, note), "not measured")]
 
 
 def page(res: dict[str, Any], scale: Scale) -> str:
     sw = res[NAME]
     rows = [["plain `packbed run`, one after the other", fmt(sw["plain_total"]), fmt(sw["plain_total"] / sw["members"]), "–"],
+            *([["plain `packbed run`, two at a time", fmt(sw["plain_two_at_a_time"]),
+                fmt(sw["plain_two_at_a_time"] / sw["members"]), "–"]] if "plain_two_at_a_time" in sw else []),
             ["`packbed sweep --workers 1`", fmt(sw["sweep_seconds"]["1"]), fmt(sw["sweep_seconds"]["1"] / sw["members"]),
              fmt(sw["overhead_per_member"])],
             ["`packbed sweep --workers 2`", fmt(sw["sweep_seconds"]["2"]), fmt(sw["sweep_seconds"]["2"] / sw["members"]), "–"]]
@@ -141,7 +168,9 @@ def page(res: dict[str, Any], scale: Scale) -> str:
         "",
         table(["how", "wall / s", "per member / s", "overhead per member / s"], rows),
         "",
-        f"Throughput ratio, 2 workers over 1: **{sw['ratio']:.2f}×** (target {TARGET_RATIO}×). Scheduling "
+        f"Throughput ratio, 2 workers over 1: **{sw['ratio']:.2f}×** (target {TARGET_RATIO}×)"
+        + (f"; the same plain runs two at a time against one after the other, no Dask: {sw['plain_ratio']:.2f}×, "
+           "what the cores allow" if "plain_ratio" in sw else "") + ". Scheduling "
         f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (cluster start, task "
         f"hand-off, lock; the 1-worker sweep's wall time minus the plain runs', over the members). "
         f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
