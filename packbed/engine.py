@@ -342,7 +342,7 @@ class Run:
         stats = self._stats if stats is None else stats
         timings = self.timings if timings is None else timings
         v = settings[0]
-        for index, stage in enumerate(self.stages):
+        for stage in self.stages:
             # the kernel loops over this many field forces; unset, a centrifugal stage would run as gravity alone
             v["n_fields"] = stage.n_fields
             v["load_travel"] = LOAD_TRAVEL_FACTOR * stage.load / v["stiffness"]

@@ -26,8 +26,6 @@ TRILOBE_BED = {
 }
 
 
-
-
 def test_recorded_crease_element_comes_to_rest(recorded):
     run, centre, quat = recorded(TRILOBE_BED, CASE)
     start = centre.copy()

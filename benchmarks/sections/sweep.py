@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -56,17 +57,8 @@ def _sweep_file(folder: Path, fill: float | None) -> Path:
 def _timed_two_at_a_time(commands: list[list[str]]) -> float:
     """Wall seconds of ``commands`` run two at a time, each as its own process: what the cores give without Dask."""
     start = time.perf_counter()
-    queue, running = list(commands), []
-    while queue or running:
-        while queue and len(running) < 2:
-            running.append(subprocess.Popen(queue.pop(0), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                            stdin=subprocess.DEVNULL, text=True))
-        time.sleep(0.02)
-        for child in [c for c in running if c.poll() is not None]:
-            running.remove(child)
-            if child.returncode != 0:
-                raise RuntimeError(f"{' '.join(child.args[2:4])} failed ({child.returncode}): "
-                                   f"{child.stderr.read().strip()[-400:]}")
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_timed, commands))  # a thread only waits on its process; a failed run raises here
     return time.perf_counter() - start
 
 

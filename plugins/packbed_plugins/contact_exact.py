@@ -289,6 +289,7 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
         felt = max(seed_depth[m], edge_depth[m], 0.0)
         seeded = False
         ex, ey, ez, e_depth = 0.0, 0.0, 0.0, 0.0
+        row = -1  # the pair's row of ``pairs``, looked up once for both climbs
         if seed_depth[m] > -band:
             row = pair_row(pairs, kept_count, j)
             depth = tracked_climb(surfaces, kernels, self_kind, self_params, c, R, kj, pj, centres[j], rots[j],
@@ -314,7 +315,8 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
             ex, ey, ez, e_depth = edge_point[m, 0], edge_point[m, 1], edge_point[m, 2], edge_depth[m]
             seeded = True
         if seeded:
-            row = pair_row(pairs, kept_count, j)
+            if row < 0:
+                row = pair_row(pairs, kept_count, j)
             depth = tracked_climb(surfaces, kernels, kj, pj, centres[j], rots[j], self_kind, self_params, c, R,
                                   ex, ey, ez, e_depth, pairs, row, _FROZEN_POINT, band, travel, climb_tol, found)
             if depth > felt + tolerance:
