@@ -250,7 +250,7 @@ def missing_plots(runs) -> str:
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="a running Dask scheduler (tcp://host:8786, started by 'dask scheduler'); default: a local cluster")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="worker processes of the local cluster (default: one per core); not with --scheduler")
+              help="workers of the local cluster, each running one member at a time (default: one per core); not with --scheduler")
 @click.option("--check", is_flag=True, help="check every member's pipeline and list the groups; run nothing")
 def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: int | None, check: bool) -> None:
     """Run an ensemble: every member of SWEEP_FILE's matrix and seeds, as ordinary run directories, on Dask.

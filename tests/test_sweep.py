@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -188,7 +189,7 @@ def run_members_here(file: Path, out: Path, plugins) -> None:
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    """One sweep of 2 groups x 2 seeds on a real LocalCluster with 2 worker processes. Member
+    """One sweep of 2 groups x 2 seeds on a real LocalCluster with 2 workers. Member
     markers-300/seed-3 was interrupted first (SIGTERM at element 7, after two checkpoints), as a
     Ctrl-C of an earlier sweep would leave it, so the sweep has to resume it."""
     from packbed.manager import load_plugins
@@ -306,6 +307,39 @@ def test_a_failing_member_is_reported_and_the_others_finish(tmp_path, plugins):
     assert (out / "markers-200" / "seed-6" / "report.json").is_file()
     status = json.loads((out / "sweep_status.json").read_text())
     assert status["markers-200/seed-5"]["status"] == "failed"
+
+
+def test_a_signal_to_the_sweep_alone_stops_its_members_at_a_checkpoint(tmp_path):
+    """The local workers are threads of the sweep process: SIGINT sent to it alone (not to its process group,
+    as a terminal's Ctrl-C is) must still stop the members' runs, each at a last checkpoint, and free their locks."""
+    import fcntl
+
+    from packbed.sweep.member import lock_path
+
+    long_member = {**BASE, "stop": {"fill_height": None, "max_elements": 5000}}
+    file = make_sweep(tmp_path, dict(SWEEP, seeds=[7], matrix={"particles[0].markers": [200]}), long_member)
+    out = tmp_path / "out"
+    member = out / "markers-200" / "seed-7"
+    sweep = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", str(file), "--out", str(out),
+                              "--workers", "1"], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (member / "checkpoint.pbk").is_file():
+            assert sweep.poll() is None and time.monotonic() < deadline, sweep.communicate()
+            time.sleep(0.1)
+        sweep.send_signal(signal.SIGINT)
+        _, stderr = sweep.communicate(timeout=60)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 130, stderr
+    assert "rerun the same command to resume" in stderr
+    assert (member / "checkpoint.pbk").is_file() and not (member / "report.json").exists()
+    fd = os.open(lock_path(member), os.O_RDWR)
+    try:  # no member run outlived the sweep: nothing holds the member's lock
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(fd)
 
 
 def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):

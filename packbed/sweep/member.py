@@ -26,6 +26,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,12 @@ from packbed.report import REPORT_NAME
 
 #: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
 INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 + signal.SIGKILL}
+
+
+#: The member runs this process has started and not yet seen end, so that a sweep whose workers are its own
+#: threads can stop them (they checkpoint on SIGTERM) when it is interrupted.
+_children: set[subprocess.Popen] = set()
+_children_lock = threading.Lock()
 
 
 class MemberInterrupted(RuntimeError):
@@ -111,6 +118,21 @@ def _reason(stderr: str, code: int) -> str:
     return text.removeprefix("packbed: error: ").removeprefix("packbed: ")
 
 
+def stop_children(timeout: float = 60.0) -> None:
+    """SIGTERM every member run this process started that is still going, and wait for each to checkpoint."""
+    with _children_lock:
+        running = list(_children)
+    for child in running:
+        if child.poll() is None:
+            child.terminate()
+    deadline = time.monotonic() + timeout
+    for child in running:
+        try:
+            child.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            child.kill()
+
+
 def run_member(job: dict[str, Any]) -> dict[str, Any]:
     """Run (or resume, or skip) one member; a dict says how it went. Raises only :class:`MemberInterrupted`."""
     run_dir = Path(job["dir"])
@@ -137,12 +159,17 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             pass_fds=(fd,), env=env, cwd=job.get("cwd") or None,
         )
+        with _children_lock:
+            _children.add(child)
         try:
             stdout, stderr = child.communicate()
         except BaseException:  # the task itself is being torn down: the child checkpoints on SIGTERM
             child.terminate()
             child.wait()
             raise
+        finally:
+            with _children_lock:
+                _children.discard(child)
         seconds = time.perf_counter() - start
         if child.returncode in INTERRUPTED:
             raise MemberInterrupted(f"{job['id']}: {_reason(stderr, child.returncode)}")

@@ -12,10 +12,7 @@ whose task resumes the member from its last checkpoint.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
-import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -25,7 +22,7 @@ from typing import Any, Callable
 from packbed import interrupt
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.sweep.member import MemberInterrupted, host_cores, lock_path, run_member, state
+from packbed.sweep.member import MemberInterrupted, host_cores, lock_path, run_member, state, stop_children
 from packbed.runner import PIPELINE_NAME
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
@@ -79,25 +76,6 @@ def prepare(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
     return jobs
 
 
-@contextlib.contextmanager
-def _workers_ignore_ctrl_c():
-    """Worker processes started inside inherit an ignored SIGINT.
-
-    Ctrl-C reaches the whole foreground process group: the members' runs catch
-    it and write their last checkpoint (the runner sets its own handler), and
-    the sweep closes the cluster; the workers themselves should not die of it
-    halfway, with a traceback each.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 class Cluster:
     """A ``distributed.Client`` on a fresh LocalCluster or on the scheduler at ``address``; closes both."""
 
@@ -111,11 +89,12 @@ class Cluster:
             if address:
                 self.client = Client(address, timeout="20s")
             else:
-                # one single-threaded worker process per core: a member is one process and keeps its core busy
-                with _workers_ignore_ctrl_c():
-                    self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
-                                                processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                                silence_logs=logging.ERROR)
+                # One single-threaded worker per core, as threads of this process: a member runs in a child
+                # process of its own (member.py), so a worker only waits on it, and worker processes would add
+                # seconds of start-up (each imports Dask) to every sweep for nothing.
+                self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
+                                            processes=False, protocol="tcp://", host="127.0.0.1",
+                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
@@ -181,11 +160,11 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers:
 
 def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, echo, progress_every: float) -> None:
     cluster = Cluster(scheduler, workers)
+    futures = {}
     try:
         where = f"scheduler {scheduler}" if scheduler else "a local cluster"
         echo(f"  Dask: {where} with {cluster.workers()} workers; dashboard: {cluster.dashboard}")
         token = uuid.uuid4().hex[:8]
-        futures = {}
         by_host = cluster.workers_by_host()
         for job in jobs:
             job = {**job, "workers_by_host": by_host}
@@ -195,6 +174,13 @@ def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, ech
             _wait(futures, cluster, outcome, total, echo, progress_every)
     except KeyboardInterrupt:
         echo("  interrupted: stopping the workers; rerun the same command to resume every unfinished member")
+        # No retry may start a member again: then the local workers (this process's threads) stop their
+        # members' runs, which checkpoint on SIGTERM; a scheduler's workers live elsewhere and hold none here.
+        try:
+            cluster.client.cancel([future for _, future in futures.values()])
+        except Exception:  # a scheduler connection already gone cancels nothing; the members still stop below
+            pass
+        stop_children()
         raise
     finally:
         cluster.close()
