@@ -6,10 +6,11 @@ analysed by ``geometric`` only (the fill is what a sweep schedules). Timed,
 in this order: every member pipeline as a plain ``packbed run`` in a fresh
 process, one after the other (the baseline, interpreter start included), then
 the same runs two at a time (no Dask: what the two cores allow), then
-``packbed sweep --workers 1`` and ``packbed sweep --workers 2`` into fresh
-directories (a local cluster, its start included). Throughput ratio: sweep
-wall time on 1 worker over that on 2. Scheduling overhead per member: the
-1-worker sweep's wall time minus the plain runs' total, over the members.
+``packbed sweep --workers 1`` and ``--workers 2`` into fresh directories (a
+local cluster, its start included), in the order 1, 2, 2, 1. Throughput
+ratio: the 1-worker sweeps' wall time over the 2-worker sweeps'. Scheduling
+overhead per member: the mean 1-worker sweep's wall time minus the plain
+runs' total, over the members.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ MEMBERS = 8
 FILL = {"smoke": 1.0, "quick": 8.0, "full": None}
 PACKBED = [sys.executable, "-m", "packbed.cli"]
 TARGET_RATIO = 1.8
+#: The sweeps' order: this machine's speed drifts by ±10 % over minutes, and 1, 2, 2, 1 cancels a steady drift
+#: in the ratio of the sums, where one of each would take the drift for the ratio.
+ORDER = (1, 2, 2, 1)
 
 
 def _sweep_file(folder: Path, fill: float | None) -> Path:
@@ -96,11 +100,11 @@ def measure(ctx: Context) -> dict[str, Any]:
                     for i in range(len(pipelines))]
         fills = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["timings"]["fill"]
                  for i in range(len(pipelines))]
-        walls = {}
-        for workers in (1, 2):
-            out = tmp / f"sweep{workers}"
-            walls[workers] = _timed([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)])
-            ctx.log(f"  sweep on {workers} worker(s): {walls[workers]:.2f} s")
+        walls: dict[int, list[float]] = {1: [], 2: []}
+        for turn, workers in enumerate(ORDER):
+            out = tmp / f"sweep{workers}-{turn}"
+            walls[workers].append(_timed([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)]))
+            ctx.log(f"  sweep on {workers} worker(s): {walls[workers][-1]:.2f} s")
             status = json.loads((out / "sweep_status.json").read_text())
             if any(s["status"] != "done" for s in status.values()):
                 raise RuntimeError(f"sweep on {workers} workers: not every member finished")
@@ -109,6 +113,7 @@ def measure(ctx: Context) -> dict[str, Any]:
                 b = np.load(tmp / "plain" / str(i) / "bed.npz")
                 if not all(np.array_equal(a[k], b[k]) for k in a.files):
                     raise RuntimeError(f"{pipeline.stem}: the sweep's bed differs from the plain run's")
+            shutil.rmtree(out, ignore_errors=True)
         shutil.rmtree(tmp / "plain", ignore_errors=True)
         shutil.rmtree(tmp / "paired", ignore_errors=True)
     load["after"] = os.getloadavg()
@@ -118,9 +123,10 @@ def measure(ctx: Context) -> dict[str, Any]:
         "plain_seconds": plain, "plain_total": total_plain, "plain_median": float(np.median(plain)),
         "plain_two_at_a_time": paired, "plain_ratio": total_plain / paired,
         "fill_seconds_median": float(np.median(fills)),
-        "sweep_seconds": {str(k): v for k, v in walls.items()},
-        "ratio": walls[1] / walls[2],
-        "overhead_per_member": (walls[1] - total_plain) / len(plain),
+        "sweep_seconds": {str(k): float(np.mean(v)) for k, v in walls.items()},
+        "sweep_runs": {str(k): v for k, v in walls.items()}, "order": list(ORDER),
+        "ratio": float(sum(walls[1]) / sum(walls[2])),
+        "overhead_per_member": (float(np.mean(walls[1])) - total_plain) / len(plain),
         "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "load": {k: [round(x, 2) for x in v] for k, v in load.items()},
         "command": "packbed sweep BENCH.yaml --out <tmp> --workers 1|2 (BENCH.yaml: configs/paper/c1.yaml, "
@@ -134,7 +140,8 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
     ok = sw["ratio"] >= TARGET_RATIO
     note = reduced(scale)
     return [(f"sweep of {sw['members']} C1 fast members: 2 workers ≥ {TARGET_RATIO}× the throughput of 1",
-             f"{sw['ratio']:.2f}× ({fmt(sw['sweep_seconds']['1'])} s vs {fmt(sw['sweep_seconds']['2'])} s wall, "
+             f"{sw['ratio']:.2f}× ({fmt(sw['sweep_seconds']['1'])} s vs {fmt(sw['sweep_seconds']['2'])} s wall"
+             + (f", mean of {len(sw['sweep_runs']['1'])} each" if "sweep_runs" in sw else "") + ", "
              f"{sw['cores']} cores, load {sw['load']['before'][0]:.1f} before"
              + (f"; plain runs two at a time: {sw['plain_ratio']:.2f}×" if "plain_ratio" in sw else "") + ")",
              verdict(ok, note), "not measured")]
@@ -160,11 +167,14 @@ def page(res: dict[str, Any], scale: Scale) -> str:
         "",
         table(["how", "wall / s", "per member / s", "overhead per member / s"], rows),
         "",
-        f"Throughput ratio, 2 workers over 1: **{sw['ratio']:.2f}×** (target {TARGET_RATIO}×)"
+        (f"The sweeps ran in the order {', '.join(map(str, sw['order']))} workers (wall s: "
+         + ", ".join(f"{w}: {' and '.join(fmt(x) for x in sw['sweep_runs'][str(w)])}" for w in (1, 2))
+         + "), so a steady drift of the machine's speed cancels in the ratio of the sums. " if "sweep_runs" in sw else "")
+        + f"Throughput ratio, 2 workers over 1: **{sw['ratio']:.2f}×** (target {TARGET_RATIO}×)"
         + (f"; the same plain runs two at a time against one after the other, no Dask: {sw['plain_ratio']:.2f}×, "
            "what the cores allow" if "plain_ratio" in sw else "") + ". Scheduling "
         f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (cluster start, task "
-        f"hand-off, lock; the 1-worker sweep's wall time minus the plain runs', over the members). "
+        f"hand-off, lock; the mean 1-worker sweep's wall time minus the plain runs', over the members). "
         f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
         f"before and {' / '.join(map(str, load['after']))} after. Where other work holds the cores, "
         "2 workers cannot show the ratio an idle 2-core machine would; this is what was measured.",

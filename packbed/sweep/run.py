@@ -31,6 +31,17 @@ STATUS_NAME = "sweep_status.json"
 SIGNAL_RETRIES = 3
 #: Seconds between progress lines while no member finishes.
 PROGRESS_EVERY = 30.0
+#: Dask settings for the local cluster, whose scheduler and workers share this process and so its cores with
+#: the members' runs. The workers' statistical profiler (every 10 ms), the event loop's 20 ms tick and work
+#: stealing cost an idle cluster 10 % of a core; they serve tasks that compute in the worker, and a member
+#: computes in a child process. One task per worker at a time: none waits behind another while a worker idles.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.scheduler.work-stealing": False,
+    "distributed.scheduler.worker-saturation": 1.0,
+}
 
 
 @dataclass
@@ -82,9 +93,11 @@ class Cluster:
     def __init__(self, address: str | None, workers: int | None):
         import logging
 
+        import dask
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        self.config = None
         try:
             if address:
                 self.client = Client(address, timeout="20s")
@@ -92,6 +105,7 @@ class Cluster:
                 # One single-threaded worker per core, as threads of this process: a member runs in a child
                 # process of its own (member.py), so a worker only waits on it, and worker processes would add
                 # seconds of start-up (each imports Dask) to every sweep for nothing.
+                self.config = dask.config.set(LOCAL_CLUSTER_CONFIG)  # for the cluster's life: put back on close
                 self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
                                             processes=False, protocol="tcp://", host="127.0.0.1",
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
@@ -137,6 +151,9 @@ class Cluster:
                     thing.close()
                 except Exception:
                     pass
+        if self.config is not None:
+            self.config.__exit__(None, None, None)
+            self.config = None
 
 
 def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers: int | None = None,
