@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import gc
 import os
 import sys
 
@@ -12,6 +14,10 @@ if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "packbed":
     # the program's first act, before click, numba or trimesh are imported: a Ctrl-C from now on is
     # noted, never lost in an import that catches BaseException (trimesh's optional ones do)
     interrupt.install(program=True)
+    # registered first, so it runs after every other exit handler: the interpreter's last cyclic collection
+    # then skips what is alive at exit (numba's and Dask's object graphs took it 0.2-0.5 s of every run's
+    # wall time, a sweep member's included); files and locks are closed by their owners before this
+    atexit.register(gc.freeze)
 
 import re  # noqa: E402
 import shlex  # noqa: E402

@@ -30,6 +30,10 @@ def bind_to_parent(parent_pid: int) -> None:
 
 if __name__ == "__main__":
     bind_to_parent(int(sys.argv[1]))
+    import atexit
+    import gc
+
+    atexit.register(gc.freeze)  # as the packbed program does (packbed/cli.py): a quick exit
     from packbed.cli import main
 
     main(sys.argv[2:], prog_name="packbed")

@@ -108,7 +108,8 @@ class Cluster:
                 self.config = dask.config.set(LOCAL_CLUSTER_CONFIG)  # for the cluster's life: put back on close
                 self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
                                             processes=False, protocol="tcp://", host="127.0.0.1",
-                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                                            memory_limit=0)  # a member's memory is its child's, not this process's
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
@@ -230,7 +231,7 @@ def _wait(futures, cluster, outcome: Outcome, total: int, echo, progress_every: 
                  f"{len(outcome.failed)} failed of {total}]")
             last_line = time.monotonic()
         if pending and not finished:
-            time.sleep(0.2)
+            time.sleep(0.05)
 
 
 def _collect(job: dict[str, Any], future: Any, outcome: Outcome) -> str:
