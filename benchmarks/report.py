@@ -26,6 +26,15 @@ def verdict(ok: bool | None, scaled: str = "") -> str:
     return f"{text} ({scaled} scale)" if scaled else text
 
 
+#: The status of a row that gives a figure beside a target judged in another row.
+FOR_REFERENCE = "for reference"
+#: Issue 12's C6 target ("≤ 20 s on this 2-core machine") is judged on both cores, by the parallel section's
+#: two-thread fill, whose bed is the one-thread bed bit for bit; sections that fill C6 on one thread give that
+#: figure under this row.
+ONE_THREAD_ROW = ("C6 (fast preset) fill to 20 Dp on one thread (issue 12's ≤ 20 s on this 2-core machine is "
+                  "judged on both cores: the parallel section's row)")
+
+
 def reduced(scale) -> str:
     """The scale's name where its fills are smaller than the issue's, else ''."""
     return "" if scale.name == "full" else scale.name

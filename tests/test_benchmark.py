@@ -28,7 +28,9 @@ def test_benchmark_smoke_writes_targets(tmp_path):
     assert len(rows) >= 6  # C6, three equivalence rows, published speed, cost growth, tiers
     cells = [[c.strip() for c in row.strip().strip("|").split("|")] for row in rows]
     assert all(len(c) == 4 for c in cells)  # target, measured, status (wall), on CPU time
-    assert all(c[2].replace("*", "").split(" (")[0] in ("met", "not met", "not measured") for c in cells)
+    assert all(c[2].replace("*", "").split(" (")[0] in ("met", "not met", "not measured", "for reference") for c in cells)
+    references = [c for c in cells if c[2] == "for reference"]
+    assert all("judged on both cores" in c[0] for c in references)  # never a target's own row
     assert (tmp_path / "performance_front.png").stat().st_size > 0
     assert (tmp_path / "performance_growth.png").stat().st_size > 0
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..fills import Context, case_data, load_case
-from ..report import fmt, reduced, table, verdict
+from ..report import FOR_REFERENCE, ONE_THREAD_ROW, fmt, reduced, table, verdict
 from ..settings import FAST, Scale
 
 NAME = "analysis"
@@ -85,10 +85,9 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
              verdict(slowest_wall["wall"] <= LIMIT, scaled), verdict(slowest_cpu["cpu"] <= LIMIT, scaled))]
     f = a.get("fill")
     if f:  # beside the growth section's row, which may come from another run and commit
-        rows.append(("issue 12: C6 (fast preset) fill to 20 Dp ≤ 20 s on this 2-core machine",
+        rows.append((ONE_THREAD_ROW,
                      f"{fmt(f['wall'])} s wall ({fmt(f['cpu'])} s CPU), {f['elements']:,} elements: this section's fill, "
-                     "one thread (settle.threads: 1; the parallel section times two)",
-                     verdict(f["wall"] <= 20.0, scaled), verdict(f["cpu"] <= 20.0, scaled)))
+                     "one thread (settle.threads: 1)", FOR_REFERENCE, FOR_REFERENCE))
     c = a.get("check")
     if c:
         rows.append(("issue 12: the overlap search finds the dense grid's maxima, element by element, within the "

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..fills import Context, Fill, case_data, load_case
-from ..report import figure, fmt, table, verdict
+from ..report import FOR_REFERENCE, ONE_THREAD_ROW, figure, fmt, table, verdict
 from ..settings import FAST, REFERENCE, Scale
 
 NAME = "growth"
@@ -70,11 +70,10 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
          f"median of {len(g['runs'])} seed(s)" + ("" if g["c6_reached"] else "; 20 Dp not reached"),
          verdict(g["c6_reached"] and g["c6_wall"] <= 60.0, small),
          verdict(g["c6_reached"] and g["c6_cpu"] <= 60.0, small)),
-        ("issue 12: C6 (fast preset) fill to 20 Dp ≤ 20 s on this 2-core machine, the same beds",
-         f"{fmt(g['c6_wall'])} s wall ({fmt(g['c6_cpu'])} s CPU) on one thread (settle.threads: 1; the parallel "
-         "section times two)",
-         verdict(g["c6_reached"] and g["c6_wall"] <= 20.0, small),
-         verdict(g["c6_reached"] and g["c6_cpu"] <= 20.0, small)),
+        (ONE_THREAD_ROW,
+         f"{fmt(g['c6_wall'])} s wall ({fmt(g['c6_cpu'])} s CPU) on one thread (settle.threads: 1), median of "
+         f"{len(g['runs'])} seed(s)" + ("" if g["c6_reached"] else "; 20 Dp not reached"),
+         FOR_REFERENCE, FOR_REFERENCE),
         (f"cost per element flat: elements {r0['late'][0]:,}–{r0['late'][1]:,} ≤ 1.2× elements "
          f"{r0['early'][0]}–{r0['early'][1]}",
          f"{fmt(g['ratio_wall'])}× wall, {fmt(g['ratio_cpu'])}× CPU (C6 fast, {r0['elements']:,} elements, "
