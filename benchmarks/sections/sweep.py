@@ -7,7 +7,7 @@ in this order: every member pipeline as a plain ``packbed run`` in a fresh
 process, one after the other (the baseline, interpreter start included), then
 the same runs two at a time (no Dask: what the two cores allow), then
 ``packbed sweep --workers 1`` and ``--workers 2`` into fresh directories (a
-local cluster, its start included), in the order 1, 2, 2, 1. Throughput
+local cluster, its start included), in the order 1, 2, 2, 1, twice. Throughput
 ratio: the 1-worker sweeps' wall time over the 2-worker sweeps'. Scheduling
 overhead per member: the mean 1-worker sweep's wall time minus the plain
 runs' total, over the members.
@@ -40,8 +40,9 @@ FILL = {"smoke": 1.0, "quick": 8.0, "full": None}
 PACKBED = [sys.executable, "-m", "packbed.cli"]
 TARGET_RATIO = 1.8
 #: The sweeps' order: this machine's speed drifts by ±10 % over minutes, and 1, 2, 2, 1 cancels a steady drift
-#: in the ratio of the sums, where one of each would take the drift for the ratio.
-ORDER = (1, 2, 2, 1)
+#: in the ratio of the sums, where one of each would take the drift for the ratio; twice, because two runs of
+#: one commit with it once still read 1.80x and 1.78x.
+ORDER = (1, 2, 2, 1, 1, 2, 2, 1)
 
 
 def _sweep_file(folder: Path, fill: float | None) -> Path:
