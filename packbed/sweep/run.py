@@ -33,8 +33,9 @@ SIGNAL_RETRIES = 3
 PROGRESS_EVERY = 30.0
 #: Dask settings for the local cluster, whose scheduler and workers share this process and so its cores with
 #: the members' runs. The workers' statistical profiler (every 10 ms), the event loop's 20 ms tick and work
-#: stealing cost an idle cluster 10 % of a core; they serve tasks that compute in the worker, and a member
-#: computes in a child process. One task per worker at a time: none waits behind another while a worker idles.
+#: stealing cost an idle cluster of two workers about 10 % of a core (docs/ensembles.md); they serve tasks that
+#: compute in the worker, and a member computes in a child process. One task per worker at a time: none waits
+#: queued behind another while a worker idles.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
