@@ -342,6 +342,20 @@ def test_a_signal_to_the_sweep_alone_stops_its_members_at_a_checkpoint(tmp_path)
         os.close(fd)
 
 
+def test_no_member_run_starts_once_the_sweep_is_stopping(tmp_path):
+    """A worker thread that takes a member just after the stop must not start its run (nothing would stop it)."""
+    from packbed.sweep import member
+
+    member.stop_children()
+    try:
+        with pytest.raises(member.MemberInterrupted, match="the sweep is stopping"):
+            member.run_member({"id": "base/seed-1", "pipeline": str(tmp_path / "seed-1.yaml"),
+                               "dir": str(tmp_path / "base" / "seed-1")})
+        assert not (tmp_path / "base" / "seed-1").exists()
+    finally:
+        member.accept_children()
+
+
 def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):
     file = make_sweep(tmp_path)
     blocked = tmp_path / "out" / "markers-200" / "seed-3"

@@ -42,6 +42,9 @@ INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 +
 #: threads can stop them (they checkpoint on SIGTERM) when it is interrupted.
 _children: set[subprocess.Popen] = set()
 _children_lock = threading.Lock()
+#: Set by :func:`stop_children` until the next sweep starts: a worker thread that was about to start a member
+#: when the stop came does not start it, or stops it at once.
+_stopping = False
 
 
 class MemberInterrupted(RuntimeError):
@@ -118,9 +121,18 @@ def _reason(stderr: str, code: int) -> str:
     return text.removeprefix("packbed: error: ").removeprefix("packbed: ")
 
 
+def accept_children() -> None:
+    """A sweep starts in this process: its workers may start member runs again."""
+    global _stopping
+    with _children_lock:
+        _stopping = False
+
+
 def stop_children(timeout: float = 60.0) -> None:
     """SIGTERM every member run this process started that is still going, and wait for each to checkpoint."""
+    global _stopping
     with _children_lock:
+        _stopping = True
         running = list(_children)
     for child in running:
         if child.poll() is None:
@@ -154,6 +166,8 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         threads = member_threads(job.get("workers_by_host", {}))
         if threads and "NUMBA_NUM_THREADS" not in os.environ:  # a user's own setting wins
             env["NUMBA_NUM_THREADS"] = str(threads)
+        if _stopping:
+            raise MemberInterrupted(f"{job['id']}: the sweep is stopping")
         child = subprocess.Popen(
             [sys.executable, "-m", "packbed.sweep.member_child", str(os.getpid()), *args],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -161,6 +175,8 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         )
         with _children_lock:
             _children.add(child)
+            if _stopping:  # the stop came while this run was starting
+                child.terminate()
         try:
             stdout, stderr = child.communicate()
         except BaseException:  # the task itself is being torn down: the child checkpoints on SIGTERM

@@ -22,7 +22,8 @@ from typing import Any, Callable
 from packbed import interrupt
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.sweep.member import MemberInterrupted, host_cores, lock_path, run_member, state, stop_children
+from packbed.sweep.member import (MemberInterrupted, accept_children, host_cores, lock_path, run_member, state,
+                                  stop_children)
 from packbed.runner import PIPELINE_NAME
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
@@ -178,6 +179,7 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers:
 
 
 def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, echo, progress_every: float) -> None:
+    accept_children()
     cluster = Cluster(scheduler, workers)
     futures = {}
     try:
