@@ -342,6 +342,25 @@ def test_a_signal_to_the_sweep_alone_stops_its_members_at_a_checkpoint(tmp_path)
         os.close(fd)
 
 
+def test_the_local_clusters_dask_settings_last_as_long_as_it(tmp_path):
+    """The quiet settings of the in-process cluster (sweep/run.py) hold while it lives and are put back after."""
+    import dask
+    import distributed  # noqa: F401  (its settings join dask.config on import)
+
+    from packbed.sweep.run import LOCAL_CLUSTER_CONFIG, Cluster
+
+    before = {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
+    assert before != LOCAL_CLUSTER_CONFIG  # Dask's defaults differ, or this test shows nothing
+    cluster = Cluster(None, 2)
+    try:
+        assert cluster.workers() == 2
+        assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == LOCAL_CLUSTER_CONFIG
+        assert set(cluster.client.run(os.getpid).values()) == {os.getpid()}  # the workers are this process's threads
+    finally:
+        cluster.close()
+    assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == before
+
+
 def test_no_member_run_starts_once_the_sweep_is_stopping(tmp_path):
     """A worker thread that takes a member just after the stop must not start its run (nothing would stop it)."""
     from packbed.sweep import member
