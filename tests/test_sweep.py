@@ -342,7 +342,7 @@ def test_a_signal_to_the_sweep_alone_stops_its_members_at_a_checkpoint(tmp_path)
         os.close(fd)
 
 
-def test_the_local_clusters_dask_settings_last_as_long_as_it(tmp_path):
+def test_the_local_clusters_dask_settings_last_as_long_as_it():
     """The quiet settings of the in-process cluster (sweep/run.py) hold while it lives and are put back after."""
     import dask
     import distributed  # noqa: F401  (its settings join dask.config on import)
