@@ -17,6 +17,9 @@ from pathlib import Path
 from packbed.sweep import pages
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Where the finished members' reports are kept in the repository (scripts/sweep_results.py), so that the
+#: page can be remade, and the sweep resumed, on a machine that never ran them.
+KEPT = ROOT / "docs" / "sensitivity_runs"
 
 cell = pages.cell
 
@@ -48,6 +51,11 @@ def page(sweep_dir: Path, out: Path) -> str:
         f"    packbed sweep {sweep_file} --out {shown_path(sweep_dir)}",
         f"    python scripts/sensitivity_page.py {shown_path(sweep_dir)} --out {shown_path(out)}",
         "",
+        *([f"The finished members' reports are kept in `{shown_path(KEPT)}/` "
+           f"(`python scripts/sweep_results.py keep {shown_path(sweep_dir)} {shown_path(KEPT)}`); "
+           f"`python scripts/sweep_results.py restore {shown_path(KEPT)} {shown_path(sweep_dir)}` puts them back, "
+           "so that this page can be remade, and the sweep resumed (it then runs only the members missing), "
+           "on a machine that did not run them.", ""] if KEPT.is_dir() else []),
         f"{len(groups)} groups, {finished} of {total} members finished, seeds {', '.join(map(str, seeds))}. "
         "Each value is the mean over the seeds ± the 95 % half-width of the mean (Student t). A knob's effect is "
         "its groups' differences from the baseline; it is *beyond the seed scatter* when a difference exceeds the "
