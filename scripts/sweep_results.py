@@ -24,17 +24,17 @@ import sys
 from pathlib import Path
 
 from packbed.bed import atomic_write_text
-from packbed.runner import PIPELINE_NAME
+from packbed.errors import PackbedError
 from packbed.report import REPORT_NAME
+from packbed.runner import PIPELINE_NAME
 from packbed.sweep.member import finished
-
-SWEEP_NAME = "sweep.json"
+from packbed.sweep.spec import SWEEP_NAME, load_description
 
 
 def members(sweep_dir: Path) -> list[dict]:
     try:
-        return json.loads((sweep_dir / SWEEP_NAME).read_text())["members"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return load_description(sweep_dir)["members"]
+    except (PackbedError, KeyError) as exc:
         raise SystemExit(f"{sweep_dir / SWEEP_NAME}: not a packbed sweep description ({exc})") from None
 
 
