@@ -91,8 +91,9 @@ def page(sweep_dir: Path, out: Path) -> str:
         for name, g in [("baseline", baseline)] + [(f"{sensitivity.knob_label(k)} = {g.values[k]}", g) for k, g in changed]:
             row = [cell(g.scalars[k], labels[k][2]) for k in labels]
             fill = g.scalars["fill_seconds"]["mean"]
-            lines.append(f"| {name} | {len(g.reports)} | " + " | ".join(row) + f" | {fill:.3g} |"
-                         if math.isfinite(fill) else f"| {name} | {len(g.reports)} | " + " | ".join(row) + " | – |")
+            # three figures, but never in e-notation: C4's dearest groups fill for over 1,000 s
+            fill_text = "–" if not math.isfinite(fill) else f"{fill:.0f}" if fill >= 100 else f"{fill:.3g}"
+            lines.append(f"| {name} | {len(g.reports)} | " + " | ".join(row) + f" | {fill_text} |")
         lines.append("")
     missing = [m for g in groups for m in g.missing]
     if missing:

@@ -134,6 +134,8 @@ def tornado(found: list[Effect], path: Path) -> Path | None:
             ax.set_xlabel(f"change from the baseline ({baseline:.4g}{' ' + unit if unit else ''})", fontsize=8)
             ax.set_title(f"{base}: {label}", fontsize=9)
             ax.grid(axis="x", alpha=0.3)
+            # a bar's left end is a sticky edge, which would cancel the margin there and clip its label
+            ax.use_sticky_edges = False
             ax.margins(x=0.25)
         for c in range(sum(1 for p in panels if p[0] == base), cols):
             axes[r][c].set_visible(False)
