@@ -361,6 +361,40 @@ def test_the_local_clusters_dask_settings_last_as_long_as_it():
     assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == before
 
 
+DASHBOARD_ON_FIRST_REQUEST = """
+import sys, urllib.error, urllib.request
+from packbed.sweep.run import Cluster
+
+cluster = Cluster(None, 1)
+try:
+    link = cluster.dashboard
+    assert link.endswith("/status"), link
+    assert "bokeh" not in sys.modules  # the cluster started without it
+    base = link.rsplit("/", 1)[0]
+    assert urllib.request.urlopen(base + "/health").read() == b"ok"  # the scheduler's own pages, from the start
+    for url in (base + "/", link):  # the first request starts the dashboard; both reach its status page
+        page = urllib.request.urlopen(url, timeout=60)
+        assert page.status == 200 and page.url == link, (url, page.status, page.url)
+        assert "bokeh" in page.read().decode().lower()
+    assert "bokeh" in sys.modules
+    try:
+        urllib.request.urlopen(base + "/no-such-page")
+        raise AssertionError("an unknown page was served")
+    except urllib.error.HTTPError as exc:
+        assert exc.code == 404, exc.code
+finally:
+    cluster.close()
+print("ok")
+"""
+
+
+def test_the_local_dashboard_starts_on_its_first_request():
+    """Bokeh's import (a second of the sweep's start) is paid only by a sweep whose dashboard is opened."""
+    done = subprocess.run([sys.executable, "-c", DASHBOARD_ON_FIRST_REQUEST], capture_output=True, text=True,
+                          timeout=TIMEOUT)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+
+
 def test_no_member_run_starts_once_the_sweep_is_stopping(tmp_path):
     """A worker thread that takes a member just after the stop must not start its run (nothing would stop it)."""
     from packbed.sweep import member

@@ -12,6 +12,7 @@ whose task resumes the member from its last checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 import uuid
@@ -97,6 +98,9 @@ class Cluster:
 
         import dask
         from distributed import Client, LocalCluster
+        from distributed.utils import silence_logging_cmgr
+
+        from packbed.sweep import dashboard
 
         self.cluster = None
         self.config = None
@@ -107,11 +111,18 @@ class Cluster:
                 # One single-threaded worker per core, as threads of this process: a member runs in a child
                 # process of its own (member.py), so a worker only waits on it, and worker processes would add
                 # seconds of start-up (each imports Dask) to every sweep for nothing.
-                self.config = dask.config.set(LOCAL_CLUSTER_CONFIG)  # for the cluster's life: put back on close
+                # For the cluster's life, put back on close: its settings, and its logs held at errors until it
+                # has closed (LocalCluster's own silence_logs ends before the last comms close, whose INFO
+                # lines came with a traceback at the end of a sweep that had finished well).
+                self.config = contextlib.ExitStack()
+                self.config.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
+                self.config.enter_context(silence_logging_cmgr(logging.ERROR))
                 self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
                                             processes=False, protocol="tcp://", host="127.0.0.1",
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                                            memory_limit=0)  # a member's memory is its child's, not this process's
+                                            memory_limit=0,  # a member's memory is its child's, not this process's
+                                            scheduler_kwargs={"dashboard": False})  # bokeh's, on first use:
+                dashboard.install(self.cluster.scheduler)  # (sweep/dashboard.py)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
@@ -155,7 +166,7 @@ class Cluster:
                 except Exception:
                     pass
         if self.config is not None:
-            self.config.__exit__(None, None, None)
+            self.config.close()
             self.config = None
 
 
