@@ -7,7 +7,8 @@ in this order: every member pipeline as a plain ``packbed run`` in a fresh
 process, one after the other (the baseline, interpreter start included), then
 the same runs two at a time (no Dask: what the two cores allow), then
 ``packbed sweep --workers 1`` and ``--workers 2`` into fresh directories (a
-local cluster, its start included), in the order 1, 2, 2, 1, twice. Throughput
+local cluster, its start included), in the order 1, 2, 2, 1, repeated (three
+times at the full scale). Throughput
 ratio: the 1-worker sweeps' wall time over the 2-worker sweeps'. Scheduling
 overhead per member: the mean 1-worker sweep's wall time minus the plain
 runs' total, over the members.
@@ -40,9 +41,11 @@ FILL = {"smoke": 1.0, "quick": 8.0, "full": None}
 PACKBED = [sys.executable, "-m", "packbed.cli"]
 TARGET_RATIO = 1.8
 #: The sweeps' order: this machine's speed drifts by ±10 % over minutes, and 1, 2, 2, 1 cancels a steady drift
-#: in the ratio of the sums, where one of each would take the drift for the ratio; twice, because two runs of
-#: one commit with it once still read 1.80x and 1.78x.
-ORDER = (1, 2, 2, 1, 1, 2, 2, 1)
+#: in the ratio of the sums, where one of each would take the drift for the ratio. Repeated, because two runs
+#: of one commit with it once read 1.80x and 1.78x, and two with it twice 1.87x and 1.74x: single runs of one
+#: bed varied by up to 40 % that day, so the full scale takes a third round against the noise.
+ROUND = (1, 2, 2, 1)
+ROUNDS = {"smoke": 1, "quick": 2, "full": 3}
 
 
 def _sweep_file(folder: Path, fill: float | None) -> Path:
@@ -102,7 +105,8 @@ def measure(ctx: Context) -> dict[str, Any]:
         fills = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["timings"]["fill"]
                  for i in range(len(pipelines))]
         walls: dict[int, list[float]] = {1: [], 2: []}
-        for turn, workers in enumerate(ORDER):
+        order = ROUND * ROUNDS[ctx.scale.name]
+        for turn, workers in enumerate(order):
             out = tmp / f"sweep{workers}-{turn}"
             walls[workers].append(_timed([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)]))
             ctx.log(f"  sweep on {workers} worker(s): {walls[workers][-1]:.2f} s")
@@ -125,7 +129,7 @@ def measure(ctx: Context) -> dict[str, Any]:
         "plain_two_at_a_time": paired, "plain_ratio": total_plain / paired,
         "fill_seconds_median": float(np.median(fills)),
         "sweep_seconds": {str(k): float(np.mean(v)) for k, v in walls.items()},
-        "sweep_runs": {str(k): v for k, v in walls.items()}, "order": list(ORDER),
+        "sweep_runs": {str(k): v for k, v in walls.items()}, "order": list(order),
         "ratio": float(sum(walls[1]) / sum(walls[2])),
         "overhead_per_member": (float(np.mean(walls[1])) - total_plain) / len(plain),
         "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
