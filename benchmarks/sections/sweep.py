@@ -79,6 +79,30 @@ def _timed(args: list[str]) -> float:
     return seconds
 
 
+def _timed_sweep(args: list[str]) -> dict[str, float]:
+    """Wall seconds of one ``packbed sweep``, split by its progress lines (read as they come) into its start
+    (launch to the cluster's line: imports, plugins, the members' check, the cluster), its members (to the
+    last member's line) and its end (to the process's exit)."""
+    start = time.perf_counter()
+    cluster = last = None
+    child = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             stdin=subprocess.DEVNULL)
+    tail = []
+    for line in child.stderr:
+        now = time.perf_counter() - start
+        text = line.strip()
+        if text.startswith("Dask: "):
+            cluster = now
+        elif text.startswith("[") and "] " in text:  # a member's line ("[k done / ...] id ran in ...")
+            last = now
+        tail = (tail + [line])[-20:]
+    child.wait()
+    wall = time.perf_counter() - start
+    if child.returncode != 0 or cluster is None or last is None:
+        raise RuntimeError(f"{' '.join(args[2:4])} failed ({child.returncode}): {''.join(tail).strip()[-400:]}")
+    return {"wall": wall, "start": cluster, "members": last - cluster, "end": wall - last}
+
+
 def measure(ctx: Context) -> dict[str, Any]:
     fill = FILL[ctx.scale.name]
     load = {"before": os.getloadavg()}
@@ -105,11 +129,15 @@ def measure(ctx: Context) -> dict[str, Any]:
         fills = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["timings"]["fill"]
                  for i in range(len(pipelines))]
         walls: dict[int, list[float]] = {1: [], 2: []}
+        phases: dict[int, list[dict[str, float]]] = {1: [], 2: []}
         order = ROUND * ROUNDS[ctx.scale.name]
         for turn, workers in enumerate(order):
             out = tmp / f"sweep{workers}-{turn}"
-            walls[workers].append(_timed([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)]))
-            ctx.log(f"  sweep on {workers} worker(s): {walls[workers][-1]:.2f} s")
+            timed = _timed_sweep([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)])
+            walls[workers].append(timed["wall"])
+            phases[workers].append(timed)
+            ctx.log(f"  sweep on {workers} worker(s): {timed['wall']:.2f} s (start {timed['start']:.2f}, members "
+                    f"{timed['members']:.2f}, end {timed['end']:.2f})")
             status = json.loads((out / "sweep_status.json").read_text())
             if any(s["status"] != "done" for s in status.values()):
                 raise RuntimeError(f"sweep on {workers} workers: not every member finished")
@@ -131,6 +159,9 @@ def measure(ctx: Context) -> dict[str, Any]:
         "sweep_seconds": {str(k): float(np.mean(v)) for k, v in walls.items()},
         "sweep_runs": {str(k): v for k, v in walls.items()}, "order": list(order),
         "ratio": float(sum(walls[1]) / sum(walls[2])),
+        "sweep_phases": {str(k): {part: float(np.mean([p[part] for p in v])) for part in ("start", "members", "end")}
+                         for k, v in phases.items()},
+        "members_ratio": float(sum(p["members"] for p in phases[1]) / sum(p["members"] for p in phases[2])),
         "overhead_per_member": (float(np.mean(walls[1])) - total_plain) / len(plain),
         "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "load": {k: [round(x, 2) for x in v] for k, v in load.items()},
@@ -180,10 +211,22 @@ def page(res: dict[str, Any], scale: Scale) -> str:
            "what the cores allow" if "plain_ratio" in sw else "") + ". Scheduling "
         f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (cluster start, task "
         f"hand-off, lock; the mean 1-worker sweep's wall time minus the plain runs', over the members). "
-        f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
+        + (_phases_text(sw) if "sweep_phases" in sw else "")
+        + f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
         f"before and {' / '.join(map(str, load['after']))} after. Where other work holds the cores, "
         "2 workers cannot show the ratio an idle 2-core machine would; this is what was measured.",
     ])
+
+
+def _phases_text(sw: dict[str, Any]) -> str:
+    ph = sw["sweep_phases"]
+    return (f"Where a sweep's time goes (means; from its progress lines as they came): its start, launch to the "
+            f"cluster's line (imports, plugins, the check of every member's pipeline, the cluster), "
+            f"{fmt(ph['1']['start'])} s on 1 worker and {fmt(ph['2']['start'])} s on 2; its members, to the last "
+            f"member's line, {fmt(ph['1']['members'])} s and {fmt(ph['2']['members'])} s, a ratio of "
+            f"{sw['members_ratio']:.2f}× beside the {sw['plain_ratio']:.2f}× of plain runs two at a time; its end, "
+            f"to the exit, {fmt(ph['1']['end'])} s and {fmt(ph['2']['end'])} s. The start is paid once per sweep, "
+            "alike on 1 worker and on 2, so it lowers the whole sweep's ratio below its members'. ")
 
 
 def figures(res: dict[str, Any], directory) -> None:
