@@ -70,6 +70,9 @@ class PackbedGroup(click.Group):
             raise
         except KeyboardInterrupt:
             fail("interrupted", 130)
+        except BrokenPipeError:  # the reader left (`packbed plugins | head`): stop quietly, as a Unix tool does
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+            sys.exit(128 + 13)  # what a shell reports for a tool killed by SIGPIPE
         except Exception as exc:  # a bug: say so in one line, keep the traceback on request
             if os.environ.get("PACKBED_DEBUG") == "1":
                 raise

@@ -119,3 +119,16 @@ def test_library_raises_the_same_error(plugins, tmp_path):
     error = info.value
     assert (error.file, error.line, error.key) == (str(path), 6, "stages[0].forces[0]")
     assert "did you mean 'gravity'" in error.reason
+
+
+def test_a_reader_that_leaves_early_gets_no_error_line():
+    """`packbed plugins | head -1`: the closed pipe ends the command quietly, exit 141 as for SIGPIPE."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-m", "packbed.cli", "plugins"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE)
+    child.stdout.close()  # the reader is gone before the first line
+    stderr = child.stderr.read().decode()
+    assert child.wait(timeout=120) == 141, stderr
+    assert stderr == "", stderr
