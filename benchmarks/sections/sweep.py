@@ -208,7 +208,8 @@ def page(res: dict[str, Any], scale: Scale) -> str:
          + "), so a steady drift of the machine's speed cancels in the ratio of the sums. " if "sweep_runs" in sw else "")
         + f"Throughput ratio, 2 workers over 1: **{sw['ratio']:.2f}×** (target {TARGET_RATIO}×)"
         + (f"; the same plain runs two at a time against one after the other, no Dask: {sw['plain_ratio']:.2f}×, "
-           "what the cores allow" if "plain_ratio" in sw else "") + ". Scheduling "
+           "what the cores allowed while they ran (before the sweeps: the machine's drift since is not cancelled "
+           "in it)" if "plain_ratio" in sw else "") + ". Scheduling "
         f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (cluster start, task "
         f"hand-off, lock; the mean 1-worker sweep's wall time minus the plain runs', over the members). "
         + (_phases_text(sw) if "sweep_phases" in sw else "")
