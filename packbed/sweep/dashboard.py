@@ -1,8 +1,8 @@
 """Dask's dashboard for the local cluster, started by the first request for it rather than with the cluster.
 
 The dashboard is bokeh's, and importing it costs about a second of CPU in
-the sweep process: a tenth of a short sweep's own cost, paid before its
-first member starts, on every sweep, watched or not. So the local
+the sweep process, paid before the first member starts, on every sweep,
+watched or not. So the local
 cluster's scheduler starts its HTTP server at the address the sweep prints
 (its JSON, health and info pages work from the start), and this module's
 handler takes every path those pages leave unrouted. The first request

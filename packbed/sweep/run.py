@@ -103,7 +103,7 @@ class Cluster:
         from packbed.sweep import dashboard
 
         self.cluster = None
-        self.config = None
+        self.scope = None
         try:
             if address:
                 self.client = Client(address, timeout="20s")
@@ -114,15 +114,15 @@ class Cluster:
                 # For the cluster's life, put back on close: its settings, and its logs held at errors until it
                 # has closed (LocalCluster's own silence_logs ends before the last comms close, whose INFO
                 # lines came with a traceback at the end of a sweep that had finished well).
-                self.config = contextlib.ExitStack()
-                self.config.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
-                self.config.enter_context(silence_logging_cmgr(logging.ERROR))
+                self.scope = contextlib.ExitStack()
+                self.scope.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
+                self.scope.enter_context(silence_logging_cmgr(logging.ERROR))
                 self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
                                             processes=False, protocol="tcp://", host="127.0.0.1",
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
                                             memory_limit=0,  # a member's memory is its child's, not this process's
-                                            scheduler_kwargs={"dashboard": False})  # bokeh's, on first use:
-                dashboard.install(self.cluster.scheduler)  # (sweep/dashboard.py)
+                                            scheduler_kwargs={"dashboard": False})
+                dashboard.install(self.cluster.scheduler)  # bokeh's dashboard, on its first request
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
@@ -165,9 +165,9 @@ class Cluster:
                     thing.close()
                 except Exception:
                     pass
-        if self.config is not None:
-            self.config.close()
-            self.config = None
+        if self.scope is not None:
+            self.scope.close()
+            self.scope = None
 
 
 def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers: int | None = None,
