@@ -128,13 +128,11 @@ def measure(ctx: Context) -> dict[str, Any]:
                     for i in range(len(pipelines))]
         fills = [json.loads((tmp / "plain" / str(i) / "report.json").read_text())["timings"]["fill"]
                  for i in range(len(pipelines))]
-        walls: dict[int, list[float]] = {1: [], 2: []}
         phases: dict[int, list[dict[str, float]]] = {1: [], 2: []}
         order = ROUND * ROUNDS[ctx.scale.name]
         for turn, workers in enumerate(order):
             out = tmp / f"sweep{workers}-{turn}"
             timed = _timed_sweep([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", str(workers)])
-            walls[workers].append(timed["wall"])
             phases[workers].append(timed)
             ctx.log(f"  sweep on {workers} worker(s): {timed['wall']:.2f} s (start {timed['start']:.2f}, members "
                     f"{timed['members']:.2f}, end {timed['end']:.2f})")
@@ -150,6 +148,7 @@ def measure(ctx: Context) -> dict[str, Any]:
         shutil.rmtree(tmp / "plain", ignore_errors=True)
         shutil.rmtree(tmp / "paired", ignore_errors=True)
     load["after"] = os.getloadavg()
+    walls = {workers: [timed["wall"] for timed in runs] for workers, runs in phases.items()}
     total_plain = float(sum(plain))
     return {
         "members": len(plain), "fill_height": fill if fill is not None else 20.0, "elements": elements,

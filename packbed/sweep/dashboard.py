@@ -2,10 +2,10 @@
 
 The dashboard is bokeh's, and importing it costs about a second of CPU in
 the sweep process, paid before the first member starts, on every sweep,
-watched or not. So the local
-cluster's scheduler starts its HTTP server at the address the sweep prints
-(its JSON, health and info pages work from the start), and this module's
-handler takes every path those pages leave unrouted. The first request
+watched or not. So the local cluster's scheduler starts its HTTP server at
+the address the sweep prints (its JSON, health and info pages work from
+the start), and this module's handler takes every path those pages leave
+unrouted. The first request
 connects Dask's own bokeh dashboard, as the scheduler would have at start
 (``distributed.dashboard.scheduler.connect``), takes this handler out of the
 routing, and redirects to the same address, which bokeh then serves.
