@@ -5,7 +5,7 @@ case file's fixed step dropped so the preset decides it), seeds 101-108,
 analysed by ``geometric`` only (the fill is what a sweep schedules). Timed,
 in this order: every member pipeline as a plain ``packbed run`` in a fresh
 process, one after the other (the baseline, interpreter start included), then
-the same runs two at a time (no Dask: what the two cores allow), then
+the same runs two at a time (no Dask: what the two cores allowed while they ran), then
 ``packbed sweep --workers 1`` and ``--workers 2`` into fresh directories (a
 local cluster, its start included), in the order 1, 2, 2, 1, repeated (three
 times at the full scale). Throughput
