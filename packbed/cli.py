@@ -271,27 +271,52 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
     done, 2 bad input, 3 some members failed (each is listed with its
     reason), 130 interrupted.
     """
+    if scheduler and workers:
+        fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
+    if not check:
+        # The members' pipelines are checked by a child process, started before anything else here so that its
+        # start overlaps this process's imports and the cluster's start too (packbed/sweep/check.py).
+        from packbed.sweep.check import PipelineCheck
+
+        pipelines = PipelineCheck(sweep_file)
+        try:
+            run_checked_sweep(sweep_file, pipelines, out, scheduler, workers)
+        finally:
+            pipelines.stop()
+        return
     from packbed.manager import get_plugins
     from packbed.sweep.spec import load_sweep
 
-    if scheduler and workers:
-        fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     loaded = load_sweep(sweep_file, get_plugins())
-    out = out or Path("runs") / loaded.name
-    if check:
-        click.echo(f"sweep '{loaded.name}': {len(loaded.groups)} groups x seeds = {len(loaded.members)} members, "
-                   f"every pipeline checked")
-        for group in loaded.groups:
-            values = ", ".join(f"{k} = {v}" for k, v in group.values.items()) or "the base pipeline"
-            seeds = [m.seed for m in loaded.members if m.group is group]
-            base = "" if "pipeline" in group.values else f"{group.base.name}, "
-            click.echo(f"  {group.dir}: {base}{values}; seeds {', '.join(map(str, seeds))}")
-        return
+    click.echo(f"sweep '{loaded.name}': {len(loaded.groups)} groups x seeds = {len(loaded.members)} members, "
+               f"every pipeline checked")
+    for group in loaded.groups:
+        values = ", ".join(f"{k} = {v}" for k, v in group.values.items()) or "the base pipeline"
+        seeds = [m.seed for m in loaded.members if m.group is group]
+        base = "" if "pipeline" in group.values else f"{group.base.name}, "
+        click.echo(f"  {group.dir}: {base}{values}; seeds {', '.join(map(str, seeds))}")
+
+
+def run_checked_sweep(sweep_file: Path, pipelines, out: Path | None, scheduler: str | None,
+                      workers: int | None) -> None:
+    """The sweep file read here and its members run, while ``pipelines`` (a child process) checks their pipelines."""
+    from packbed.sweep.check import CheckFailed
     from packbed.sweep.run import run_sweep
+    from packbed.sweep.spec import load_sweep
+
+    loaded = load_sweep(sweep_file, None)
+    out = out or Path("runs") / loaded.name
+
+    def checked() -> None:
+        for line in pipelines.wait().splitlines():  # the check's warnings, as when it ran in this process
+            click.echo(line, err=True)
 
     try:
-        outcome = run_sweep(loaded, out, scheduler=scheduler, workers=workers,
+        outcome = run_sweep(loaded, out, scheduler=scheduler, workers=workers, checked=checked,
                             echo=lambda line: click.echo(terminal_safe(line), err=True))
+    except CheckFailed as exc:
+        click.echo(exc.text, err=True)
+        sys.exit(exc.code)
     except KeyboardInterrupt:
         sys.exit(130)
     click.echo(f"  sweep directory: {out}; its table and plots: packbed report {shlex.quote(str(out))}")

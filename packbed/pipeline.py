@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -17,6 +16,7 @@ from packbed.limits import check_limits
 from packbed.manager import Plugins, get_plugins
 from packbed.presets import PRESETS
 from packbed.registry import UnknownName
+from packbed.rundir import NAME_PATTERN, default_name
 from packbed.schema import Param, ParamError, check_params, shown
 
 TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run")
@@ -68,8 +68,6 @@ RUN = {
 
 DEFAULT_STAGES = [{"forces": ["gravity"]}]
 
-#: A pipeline name becomes a directory name (``runs/<name>``): no separators, no leading dot.
-NAME_PATTERN = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
 #: Most linked cells the bed's grid may have (8 bytes each): a bound on what a pipeline may allocate.
 MAX_GRID_CELLS = 50_000_000
 DEFAULT_ANALYSERS = ["geometric", "montecarlo"]
@@ -366,12 +364,6 @@ def one_line(exc: BaseException) -> str:
     """An exception as one short line: its type when the message is empty, newlines folded."""
     text = " ".join(str(exc).split()) or type(exc).__name__
     return text if len(text) <= 200 else text[:196] + " ..."
-
-
-def default_name(file: str) -> str:
-    """The file's stem made safe as a directory name."""
-    stem = re.sub(r"[^A-Za-z0-9._+-]", "_", Path(file).stem).lstrip(".")[:100]
-    return stem or "pipeline"
 
 
 def grid_cells(column_radius: float, bounding_radius: float, height: float) -> float:

@@ -21,15 +21,19 @@ import errno
 import fcntl
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 from typing import Any, Iterator
 
 from packbed.errors import PackbedError
 
+PIPELINE_NAME = "pipeline.yaml"
 MANIFEST_NAME = ".packbed-run.json"
 LOCK_NAME = ".packbed.lock"
 FAILED_NAME = "failed.json"
+#: A pipeline name becomes a directory name (``runs/<name>``): no separators, no leading dot.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
 #: Most names a refusal lists before it says how many more there are.
 SHOWN_NAMES = 5
 
@@ -232,3 +236,14 @@ def failure(run_dir: Path) -> str | None:
     except (OSError, ValueError):
         reason = None
     return str(reason) if reason else "see failed.json"
+
+
+def default_name(file: str) -> str:
+    """The file's stem made safe as a directory name."""
+    stem = re.sub(r"[^A-Za-z0-9._+-]", "_", Path(file).stem).lstrip(".")[:100]
+    return stem or "pipeline"
+
+
+def is_run_dir(path: Path) -> bool:
+    """A directory holding nothing but files packbed wrote there (its manifest lists them): ``--force`` may replace it."""
+    return path.is_dir() and read_manifest(path) is not None and not foreign_entries(path)

@@ -35,10 +35,10 @@ from packbed.errors import PackbedError, PluginError, RunFailed
 from packbed.pipeline import Pipeline, build_pipeline, one_line
 from packbed.provenance import source_revision
 from packbed.report import REPORT_NAME
+from packbed.rundir import PIPELINE_NAME
 
 BED_NAME = "bed.npz"
 CSV_NAME = "bed.csv"
-PIPELINE_NAME = "pipeline.yaml"
 #: What a run writes into its directory (the manifest lists them before they are written).
 RUN_FILES = (PIPELINE_NAME, CHECKPOINT_NAME, BED_NAME, CSV_NAME, REPORT_NAME)
 
@@ -59,11 +59,6 @@ class AlreadyFinished(PackbedError):
 
 #: What a stop by signal is raised as where it is safe (kept under its older name for callers and tests).
 _Signal = interrupt.Stop
-
-
-def is_run_dir(path: Path) -> bool:
-    """A directory holding nothing but files packbed wrote there (its manifest lists them): ``--force`` may replace it."""
-    return path.is_dir() and rundir.read_manifest(path) is not None and not rundir.foreign_entries(path)
 
 
 def prepare_run_dir(out: Path, force: bool) -> None:

@@ -137,6 +137,21 @@ def test_shipped_sweep_files_check(plugins, path):
     assert loaded.members and len({m.id for m in loaded.members}) == len(loaded.members)
 
 
+def test_the_sweeps_own_process_lays_out_its_members_without_the_engine(tmp_path, plugins):
+    """A sweep's process reads its file and runs its members without numba, the plugins or trimesh: those are
+    the check's, in a child process beside the cluster's start (packbed/sweep/check.py)."""
+    file = make_sweep(tmp_path)
+    code = ("import sys; from packbed.sweep.spec import load_sweep; import packbed.sweep.run, packbed.sweep.check; "
+            "sweep = load_sweep(sys.argv[1], None); "
+            "print(*[m.id for m in sweep.members]); print(*[m for m in ('numba', 'trimesh', 'packbed_shapes') "
+            "if m in sys.modules] or ['none'])")
+    done = subprocess.run([sys.executable, "-c", code, str(file)], capture_output=True, text=True, timeout=TIMEOUT)
+    assert done.returncode == 0, done.stderr
+    ids, imported = done.stdout.splitlines()
+    assert ids.split() == [m.id for m in load_sweep(file, plugins).members]
+    assert imported == "none"
+
+
 def test_sweep_file_faults_name_the_key(tmp_path):
     cases = [({"pipeline": "missing.yaml"}, "pipeline: no pipeline file 'missing.yaml'"),
              ({"pipeline": "base.yaml", "seeds": [1, 1]}, "seeds: lists a seed twice"),
@@ -438,7 +453,7 @@ def test_ensemble_statistics_use_student_t_and_the_common_range_of_the_curves():
     assert (curve["n"] == 2).all() and curve["ci_hi"][0] - curve["mean"][0] == pytest.approx(12.7062047 * 0.0707107 / 1.41421356, rel=1e-5)
 
 
-def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep(monkeypatch):
+def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep():
     """Python's handler raises KeyboardInterrupt wherever the main thread is; code that swallows every exception
     there (a finaliser does) used to leave the sweep running. The signal is noted and acted on between polls."""
     from packbed.sweep import run as sweep_run
@@ -479,10 +494,10 @@ def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep(monkeypatch):
         def close(self):
             pass
 
-    monkeypatch.setattr(sweep_run, "Cluster", Swallowing)
     before = signal.getsignal(signal.SIGINT)  # ignored, where the test run was started in the background
     lines = []
     with pytest.raises(KeyboardInterrupt):
-        sweep_run._submit_and_wait([{"id": "base/seed-1"}], sweep_run.Outcome(), 1, None, 1, lines.append, 0.0)
+        sweep_run._submit_and_wait([{"id": "base/seed-1"}], Swallowing(None, 1), sweep_run.Outcome(), 1,
+                                   lines.append, 0.0, None)
     assert "rerun the same command to resume" in lines[-1]
     assert signal.getsignal(signal.SIGINT) is before  # the handler is put back

@@ -33,6 +33,7 @@ from typing import Any
 
 from packbed.checkpoint import CHECKPOINT_NAME
 from packbed.report import REPORT_NAME
+from packbed.rundir import is_run_dir
 
 #: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
 INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 + signal.SIGKILL}
@@ -65,8 +66,6 @@ def finished(run_dir: Path) -> bool:
 def state(run_dir: Path) -> str:
     """``done``, ``resume`` (a checkpoint), ``new`` (no directory, or an empty one), ``restart`` (a run
     stopped before its first checkpoint) or ``foreign`` (something that is not a run directory)."""
-    from packbed.runner import is_run_dir
-
     if finished(run_dir):
         return "done"
     if (run_dir / CHECKPOINT_NAME).is_file():

@@ -25,7 +25,7 @@ from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
 from packbed.sweep.member import (MemberInterrupted, accept_children, host_cores, lock_path, run_member, state,
                                   stop_children)
-from packbed.runner import PIPELINE_NAME
+from packbed.rundir import PIPELINE_NAME
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
 STATUS_NAME = "sweep_status.json"
@@ -171,15 +171,37 @@ class Cluster:
 
 
 def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers: int | None = None,
-              echo: Callable[[str], None] = print, progress_every: float = PROGRESS_EVERY) -> Outcome:
-    """Run every unfinished member of ``sweep`` into ``out``; returns what happened to each."""
-    jobs = prepare(sweep, out)
-    outcome = Outcome(skipped=len(sweep.members) - len(jobs))
-    total = len(sweep.members)
-    echo(f"sweep '{sweep.name}': {len(sweep.groups)} group{'s' * (len(sweep.groups) != 1)}, {total} members; "
-         f"{outcome.skipped} finished already, {len(jobs)} to run, in {out}")
-    if jobs:
-        _submit_and_wait(jobs, outcome, total, scheduler, workers, echo, progress_every)
+              echo: Callable[[str], None] = print, progress_every: float = PROGRESS_EVERY,
+              checked: Callable[[], object] | None = None) -> Outcome:
+    """Run every unfinished member of ``sweep`` into ``out``; returns what happened to each.
+
+    ``checked``, where given, waits for the check of the members' pipelines that runs elsewhere (a child
+    process: :mod:`packbed.sweep.check`) and raises if it failed. The cluster starts while that check runs;
+    nothing is written or submitted before it has returned, and a fault it finds is raised before one of the
+    cluster's own, as when the check ran first.
+    """
+    cluster = None
+    try:
+        if any(state(out / member.id) != "done" for member in sweep.members):
+            try:
+                cluster = Cluster(scheduler, workers)
+            except PackbedError:
+                if checked is not None:
+                    checked()
+                raise
+        if checked is not None:
+            checked()
+        jobs = prepare(sweep, out)
+        outcome = Outcome(skipped=len(sweep.members) - len(jobs))
+        total = len(sweep.members)
+        echo(f"sweep '{sweep.name}': {len(sweep.groups)} group{'s' * (len(sweep.groups) != 1)}, {total} members; "
+             f"{outcome.skipped} finished already, {len(jobs)} to run, in {out}")
+        if jobs:
+            cluster = cluster or Cluster(scheduler, workers)  # a member's report went missing since the look above
+            _submit_and_wait(jobs, cluster, outcome, total, echo, progress_every, scheduler)
+    finally:
+        if cluster is not None:
+            cluster.close()
     statuses = {m.id: outcome.results.get(m.id, {"status": "done", "action": "skipped"}) for m in sweep.members}
     atomic_write_text(out / STATUS_NAME, json.dumps(statuses, indent=1))
     echo(f"sweep '{sweep.name}': {outcome.done + outcome.skipped} of {total} members done "
@@ -189,9 +211,9 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers:
     return outcome
 
 
-def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, echo, progress_every: float) -> None:
+def _submit_and_wait(jobs, cluster: Cluster, outcome: Outcome, total: int, echo, progress_every: float,
+                     scheduler: str | None) -> None:
     accept_children()
-    cluster = Cluster(scheduler, workers)
     futures = {}
     try:
         where = f"scheduler {scheduler}" if scheduler else "a local cluster"
@@ -214,8 +236,6 @@ def _submit_and_wait(jobs, outcome: Outcome, total: int, scheduler, workers, ech
             pass
         stop_children()
         raise
-    finally:
-        cluster.close()
 
 
 def _wait(futures, cluster, outcome: Outcome, total: int, echo, progress_every: float) -> None:

@@ -216,8 +216,14 @@ class _Reader:
 
 
 def load_sweep(path: str | Path, plugins: Any) -> Sweep:
-    """Read a sweep file and check every member's pipeline; the first fault raises a one-line error."""
-    from packbed.pipeline import NAME_PATTERN, default_name
+    """Read a sweep file and check every member's pipeline; the first fault raises a one-line error.
+
+    With ``plugins`` None, only the sweep file itself is checked and its
+    members laid out: what a sweep's own process needs while a child process
+    checks the members' pipelines (:mod:`packbed.sweep.check`), without
+    importing the engine and the plugins itself.
+    """
+    from packbed.rundir import NAME_PATTERN, default_name
     from packbed.yamlio import load_yaml
 
     file = Path(path)
@@ -295,7 +301,8 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
             except ValueError as exc:
                 raise read.error(where, f"{exc} ({group.base.name}, group {group.dir})") from None
         template["name"] = f"{name}.{group.dir}"[:100]
-        _check_member(template, group, seeds[0], edits, read, base_locate, plugins)
+        if plugins is not None:
+            _check_member(template, group, seeds[0], edits, read, base_locate, plugins)
         for seed in seeds:
             members.append(Member(group, seed, {**template, "seed": seed}))
     return Sweep(file, name, keys, groups, members)

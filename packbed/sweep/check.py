@@ -1,0 +1,53 @@
+"""The check of every member's pipeline, in a child process that runs beside the sweep's own start.
+
+Checking the members' pipelines is what ``packbed run`` does before its
+fill: the engine and the plugins imported, the shapes' kernels loaded, each
+compared with its mesh. It takes most of a sweep's start, and Dask's import
+and the cluster's start take most of the rest (docs/ensembles.md), each on
+one core. So a sweep runs the check as ``packbed sweep --check SWEEP_FILE``
+in a child process and starts its cluster meanwhile; it writes nothing and
+submits nothing before the check has passed. A bad value still stops the
+sweep before anything runs, with the check's own one-line error and exit
+status.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+
+class CheckFailed(Exception):
+    """The check found a fault (or could not run): ``text`` is what it printed, ``code`` its exit status."""
+
+    def __init__(self, code: int, text: str):
+        super().__init__(text)
+        self.code, self.text = code, text
+
+
+class PipelineCheck:
+    """``packbed sweep --check`` of one sweep file, started at once; :meth:`wait` for its verdict."""
+
+    def __init__(self, sweep_file: Path):
+        self.process = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", "--check", str(sweep_file)],
+                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                        text=True)
+
+    def wait(self) -> str:
+        """What the check printed to stderr (warnings, if any) once it has passed; raises :class:`CheckFailed`."""
+        _, stderr = self.process.communicate()
+        code = self.process.returncode
+        if code != 0:
+            text = stderr.strip() or (f"packbed: error: the check of the sweep's pipelines stopped "
+                                      f"(exit status {code})")
+            raise CheckFailed(code if code > 0 else 128 - code, text)
+        return stderr
+
+    def stop(self) -> None:
+        """End the check if it is still going (the sweep is ending without its verdict)."""
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+        if self.process.stderr is not None:
+            self.process.stderr.close()
