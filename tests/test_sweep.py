@@ -19,10 +19,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from conftest import REPO, run_cli, write_yaml
-from packbed.bed import Bed
 from packbed.sweep.spec import load_sweep, parse_path, set_path
 
 TIMEOUT = 300.0
@@ -150,6 +148,20 @@ def test_the_sweeps_own_process_lays_out_its_members_without_the_engine(tmp_path
     ids, imported = done.stdout.splitlines()
     assert ids.split() == [m.id for m in load_sweep(file, plugins).members]
     assert imported == "none"
+
+
+def test_a_check_that_dies_stops_the_sweep_with_its_status(tmp_path):
+    """A check process killed before its verdict is a failed check, not a passed one."""
+    from packbed.sweep.check import CheckFailed, PipelineCheck
+
+    check = PipelineCheck(make_sweep(tmp_path))
+    check.process.kill()
+    with pytest.raises(CheckFailed) as failed:
+        check.wait()
+    assert failed.value.code == 128 + signal.SIGKILL
+    assert failed.value.text == ("packbed: error: the check of the sweep's pipelines was stopped by signal "
+                                 f"{signal.SIGKILL.value}, before its verdict")
+    check.stop()  # after the verdict: nothing left to end, and no error
 
 
 def test_sweep_file_faults_name_the_key(tmp_path):

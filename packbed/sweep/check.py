@@ -39,8 +39,8 @@ class PipelineCheck:
         _, stderr = self.process.communicate()
         code = self.process.returncode
         if code != 0:
-            text = stderr.strip() or (f"packbed: error: the check of the sweep's pipelines stopped "
-                                      f"(exit status {code})")
+            how = f"was stopped by signal {-code}" if code < 0 else f"ended with exit status {code}"
+            text = stderr.strip() or f"packbed: error: the check of the sweep's pipelines {how}, before its verdict"
             raise CheckFailed(code if code > 0 else 128 - code, text)
         return stderr
 
