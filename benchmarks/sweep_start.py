@@ -6,11 +6,16 @@ imports, the plugins, the check of every group's pipeline, writing the
 members, Dask's import and the local cluster. Then the cluster's own costs:
 its start with Dask's dashboard started eagerly (bokeh imported), the first
 and the next request for the lazily started one, the hand-off of a task to a
-worker, and the CPU an idle two-worker cluster uses. Run it two or three
-times: the first imports also read files the operating system may not have
-cached.
+worker, and the CPU an idle two-worker cluster uses. Last, the real start
+of ``packbed sweep`` (launch to its cluster's line), where the check runs in
+a child process beside the sweep's own imports and cluster, against that
+check alone (``packbed sweep --check``): the first is the second plus what
+does not overlap; with ``--against CHECKOUT``, alternating with that
+checkout's start too (another revision, made by ``git worktree add``; its
+packages are put first on ``PYTHONPATH``). Run it two or three times: the
+first imports also read files the operating system may not have cached.
 
-    python benchmarks/sweep_start.py
+    python benchmarks/sweep_start.py [--against CHECKOUT] [--repeats N]
 """
 
 from __future__ import annotations
@@ -46,6 +51,15 @@ def hand_off(cluster, workers: int) -> float:
 
 
 def main() -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--against", type=Path, default=None, metavar="CHECKOUT",
+                        help="also time the start of another revision's checkout (git worktree add DIR REV)")
+    parser.add_argument("--repeats", type=int, default=5, help="real starts of each kind (default 5)")
+    args = parser.parse_args()
+    if args.against is not None and not (args.against / "packbed" / "sweep").is_dir():
+        parser.error(f"--against {args.against}: not a packbed checkout (no packbed/sweep there)")
     steps: list[tuple[str, float]] = []
     last = START
 
@@ -116,7 +130,70 @@ def main() -> int:
     eager = subprocess.run([sys.executable, "-c", EAGER], capture_output=True, text=True, check=True)
     print(f"cluster start with Dask's dashboard started with it (bokeh imported), after Dask's import: "
           f"{float(eager.stdout):.2f} s")
+    real_starts(_sweep_file, args.against, args.repeats)
     return 0
+
+
+PACKBED = [sys.executable, "-m", "packbed.cli"]
+
+
+def real_starts(sweep_file, against: Path | None, repeats: int) -> None:
+    """The real start of ``packbed sweep`` against the check alone, and against another checkout's start."""
+    runs: dict[str, list[float]] = {"this checkout": [], "--check alone": []}
+    if against is not None:
+        runs[f"{against.name}"] = []
+    with tempfile.TemporaryDirectory(prefix="packbed-sweep-start-") as tmp:
+        file = sweep_file(Path(tmp), 1.0)  # members of 1 Dp: the start is what is timed
+        if against is not None:
+            sweep_start(file, Path(tmp) / "warm", against)  # its kernels compiled into its own cache first
+        for turn in range(repeats):
+            order = list(runs) if turn % 2 == 0 else list(reversed(runs))  # alternating: the machine drifts
+            for name in order:
+                if name == "--check alone":
+                    runs[name].append(timed([*PACKBED, "sweep", "--check", str(file)]))
+                else:
+                    runs[name].append(sweep_start(file, Path(tmp) / f"out{turn}", None if name == "this checkout"
+                                                  else against))
+    for name, values in runs.items():
+        what = ("'packbed sweep --check', to its exit" if name == "--check alone" else
+                f"'packbed sweep' (2 workers) of {name}, launch to the cluster's line")
+        print(f"{what}: median {median(values):.2f} s, mean {sum(values) / len(values):.2f} s")
+    print(f"({repeats} of each, alternating)")
+
+
+def median(values: list[float]) -> float:
+    return sorted(values)[len(values) // 2]
+
+
+def timed(args: list[str]) -> float:
+    import subprocess
+
+    began = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True, stdin=subprocess.DEVNULL, cwd=tempfile.gettempdir())
+    return time.perf_counter() - began
+
+
+def sweep_start(file: Path, out: Path, checkout: Path | None) -> float:
+    """Seconds to the cluster's line; ``checkout``: another revision's packbed, its packages put first on the path."""
+    import shutil
+    import subprocess
+
+    env = dict(os.environ)
+    if checkout is not None:
+        env["PYTHONPATH"] = os.pathsep.join(str(checkout / part) for part in ("", "shapes", "plugins"))
+    shutil.rmtree(out, ignore_errors=True)
+    began = time.perf_counter()
+    # cwd outside any checkout: 'python -m' puts it first on the path, before PYTHONPATH
+    child = subprocess.Popen([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", "2"], env=env,
+                             cwd=out.parent, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             stdin=subprocess.DEVNULL)
+    start = None
+    for line in child.stderr:
+        if start is None and line.strip().startswith("Dask: "):
+            start = time.perf_counter() - began
+    if child.wait() != 0 or start is None:
+        raise RuntimeError(f"packbed sweep {file} failed ({child.returncode})")
+    return start
 
 
 EAGER = """

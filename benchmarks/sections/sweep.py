@@ -81,8 +81,8 @@ def _timed(args: list[str]) -> float:
 
 def _timed_sweep(args: list[str]) -> dict[str, float]:
     """Wall seconds of one ``packbed sweep``, split by its progress lines (read as they come) into its start
-    (launch to the cluster's line: imports, plugins, the members' check, the cluster), its members (to the
-    last member's line) and its end (to the process's exit)."""
+    (launch to the cluster's line: the members' check in a child process, beside the sweep's own imports and its
+    cluster), its members (to the last member's line) and its end (to the process's exit)."""
     start = time.perf_counter()
     cluster = last = None
     child = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -221,7 +221,8 @@ def page(res: dict[str, Any], scale: Scale) -> str:
 def _phases_text(sw: dict[str, Any]) -> str:
     ph = sw["sweep_phases"]
     return (f"Where a sweep's time goes (means; from its progress lines as they came): its start, launch to the "
-            f"cluster's line (imports, plugins, the check of every member's pipeline, the cluster), "
+            f"cluster's line (the check of every member's pipeline, in a child process beside the sweep's own "
+            f"imports and its cluster), "
             f"{fmt(ph['1']['start'])} s on 1 worker and {fmt(ph['2']['start'])} s on 2; its members, to the last "
             f"member's line, {fmt(ph['1']['members'])} s and {fmt(ph['2']['members'])} s, a ratio of "
             f"{sw['members_ratio']:.2f}× beside the {sw['plain_ratio']:.2f}× of plain runs two at a time; its end, "
