@@ -134,11 +134,12 @@ def main() -> int:
     return 0
 
 
-PACKBED = [sys.executable, "-m", "packbed.cli"]
-
-
 def real_starts(sweep_file, against: Path | None, repeats: int) -> None:
     """The real start of ``packbed sweep`` against the check alone, and against another checkout's start."""
+    from statistics import median_high
+
+    from benchmarks.sections.sweep import PACKBED, _timed
+
     runs: dict[str, list[float]] = {"this checkout": [], "--check alone": []}
     if against is not None:
         runs[f"{against.name}"] = []
@@ -150,50 +151,30 @@ def real_starts(sweep_file, against: Path | None, repeats: int) -> None:
             order = list(runs) if turn % 2 == 0 else list(reversed(runs))  # alternating: the machine drifts
             for name in order:
                 if name == "--check alone":
-                    runs[name].append(timed([*PACKBED, "sweep", "--check", str(file)]))
+                    runs[name].append(_timed([*PACKBED, "sweep", "--check", str(file)]))
                 else:
                     runs[name].append(sweep_start(file, Path(tmp) / f"out{turn}", None if name == "this checkout"
                                                   else against))
     for name, values in runs.items():
         what = ("'packbed sweep --check', to its exit" if name == "--check alone" else
                 f"'packbed sweep' (2 workers) of {name}, launch to the cluster's line")
-        print(f"{what}: median {median(values):.2f} s, mean {sum(values) / len(values):.2f} s")
+        print(f"{what}: median {median_high(values):.2f} s, mean {sum(values) / len(values):.2f} s")
     print(f"({repeats} of each, alternating)")
-
-
-def median(values: list[float]) -> float:
-    return sorted(values)[len(values) // 2]
-
-
-def timed(args: list[str]) -> float:
-    import subprocess
-
-    began = time.perf_counter()
-    subprocess.run(args, check=True, capture_output=True, stdin=subprocess.DEVNULL, cwd=tempfile.gettempdir())
-    return time.perf_counter() - began
 
 
 def sweep_start(file: Path, out: Path, checkout: Path | None) -> float:
     """Seconds to the cluster's line; ``checkout``: another revision's packbed, its packages put first on the path."""
     import shutil
-    import subprocess
+
+    from benchmarks.sections.sweep import PACKBED, _timed_sweep
 
     env = dict(os.environ)
     if checkout is not None:
         env["PYTHONPATH"] = os.pathsep.join(str(checkout / part) for part in ("", "shapes", "plugins"))
     shutil.rmtree(out, ignore_errors=True)
-    began = time.perf_counter()
     # cwd outside any checkout: 'python -m' puts it first on the path, before PYTHONPATH
-    child = subprocess.Popen([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", "2"], env=env,
-                             cwd=out.parent, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                             stdin=subprocess.DEVNULL)
-    start = None
-    for line in child.stderr:
-        if start is None and line.strip().startswith("Dask: "):
-            start = time.perf_counter() - began
-    if child.wait() != 0 or start is None:
-        raise RuntimeError(f"packbed sweep {file} failed ({child.returncode})")
-    return start
+    return _timed_sweep([*PACKBED, "sweep", str(file), "--out", str(out), "--workers", "2"], env=env,
+                        cwd=out.parent)["start"]
 
 
 EAGER = """

@@ -79,14 +79,14 @@ def _timed(args: list[str]) -> float:
     return seconds
 
 
-def _timed_sweep(args: list[str]) -> dict[str, float]:
+def _timed_sweep(args: list[str], env: dict[str, str] | None = None, cwd: Path | None = None) -> dict[str, float]:
     """Wall seconds of one ``packbed sweep``, split by its progress lines (read as they come) into its start
     (launch to the cluster's line: the members' check in a child process, beside the sweep's own imports and its
     cluster), its members (to the last member's line) and its end (to the process's exit)."""
     start = time.perf_counter()
     cluster = last = None
     child = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                             stdin=subprocess.DEVNULL)
+                             stdin=subprocess.DEVNULL, env=env, cwd=cwd)
     tail = []
     for line in child.stderr:
         now = time.perf_counter() - start
