@@ -275,10 +275,17 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     if not check:
         # The members' pipelines are checked by a child process, started before anything else here so that its
-        # start overlaps this process's imports and the cluster's start too (packbed/sweep/check.py).
-        from packbed.sweep.check import PipelineCheck
+        # start overlaps this process's imports and the cluster's start too (packbed/sweep/check.py). For a local
+        # cluster that process stays, and the members are forked from it (packbed/sweep/forkserver.py).
+        if scheduler:
+            from packbed.sweep.check import PipelineCheck
 
-        pipelines = PipelineCheck(sweep_file)
+            pipelines = PipelineCheck(sweep_file)
+        else:
+            from packbed.sweep.forkserver import ForkServer
+            from packbed.sweep.member import host_cores
+
+            pipelines = ForkServer(sweep_file, numba_threads=max(1, host_cores() // (workers or host_cores())))
         try:
             run_checked_sweep(sweep_file, pipelines, out, scheduler, workers)
         finally:
@@ -313,6 +320,7 @@ def run_checked_sweep(sweep_file: Path, pipelines, out: Path | None, scheduler: 
 
     try:
         outcome = run_sweep(loaded, out, scheduler=scheduler, workers=workers, checked=checked,
+                            forks=None if scheduler else pipelines,
                             echo=lambda line: click.echo(terminal_safe(line), err=True))
     except CheckFailed as exc:
         click.echo(exc.text, err=True)

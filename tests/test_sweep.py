@@ -150,11 +150,14 @@ def test_the_sweeps_own_process_lays_out_its_members_without_the_engine(tmp_path
     assert imported == "none"
 
 
-def test_a_check_that_dies_stops_the_sweep_with_its_status(tmp_path):
+@pytest.mark.parametrize("kind", ["PipelineCheck", "ForkServer"])
+def test_a_check_that_dies_stops_the_sweep_with_its_status(tmp_path, kind):
     """A check process killed before its verdict is a failed check, not a passed one."""
     from packbed.sweep.check import CheckFailed, PipelineCheck
+    from packbed.sweep.forkserver import ForkServer
 
-    check = PipelineCheck(make_sweep(tmp_path))
+    file = make_sweep(tmp_path)
+    check = PipelineCheck(file) if kind == "PipelineCheck" else ForkServer(file, numba_threads=1)
     check.process.kill()
     with pytest.raises(CheckFailed) as failed:
         check.wait()
@@ -162,6 +165,42 @@ def test_a_check_that_dies_stops_the_sweep_with_its_status(tmp_path):
     assert failed.value.text == ("packbed: error: the check of the sweep's pipelines was stopped by signal "
                                  f"{signal.SIGKILL.value}, before its verdict")
     check.stop()  # after the verdict: nothing left to end, and no error
+
+
+def fork_servers_of(sweep_file: Path) -> list[int]:
+    """Pids of fork servers still alive for ``sweep_file`` (Linux: read from /proc)."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            words = cmdline.read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"packbed.sweep.forkserver" in words and str(sweep_file).encode() in words:
+            found.append(int(cmdline.parent.name))
+    return found
+
+
+def test_a_member_runs_as_a_process_when_its_fork_server_is_gone(tmp_path, plugins):
+    """The fork server only saves each member its start: a member the server cannot fork still runs."""
+    from packbed.sweep import member
+    from packbed.sweep.forkserver import ForkServer
+
+    file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}))
+    out = tmp_path / "out"
+    write_members(file, out, plugins)
+    server = ForkServer(file, numba_threads=1)
+    try:
+        assert server.wait() == ""
+        server.process.kill()
+        server.process.wait()
+        job = {"id": "markers-200/seed-8", "pipeline": str(out / "markers-200" / "seed-8.yaml"),
+               "dir": str(out / "markers-200" / "seed-8"), "cwd": str(out)}
+        with member.forked_from(server):
+            result = member.run_member(job)
+    finally:
+        server.stop()
+    assert result["status"] == "done" and result["started"] == "process", result
+    assert json.loads((out / "markers-200" / "seed-8" / "report.json").read_text())["complete"]
 
 
 def test_sweep_file_faults_name_the_key(tmp_path):
@@ -255,6 +294,9 @@ def test_sweep_runs_every_member_on_a_local_cluster(swept):
         assert report["pipeline"]["particles"][0]["markers"] == (200 if "markers-200" in str(member) else 300)
         # two workers on one host share its cores: no member oversubscribes them with its own threads
         assert report["threads"] == max(1, len(os.sched_getaffinity(0)) // 2) or "NUMBA_NUM_THREADS" in os.environ
+    status = json.loads((out / "sweep_status.json").read_text())
+    assert {member["started"] for member in status.values()} == {"forked"}  # from the fork server, resume included
+    assert not fork_servers_of(file)  # it ended with its sweep
 
 
 def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
@@ -367,6 +409,7 @@ def test_a_signal_to_the_sweep_alone_stops_its_members_at_a_checkpoint(tmp_path)
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         os.close(fd)
+    assert not fork_servers_of(file)
 
 
 def test_the_local_clusters_dask_settings_last_as_long_as_it():

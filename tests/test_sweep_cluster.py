@@ -130,6 +130,8 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
         resumed = re.search(rf"base/{victim.name} resumed from its checkpoint at (\d+) elements", text)
         assert resumed, text
         assert int(resumed.group(1)) >= saved >= 10  # no more lost than what came after the last checkpoint
+        status = json.loads((out / "sweep_status.json").read_text())
+        assert {m["started"] for m in status.values()} == {"process"}  # a scheduler's workers fork from no server
     finally:
         for process in reversed(started):
             kill_group(process)

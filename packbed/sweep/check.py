@@ -26,6 +26,13 @@ class CheckFailed(Exception):
         self.code, self.text = code, text
 
 
+def check_failure(code: int, stderr: str) -> tuple[int, str]:
+    """The sweep's exit status and one-line error for a check process that ended with ``code`` (not 0)."""
+    how = f"was stopped by signal {-code}" if code < 0 else f"ended with exit status {code}"
+    text = stderr.strip() or f"packbed: error: the check of the sweep's pipelines {how}, before its verdict"
+    return (code if code > 0 else 128 - code), text
+
+
 class PipelineCheck:
     """``packbed sweep --check`` of one sweep file, started at once; :meth:`wait` for its verdict."""
 
@@ -37,11 +44,8 @@ class PipelineCheck:
     def wait(self) -> str:
         """What the check printed to stderr (warnings, if any) once it has passed; raises :class:`CheckFailed`."""
         _, stderr = self.process.communicate()
-        code = self.process.returncode
-        if code != 0:
-            how = f"was stopped by signal {-code}" if code < 0 else f"ended with exit status {code}"
-            text = stderr.strip() or f"packbed: error: the check of the sweep's pipelines {how}, before its verdict"
-            raise CheckFailed(code if code > 0 else 128 - code, text)
+        if self.process.returncode != 0:
+            raise CheckFailed(*check_failure(self.process.returncode, stderr))
         return stderr
 
     def stop(self) -> None:

@@ -1,11 +1,15 @@
 """One sweep member on a Dask worker: claim its run directory, then ``packbed run`` it in a child process.
 
-The member runs as ``python -m packbed.sweep.member_child ... run PIPELINE --out DIR``
-(or ``run --resume DIR``), the very command a user would type, so a member's
-bed is bit for bit the bed of a plain ``packbed run``, its checkpoints and
-signal handling are the runner's own, and a crash in a member cannot take
-the worker down. The child dies with the worker (Linux: the parent-death
-signal is SIGTERM, on which the runner writes a last checkpoint).
+The member runs the very command line a user would type, ``packbed run
+PIPELINE --out DIR`` (or ``run --resume DIR``), in a process of its own, so a
+member's bed is bit for bit the bed of a plain ``packbed run``, its
+checkpoints and signal handling are the runner's own, and a crash in a member
+cannot take the worker down. A local sweep's workers fork it from the sweep's
+fork server, which has checked the pipelines and so has packbed loaded
+(packbed/sweep/forkserver.py); other workers start it as ``python -m
+packbed.sweep.member_child ...``. The child dies with the worker (Linux: the
+parent-death signal is SIGTERM, on which the runner writes a last
+checkpoint).
 
 No two workers ever write one run directory: the task holds an exclusive
 ``flock`` on ``.<seed-dir>.lock`` beside the run directory, and hands the
@@ -18,6 +22,7 @@ resumes it from its checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
@@ -29,7 +34,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 from packbed.checkpoint import CHECKPOINT_NAME
 from packbed.report import REPORT_NAME
@@ -46,6 +51,9 @@ _children_lock = threading.Lock()
 #: Set by :func:`stop_children` until the next sweep starts: a worker thread that was about to start a member
 #: when the stop came does not start it, or stops it at once.
 _stopping = False
+#: The local sweep's fork server (packbed/sweep/forkserver.py) while its members run: workers that are this
+#: process's threads fork their members from it. None elsewhere (a scheduler's workers start processes).
+_forkserver = None
 
 
 class MemberInterrupted(RuntimeError):
@@ -120,6 +128,17 @@ def _reason(stderr: str, code: int) -> str:
     return text.removeprefix("packbed: error: ").removeprefix("packbed: ")
 
 
+@contextlib.contextmanager
+def forked_from(server) -> Iterator[None]:
+    """Members started by this process's workers are forked from ``server`` (None: as processes) meanwhile."""
+    global _forkserver
+    _forkserver = server
+    try:
+        yield
+    finally:
+        _forkserver = None
+
+
 def accept_children() -> None:
     """A sweep starts in this process: its workers may start member runs again."""
     global _stopping
@@ -167,11 +186,15 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
             env["NUMBA_NUM_THREADS"] = str(threads)
         if _stopping:
             raise MemberInterrupted(f"{job['id']}: the sweep is stopping")
-        child = subprocess.Popen(
-            [sys.executable, "-m", "packbed.sweep.member_child", str(os.getpid()), *args],
-            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            pass_fds=(fd,), env=env, cwd=job.get("cwd") or None,
-        )
+        server = _forkserver
+        child = server.start(args, env, job.get("cwd"), fd) if server is not None else None
+        started = "forked" if child is not None else "process"
+        if child is None:
+            child = subprocess.Popen(
+                [sys.executable, "-m", "packbed.sweep.member_child", str(os.getpid()), *args],
+                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                pass_fds=(fd,), env=env, cwd=job.get("cwd") or None,
+            )
         with _children_lock:
             _children.add(child)
             if _stopping:  # the stop came while this run was starting
@@ -186,6 +209,7 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
             with _children_lock:
                 _children.discard(child)
         seconds = time.perf_counter() - start
+        base["started"] = started
         if child.returncode in INTERRUPTED:
             raise MemberInterrupted(f"{job['id']}: {_reason(stderr, child.returncode)}")
         if child.returncode != 0:

@@ -23,8 +23,8 @@ from typing import Any, Callable
 from packbed import interrupt
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.sweep.member import (MemberInterrupted, accept_children, host_cores, lock_path, run_member, state,
-                                  stop_children)
+from packbed.sweep.member import (MemberInterrupted, accept_children, forked_from, host_cores, lock_path, run_member,
+                                  state, stop_children)
 from packbed.rundir import PIPELINE_NAME
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
@@ -172,13 +172,14 @@ class Cluster:
 
 def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers: int | None = None,
               echo: Callable[[str], None] = print, progress_every: float = PROGRESS_EVERY,
-              checked: Callable[[], object] | None = None) -> Outcome:
+              checked: Callable[[], object] | None = None, forks: Any = None) -> Outcome:
     """Run every unfinished member of ``sweep`` into ``out``; returns what happened to each.
 
     ``checked``, where given, waits for the check of the members' pipelines that runs elsewhere (a child
     process: :mod:`packbed.sweep.check`) and raises if it failed. The cluster starts while that check runs;
     nothing is written or submitted before it has returned, and a fault it finds is raised before one of the
-    cluster's own, as when the check ran first.
+    cluster's own, as when the check ran first. ``forks``, where given, is the fork server
+    (:class:`packbed.sweep.forkserver.ForkServer`) that the local cluster's workers fork their members from.
     """
     cluster = None
     try:
@@ -198,7 +199,8 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers:
              f"{outcome.skipped} finished already, {len(jobs)} to run, in {out}")
         if jobs:
             cluster = cluster or Cluster(scheduler, workers)  # a member's report went missing since the look above
-            _submit_and_wait(jobs, cluster, outcome, total, echo, progress_every, scheduler)
+            with forked_from(forks if scheduler is None else None):
+                _submit_and_wait(jobs, cluster, outcome, total, echo, progress_every, scheduler)
     finally:
         if cluster is not None:
             cluster.close()
