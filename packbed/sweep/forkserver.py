@@ -82,8 +82,8 @@ def serve(parent_pid: int, control_fd: int, sweep_file: str) -> None:
             message, fds, _, _ = socket.recv_fds(control, 1 << 20, len(STREAMS))
         except OSError:
             break
-        if not message:  # the sweep closed its end, or died
-            break
+        if not message:  # the sweep closed its end, or died: nothing here to flush or finalise
+            os._exit(0)
         if len(fds) != len(STREAMS):
             for fd in fds:
                 os.close(fd)
