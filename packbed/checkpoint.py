@@ -36,8 +36,8 @@ import numpy as np
 from packbed import __version__
 from packbed.bed import atomic_write_bytes
 from packbed.errors import PackbedError
+from packbed.rundir import CHECKPOINT_NAME
 
-CHECKPOINT_NAME = "checkpoint.pbk"
 MAGIC = b"PACKBED-CHECKPOINT"
 VERSION = 1
 

@@ -29,6 +29,7 @@ from typing import Any, Iterator
 from packbed.errors import PackbedError
 
 PIPELINE_NAME = "pipeline.yaml"
+CHECKPOINT_NAME = "checkpoint.pbk"
 MANIFEST_NAME = ".packbed-run.json"
 LOCK_NAME = ".packbed.lock"
 FAILED_NAME = "failed.json"

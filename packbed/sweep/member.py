@@ -36,9 +36,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
-from packbed.checkpoint import CHECKPOINT_NAME
 from packbed.report import REPORT_NAME
-from packbed.rundir import is_run_dir
+from packbed.rundir import CHECKPOINT_NAME, is_run_dir
 
 #: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
 INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 + signal.SIGKILL}
