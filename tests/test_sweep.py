@@ -203,6 +203,17 @@ def test_a_member_runs_as_a_process_when_its_fork_server_is_gone(tmp_path, plugi
     assert json.loads((out / "markers-200" / "seed-8" / "report.json").read_text())["complete"]
 
 
+def test_a_fork_server_stopped_before_its_verdict_ends_at_once(tmp_path):
+    """A sweep ending without the check's verdict (Ctrl-C during the check) does not wait for the check."""
+    from packbed.sweep.forkserver import ForkServer
+
+    server = ForkServer(make_sweep(tmp_path), numba_threads=1)
+    began = time.monotonic()
+    server.stop()
+    assert server.process.returncode == -signal.SIGKILL  # killed, not left to finish its check
+    assert time.monotonic() - began < 1.0
+
+
 def test_sweep_file_faults_name_the_key(tmp_path):
     cases = [({"pipeline": "missing.yaml"}, "pipeline: no pipeline file 'missing.yaml'"),
              ({"pipeline": "base.yaml", "seeds": [1, 1]}, "seeds: lists a seed twice"),

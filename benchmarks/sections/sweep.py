@@ -11,7 +11,8 @@ local cluster, its start included), in the order 1, 2, 2, 1, repeated (three
 times at the full scale). Throughput
 ratio: the 1-worker sweeps' wall time over the 2-worker sweeps'. Scheduling
 overhead per member: the mean 1-worker sweep's wall time minus the plain
-runs' total, over the members.
+runs' total, over the members (negative where a sweep's members, forked from
+its fork server, skip the start each plain run pays).
 """
 
 from __future__ import annotations
@@ -209,8 +210,9 @@ def page(res: dict[str, Any], scale: Scale) -> str:
         + (f"; the same plain runs two at a time against one after the other, no Dask: {sw['plain_ratio']:.2f}×, "
            "what the cores allowed while they ran (before the sweeps: the machine's drift since is not cancelled "
            "in it)" if "plain_ratio" in sw else "") + ". Scheduling "
-        f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (cluster start, task "
-        f"hand-off, lock; the mean 1-worker sweep's wall time minus the plain runs', over the members). "
+        f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (the mean 1-worker sweep's "
+        "wall time minus the plain runs', over the members: the cluster's start, task hand-off and lock, less the "
+        "start a member forked from the sweep's fork server does not pay, which a plain run does). "
         + (_phases_text(sw) if "sweep_phases" in sw else "")
         + f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
         f"before and {' / '.join(map(str, load['after']))} after. Where other work holds the cores, "
@@ -221,8 +223,8 @@ def page(res: dict[str, Any], scale: Scale) -> str:
 def _phases_text(sw: dict[str, Any]) -> str:
     ph = sw["sweep_phases"]
     return (f"Where a sweep's time goes (means; from its progress lines as they came): its start, launch to the "
-            f"cluster's line (the check of every member's pipeline, in a child process beside the sweep's own "
-            f"imports and its cluster), "
+            f"cluster's line (the check of every member's pipeline, in the child process the members are then "
+            f"forked from, beside the sweep's own imports and its cluster), "
             f"{fmt(ph['1']['start'])} s on 1 worker and {fmt(ph['2']['start'])} s on 2; its members, to the last "
             f"member's line, {fmt(ph['1']['members'])} s and {fmt(ph['2']['members'])} s, a ratio of "
             f"{sw['members_ratio']:.2f}× beside the {sw['plain_ratio']:.2f}× of plain runs two at a time; its end, "

@@ -144,14 +144,14 @@ def _member(request: dict, fds: list[int], server_pid: int) -> None:
 # ---- the sweep's side ----------------------------------------------------------------------------------------
 
 
-def _read_to_end(streams: dict[str, int], timeout: float | None = None) -> dict[str, bytes]:
+def _read_to_end(streams: dict[str, int]) -> dict[str, bytes]:
     """Everything written to each pipe until its writers have all closed it."""
     data = {name: bytearray() for name in streams}
     with selectors.DefaultSelector() as selector:
         for name, fd in streams.items():
             selector.register(fd, selectors.EVENT_READ, name)
         while selector.get_map():
-            for key, _ in selector.select(timeout):
+            for key, _ in selector.select():
                 chunk = os.read(key.fd, 65536)
                 if chunk:
                     data[key.data] += chunk
@@ -228,7 +228,9 @@ class ForkServer:
             self.control.close()
         if self.process.poll() is None:
             try:
-                self.process.wait(timeout=5)  # it leaves when its end of the socket pair closes
+                # after the verdict it leaves when its end of the socket pair closes; before it (the sweep is
+                # ending without one, as on Ctrl-C), its check has nothing left to tell anyone
+                self.process.wait(timeout=5 if self.ready else 0)
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
