@@ -4,7 +4,8 @@ A member run in a fresh interpreter spends its first 1.4 s or so on what the
 check has just done: the interpreter, numba, the plugins, trimesh, the
 kernels from numba's cache. That was about a third of a C1 fast member, and
 it is the part that runs worst two at a time: two such starts at once ran
-1.76x as fast as one, where compiled work ran 1.96x (docs/ensembles.md). So a
+1.80x as fast as one, a member started as a process 1.87x, a forked one 1.95x
+(benchmarks/member_start.py; docs/ensembles.md has every run). So a
 local sweep keeps its check process after the verdict, as the parent of its
 members: ``python -m packbed.sweep.forkserver`` runs the check exactly as
 ``packbed sweep --check`` does, then forks one child per member, which calls
