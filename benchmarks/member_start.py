@@ -24,7 +24,6 @@ thread on one core.
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -40,7 +39,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=4, help="rounds of 1, 2, 2, 1 for each kind (default 4)")
     args = parser.parse_args()
-    from benchmarks.sections.sweep import PACKBED, _sweep_file
+    from benchmarks.sections.sweep import PACKBED, _sweep_file, _timed
     from packbed.sweep.forkserver import ForkServer
     from packbed.sweep.run import prepare
     from packbed.sweep.spec import load_sweep
@@ -61,10 +60,10 @@ def main() -> int:
             return str(tmp / "out" / str(next(counter)))
 
         def start() -> None:
-            _run([*PACKBED, "sweep", "--check", str(file)], env)
+            _timed([*PACKBED, "sweep", "--check", str(file)], env)
 
         def as_process(pipeline: Path) -> None:
-            _run([*PACKBED, "run", str(pipeline), "--out", out(), "--quiet"], env)
+            _timed([*PACKBED, "run", str(pipeline), "--out", out(), "--quiet"], env)
 
         def forked(pipeline: Path) -> None:
             member = server.start(["run", str(pipeline), "--out", out(), "--quiet"], env, str(tmp), lock)
@@ -103,11 +102,6 @@ def _timed_at_once(job, together: int, turn: int) -> float:
         list(pool.map(job, [turn * 2 + k for k in range(together)]))
     return time.perf_counter() - began
 
-
-def _run(args: list[str], env: dict[str, str]) -> None:
-    done = subprocess.run(args, capture_output=True, text=True, stdin=subprocess.DEVNULL, env=env)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(args[2:4])} failed ({done.returncode}): {done.stderr.strip()[-400:]}")
 
 
 if __name__ == "__main__":

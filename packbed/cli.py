@@ -283,9 +283,10 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
             pipelines = PipelineCheck(sweep_file)
         else:
             from packbed.sweep.forkserver import ForkServer
-            from packbed.sweep.member import host_cores
+            from packbed.sweep.member import host_cores, threads_per_worker
 
-            pipelines = ForkServer(sweep_file, numba_threads=max(1, host_cores() // (workers or host_cores())))
+            # what member_threads gives each member of this local cluster, whose workers all share this host
+            pipelines = ForkServer(sweep_file, numba_threads=threads_per_worker(workers or host_cores()))
         try:
             run_checked_sweep(sweep_file, pipelines, out, scheduler, workers)
         finally:

@@ -71,9 +71,9 @@ def _timed_two_at_a_time(commands: list[list[str]]) -> float:
     return time.perf_counter() - start
 
 
-def _timed(args: list[str]) -> float:
+def _timed(args: list[str], env: dict[str, str] | None = None) -> float:
     start = time.perf_counter()
-    done = subprocess.run(args, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+    done = subprocess.run(args, capture_output=True, text=True, stdin=subprocess.DEVNULL, env=env)
     seconds = time.perf_counter() - start
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(args[2:4])} failed ({done.returncode}): {done.stderr.strip()[-400:]}")

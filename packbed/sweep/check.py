@@ -8,7 +8,9 @@ one core. So a sweep runs the check as ``packbed sweep --check SWEEP_FILE``
 in a child process and starts its cluster meanwhile; it writes nothing and
 submits nothing before the check has passed. A bad value still stops the
 sweep before anything runs, with the check's own one-line error and exit
-status.
+status. This is that process for a ``--scheduler``; a local sweep's is its
+fork server (:mod:`packbed.sweep.forkserver`), which runs the same check and
+then stays to fork the members.
 """
 
 from __future__ import annotations

@@ -105,7 +105,12 @@ def member_threads(workers_by_host: dict[str, int]) -> int | None:
     except (ImportError, ValueError, AttributeError):
         return None
     count = workers_by_host.get(host)
-    return max(1, host_cores() // count) if count else None
+    return threads_per_worker(count) if count else None
+
+
+def threads_per_worker(workers_on_host: int) -> int:
+    """This host's cores shared among ``workers_on_host`` workers, at least one each."""
+    return max(1, host_cores() // workers_on_host)
 
 
 def _claim(path: Path) -> tuple[int, float]:
