@@ -214,6 +214,62 @@ def test_a_fork_server_stopped_before_its_verdict_ends_at_once(tmp_path):
     assert time.monotonic() - began < 1.0
 
 
+def test_a_forked_member_is_signalled_through_its_pidfd(tmp_path, plugins):
+    """terminate() reaches the member it forked (which checkpoints), and the pidfd goes with the member's end."""
+    from packbed.sweep.forkserver import ForkServer
+
+    from packbed.rundir import CHECKPOINT_NAME
+
+    long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})  # runs until it is stopped
+    file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}), long_base)
+    out = tmp_path / "out"
+    write_members(file, out, plugins)
+    run_dir = out / "markers-200" / "seed-8"
+    server = ForkServer(file, numba_threads=1)
+    try:
+        assert server.wait() == ""
+        with open(tmp_path / "lock", "w") as lock:
+            child = server.start(["run", "--quiet", str(out / "markers-200" / "seed-8.yaml"), "--out", str(run_dir)],
+                                 {**os.environ, "NUMBA_NUM_THREADS": "1"}, str(out), lock.fileno())
+        assert child is not None
+        if hasattr(os, "pidfd_open"):
+            assert child._pidfd is not None
+        deadline = time.monotonic() + TIMEOUT
+        while not (run_dir / CHECKPOINT_NAME).exists() and time.monotonic() < deadline:
+            time.sleep(0.05)  # filling, with its SIGTERM handler in place
+        child.terminate()
+        child.communicate()
+    finally:
+        server.stop()
+    assert child.returncode == 128 + signal.SIGTERM, child.returncode  # the member's own checkpointed exit
+    assert child._pidfd is None
+    assert not (run_dir / "report.json").exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "pidfd_open"), reason="no pidfd_open on this platform (Linux >= 5.3 has it)")
+def test_an_ended_forked_members_pid_number_is_left_alone():
+    """The kernel reaps a forked member at once and may hand its pid number on: a late terminate() must not
+    reach whoever has it now."""
+    from packbed.sweep.forkserver import ForkedMember
+
+    ended = subprocess.Popen([sys.executable, "-c", "pass"])
+    pidfd = os.pidfd_open(ended.pid)
+    ended.wait()
+    bystander = subprocess.Popen(["sleep", "30"])
+    status, writer = os.pipe()
+    try:
+        member = ForkedMember(bystander.pid, {"status": status}, pidfd)  # its pid number, now the bystander's
+        member.terminate()
+        member.kill()
+        time.sleep(0.2)
+        assert bystander.poll() is None
+    finally:
+        bystander.kill()
+        bystander.wait()
+        for fd in (status, writer, pidfd):
+            os.close(fd)
+
+
 def test_sweep_file_faults_name_the_key(tmp_path):
     cases = [({"pipeline": "missing.yaml"}, "pipeline: no pipeline file 'missing.yaml'"),
              ({"pipeline": "base.yaml", "seeds": [1, 1]}, "seeds: lists a seed twice"),

@@ -30,6 +30,7 @@ import contextlib
 import io
 import json
 import os
+import select
 import selectors
 import signal
 import socket
@@ -221,7 +222,7 @@ class ForkServer:
             for fd in ours.values():
                 os.close(fd)
             return None
-        return ForkedMember(pid, ours)
+        return ForkedMember(pid, ours, _open_pidfd(pid, ours["status"]))
 
     def stop(self) -> None:
         """End the server (its members are stopped by their workers first); closes its pipes too."""
@@ -252,18 +253,39 @@ def _read_pid(fd: int) -> int | None:
     return int(words[1]) if len(words) == 2 and words[0] == "pid" and words[1].isdigit() else None
 
 
+def _open_pidfd(pid: int, status_fd: int) -> int | None:
+    """A pidfd of the forked member ``pid``, or None where the kernel has none or the member is already ending.
+
+    The member is the only writer of its status pipe: while the pipe holds nothing past ``pid N`` and is still
+    open, the member is alive, so it was alive when the pidfd was opened, and the pidfd is the member's.
+    """
+    try:
+        pidfd = os.pidfd_open(pid)
+    except (AttributeError, OSError):  # no pidfd_open (Linux < 5.3), or the member is gone already
+        return None
+    if select.select([status_fd], [], [], 0)[0]:
+        os.close(pidfd)
+        return None
+    return pidfd
+
+
 class ForkedMember:
     """A forked member, seen the way :mod:`packbed.sweep.member` sees a ``subprocess.Popen`` one.
 
     Its exit status comes from its status pipe: ``exit N``, or ``-SIGKILL`` for a child that ended without a
     word (killed outright: which signal, its parent alone could tell). Only :meth:`communicate` reads it.
+    Signals go through ``pidfd`` where there is one: the server ignores SIGCHLD, so the kernel reaps the member
+    the moment it exits, and its pid number may then be handed to another process; a pidfd never is.
     """
 
-    def __init__(self, pid: int, pipes: dict[str, int]):
+    def __init__(self, pid: int, pipes: dict[str, int], pidfd: int | None = None):
         self.pid = pid
         self.returncode: int | None = None
         self._pipes = pipes
+        self._pidfd = pidfd
         self._ended = threading.Event()
+        self._signalling = threading.Lock()  # a worker's terminate() must not use the pidfd while it is closed
+        self._reaped = False  # its pipes have all closed: the member has exited, its pid is no longer its own
 
     def communicate(self) -> tuple[str, str]:
         try:
@@ -271,6 +293,11 @@ class ForkedMember:
         finally:
             for fd in self._pipes.values():
                 os.close(fd)
+            with self._signalling:
+                self._reaped = True
+                if self._pidfd is not None:
+                    os.close(self._pidfd)
+                    self._pidfd = None
         words = said["status"].decode(errors="replace").split()
         self.returncode = int(words[-1]) if len(words) >= 2 and words[-2] == "exit" else -signal.SIGKILL
         self._ended.set()
@@ -285,12 +312,16 @@ class ForkedMember:
         return self.returncode
 
     def _signal(self, signum: int) -> None:
-        # The pid is this member's while it holds its status pipe. Between its exit and communicate() seeing the
-        # pipe close, the kernel (which reaps the server's children) could in principle hand the pid on; a
-        # signal sent then would miss the member, which has ended anyway.
-        if not self._ended.is_set():
+        with self._signalling:
+            if self._reaped:
+                return
             with contextlib.suppress(ProcessLookupError):
-                os.kill(self.pid, signum)
+                if self._pidfd is not None:
+                    signal.pidfd_send_signal(self._pidfd, signum)
+                else:
+                    # Without a pidfd the pid is this member's while it holds its status pipe; between its exit
+                    # and communicate() seeing the pipe close, the kernel could in principle hand the pid on.
+                    os.kill(self.pid, signum)
 
     def terminate(self) -> None:
         self._signal(signal.SIGTERM)
