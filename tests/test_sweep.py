@@ -538,12 +538,62 @@ def test_no_member_run_starts_once_the_sweep_is_stopping(tmp_path):
 
     member.stop_children()
     try:
-        with pytest.raises(member.MemberInterrupted, match="the sweep is stopping"):
-            member.run_member({"id": "base/seed-1", "pipeline": str(tmp_path / "seed-1.yaml"),
-                               "dir": str(tmp_path / "base" / "seed-1")})
+        result = member.run_member({"id": "base/seed-1", "pipeline": str(tmp_path / "seed-1.yaml"),
+                                    "dir": str(tmp_path / "base" / "seed-1")})
+        assert result["status"] == "stopped" and result["reason"] == "the sweep is stopping", result
         assert not (tmp_path / "base" / "seed-1").exists()
     finally:
         member.accept_children()
+
+
+@pytest.mark.parametrize("signalled", ["the whole group", "the member alone"])
+def test_a_member_stopped_with_its_sweep_is_not_a_failed_task(tmp_path, plugins, monkeypatch, signalled):
+    """Ctrl-C reaches the members and the sweep at once, and a member may end before the sweep has stopped its
+    tasks: that member is returned as stopped, not raised (Dask would log the error with a traceback and retry
+    it). A member stopped alone is still raised, for a retry that resumes it."""
+    import threading
+
+    from packbed import interrupt
+    from packbed.rundir import CHECKPOINT_NAME
+    from packbed.sweep import member
+
+    long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})
+    file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}), long_base)
+    out = tmp_path / "out"
+    write_members(file, out, plugins)
+    job = {"id": "markers-200/seed-8", "pipeline": str(out / "markers-200" / "seed-8.yaml"),
+           "dir": str(out / "markers-200" / "seed-8"), "cwd": str(out)}
+    monkeypatch.setattr(interrupt, "installed", lambda: True)  # as in a sweep's own process
+    monkeypatch.setattr(interrupt, "received", lambda: signal.SIGINT if signalled == "the whole group" else None)
+    outcome = {}
+
+    def work():
+        try:
+            outcome["result"] = member.run_member(job)
+        except member.MemberInterrupted as exc:
+            outcome["raised"] = exc
+
+    member.accept_children()
+    worker = threading.Thread(target=work)
+    worker.start()
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (Path(job["dir"]) / CHECKPOINT_NAME).exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        with member._children_lock:
+            (child,) = member._children
+        child.terminate()  # the member's own signal, before the sweep has stopped anything
+        time.sleep(0.3)
+        if signalled == "the whole group":
+            member.stop_children()  # the sweep's main thread, a moment later
+        worker.join(TIMEOUT)
+    finally:
+        member.accept_children()
+    if signalled == "the whole group":
+        assert outcome["result"]["status"] == "stopped", outcome
+    else:
+        assert "interrupted after" in str(outcome["raised"]), outcome
+    assert (Path(job["dir"]) / CHECKPOINT_NAME).exists() and not (Path(job["dir"]) / "report.json").exists()
 
 
 def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):

@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
+from packbed import interrupt
 from packbed.report import REPORT_NAME
 from packbed.rundir import CHECKPOINT_NAME, is_run_dir
 
@@ -50,6 +51,10 @@ _children_lock = threading.Lock()
 #: Set by :func:`stop_children` until the next sweep starts: a worker thread that was about to start a member
 #: when the stop came does not start it, or stops it at once.
 _stopping = False
+_stopped = threading.Event()  # the same, to wait on
+#: How long a worker whose member was stopped by a signal waits to learn whether the sweep's process got it
+#: too (Ctrl-C reaches the whole process group at once, and the member may end before the sweep has looked).
+STOP_GRACE = 1.0
 #: The local sweep's fork server (packbed/sweep/forkserver.py) while its members run: workers that are this
 #: process's threads fork their members from it. None elsewhere (a scheduler's workers start processes).
 _forkserver = None
@@ -148,6 +153,7 @@ def accept_children() -> None:
     global _stopping
     with _children_lock:
         _stopping = False
+        _stopped.clear()
 
 
 def stop_children(timeout: float = 60.0) -> None:
@@ -155,6 +161,7 @@ def stop_children(timeout: float = 60.0) -> None:
     global _stopping
     with _children_lock:
         _stopping = True
+        _stopped.set()
         running = list(_children)
     for child in running:
         if child.poll() is None:
@@ -165,6 +172,35 @@ def stop_children(timeout: float = 60.0) -> None:
             child.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             child.kill()
+
+
+def _stopped_result(base: dict[str, Any], reason: str) -> dict[str, Any]:
+    """A member left at its checkpoint because the sweep is stopping: returned, not raised.
+
+    The sweep has cancelled its tasks by then, and nobody reads this. Raised, it would be a failed task, which
+    Dask logs with its traceback and retries if the error comes before the cancel has reached the worker.
+    """
+    return {**base, "status": "stopped", "seconds": 0.0, "reason": reason}
+
+
+def _the_sweep_is_stopping() -> bool:
+    """Whether the signal that stopped a member also stopped this sweep (Ctrl-C to the process group).
+
+    Only a sweep's own process notes signals (packbed.interrupt) and has workers as threads; a scheduler's
+    worker is neither, and a member stopped there is retried. Here the member may end before the sweep's
+    main thread has noted the signal and stopped: wait a moment for each.
+    """
+    if _stopped.is_set():
+        return True
+    if not interrupt.installed():
+        return False
+    deadline = time.monotonic() + STOP_GRACE
+    while interrupt.received() is None:
+        if _stopped.wait(0.02):
+            return True
+        if time.monotonic() > deadline:
+            return False  # the member alone was stopped: a retry resumes it
+    return _stopped.wait(60.0)
 
 
 def run_member(job: dict[str, Any]) -> dict[str, Any]:
@@ -189,7 +225,7 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         if threads and "NUMBA_NUM_THREADS" not in os.environ:  # a user's own setting wins
             env["NUMBA_NUM_THREADS"] = str(threads)
         if _stopping:
-            raise MemberInterrupted(f"{job['id']}: the sweep is stopping")
+            return _stopped_result(base, "the sweep is stopping")
         server = _forkserver
         child = server.start(args, env, job.get("cwd"), fd) if server is not None else None
         started = "forked" if child is not None else "process"
@@ -215,6 +251,8 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         seconds = time.perf_counter() - start
         base["started"] = started
         if child.returncode in INTERRUPTED:
+            if _the_sweep_is_stopping():
+                return _stopped_result(base, _reason(stderr, child.returncode))
             raise MemberInterrupted(f"{job['id']}: {_reason(stderr, child.returncode)}")
         if child.returncode != 0:
             return {**base, "status": "failed", "seconds": seconds, "exit_code": child.returncode,
