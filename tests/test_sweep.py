@@ -270,6 +270,34 @@ def test_an_ended_forked_members_pid_number_is_left_alone():
             os.close(fd)
 
 
+def test_a_sweeps_child_processes_import_its_packbed_not_the_working_directorys(tmp_path, plugins, monkeypatch):
+    """``python -m`` puts the working directory first on the path: a sweep run from a checkout of packbed, with
+    packbed installed from it, had its check, fork server and members import the checkout's packbed, not the
+    installed one the sweep runs (other code; and numba's cache, keyed on the kernel files, compiled again)."""
+    from packbed.sweep import member
+    from packbed.sweep.check import PipelineCheck
+    from packbed.sweep.forkserver import ForkServer
+
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "packbed").mkdir(parents=True)
+    (elsewhere / "packbed" / "__init__.py").write_text("raise ImportError('not the packbed the sweep runs')\n")
+    file = make_sweep(tmp_path / "sweep", dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}))
+    out = tmp_path / "out"
+    write_members(file, out, plugins)
+    monkeypatch.chdir(elsewhere)
+    check = PipelineCheck(file)
+    assert "Error" not in check.wait()
+    server = ForkServer(file, numba_threads=1)
+    try:
+        assert server.wait() == ""
+    finally:
+        server.stop()
+    job = {"id": "markers-200/seed-8", "pipeline": str(out / "markers-200" / "seed-8.yaml"),
+           "dir": str(out / "markers-200" / "seed-8"), "cwd": str(elsewhere)}
+    result = member.run_member(job)  # no fork server here: started as a process, in that directory
+    assert result["status"] == "done" and result["started"] == "process", result
+
+
 def test_sweep_file_faults_name_the_key(tmp_path):
     cases = [({"pipeline": "missing.yaml"}, "pipeline: no pipeline file 'missing.yaml'"),
              ({"pipeline": "base.yaml", "seeds": [1, 1]}, "seeds: lists a seed twice"),

@@ -6,5 +6,6 @@
 - :mod:`~packbed.sweep.member_child`: that child as a process of its own, bound to die with its worker
 - :mod:`~packbed.sweep.check`: every member's pipeline checked in a child process, beside the cluster's start
 - :mod:`~packbed.sweep.forkserver`: a local sweep's check process, kept to fork its members from
+- :mod:`~packbed.sweep.interpreter`: the command line of those child processes, importing this process's packbed
 - :mod:`~packbed.sweep.ensemble`: per-group means, confidence intervals and bands (``packbed report``)
 """

@@ -16,8 +16,9 @@ then stays to fork the members.
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
+
+from packbed.sweep import interpreter
 
 
 class CheckFailed(Exception):
@@ -39,9 +40,9 @@ class PipelineCheck:
     """``packbed sweep --check`` of one sweep file, started at once; :meth:`wait` for its verdict."""
 
     def __init__(self, sweep_file: Path):
-        self.process = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", "--check", str(sweep_file)],
+        self.process = subprocess.Popen(interpreter.command("packbed.cli", "sweep", "--check", str(sweep_file)),
                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                        text=True)
+                                        text=True, env=interpreter.environment())
 
     def wait(self) -> str:
         """What the check printed to stderr (warnings, if any) once it has passed; raises :class:`CheckFailed`."""

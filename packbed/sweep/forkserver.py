@@ -38,6 +38,7 @@ import subprocess
 import sys
 import threading
 
+from packbed.sweep import interpreter
 from packbed.sweep.check import CheckFailed, check_failure
 
 READY = "ready"
@@ -179,10 +180,10 @@ class ForkServer:
         self._sending = threading.Lock()
         try:
             self.process = subprocess.Popen(
-                [sys.executable, "-m", "packbed.sweep.forkserver", str(os.getpid()), str(theirs.fileno()),
-                 str(sweep_file)],
+                interpreter.command("packbed.sweep.forkserver", str(os.getpid()), str(theirs.fileno()),
+                                    str(sweep_file)),
                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, pass_fds=(theirs.fileno(),),
-                env=env)
+                env=interpreter.environment(env))
         finally:
             theirs.close()
 

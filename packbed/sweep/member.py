@@ -30,13 +30,13 @@ import re
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 from typing import Any, Iterator
 
 from packbed import interrupt
+from packbed.sweep import interpreter
 from packbed.report import REPORT_NAME
 from packbed.rundir import CHECKPOINT_NAME, is_run_dir
 
@@ -231,9 +231,9 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         started = "forked" if child is not None else "process"
         if child is None:
             child = subprocess.Popen(
-                [sys.executable, "-m", "packbed.sweep.member_child", str(os.getpid()), *args],
+                interpreter.command("packbed.sweep.member_child", str(os.getpid()), *args),
                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                pass_fds=(fd,), env=env, cwd=job.get("cwd") or None,
+                pass_fds=(fd,), env=interpreter.environment(env), cwd=job.get("cwd") or None,
             )
         with _children_lock:
             _children.add(child)
