@@ -36,9 +36,9 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from packbed import interrupt
-from packbed.sweep import interpreter
 from packbed.report import REPORT_NAME
 from packbed.rundir import CHECKPOINT_NAME, is_run_dir
+from packbed.sweep import interpreter
 
 #: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
 INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 + signal.SIGKILL}
@@ -50,8 +50,7 @@ _children: set[subprocess.Popen] = set()
 _children_lock = threading.Lock()
 #: Set by :func:`stop_children` until the next sweep starts: a worker thread that was about to start a member
 #: when the stop came does not start it, or stops it at once.
-_stopping = False
-_stopped = threading.Event()  # the same, to wait on
+_stopping = threading.Event()
 #: How long a worker whose member was stopped by a signal waits to learn whether the sweep's process got it
 #: too (Ctrl-C reaches the whole process group at once, and the member may end before the sweep has looked).
 STOP_GRACE = 1.0
@@ -150,18 +149,14 @@ def forked_from(server) -> Iterator[None]:
 
 def accept_children() -> None:
     """A sweep starts in this process: its workers may start member runs again."""
-    global _stopping
     with _children_lock:
-        _stopping = False
-        _stopped.clear()
+        _stopping.clear()
 
 
 def stop_children(timeout: float = 60.0) -> None:
     """SIGTERM every member run this process started that is still going, and wait for each to checkpoint."""
-    global _stopping
     with _children_lock:
-        _stopping = True
-        _stopped.set()
+        _stopping.set()
         running = list(_children)
     for child in running:
         if child.poll() is None:
@@ -190,17 +185,17 @@ def _the_sweep_is_stopping() -> bool:
     worker is neither, and a member stopped there is retried. Here the member may end before the sweep's
     main thread has noted the signal and stopped: wait a moment for each.
     """
-    if _stopped.is_set():
+    if _stopping.is_set():
         return True
     if not interrupt.installed():
         return False
     deadline = time.monotonic() + STOP_GRACE
     while interrupt.received() is None:
-        if _stopped.wait(0.02):
+        if _stopping.wait(0.02):
             return True
         if time.monotonic() > deadline:
             return False  # the member alone was stopped: a retry resumes it
-    return _stopped.wait(60.0)
+    return _stopping.wait(60.0)
 
 
 def run_member(job: dict[str, Any]) -> dict[str, Any]:
@@ -224,7 +219,7 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         threads = member_threads(job.get("workers_by_host", {}))
         if threads and "NUMBA_NUM_THREADS" not in os.environ:  # a user's own setting wins
             env["NUMBA_NUM_THREADS"] = str(threads)
-        if _stopping:
+        if _stopping.is_set():
             return _stopped_result(base, "the sweep is stopping")
         server = _forkserver
         child = server.start(args, env, job.get("cwd"), fd) if server is not None else None
@@ -237,7 +232,7 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
             )
         with _children_lock:
             _children.add(child)
-            if _stopping:  # the stop came while this run was starting
+            if _stopping.is_set():  # the stop came while this run was starting
                 child.terminate()
         try:
             stdout, stderr = child.communicate()
