@@ -216,9 +216,8 @@ def test_a_fork_server_stopped_before_its_verdict_ends_at_once(tmp_path):
 
 def test_a_forked_member_is_signalled_through_its_pidfd(tmp_path, plugins):
     """terminate() reaches the member it forked (which checkpoints), and the pidfd goes with the member's end."""
-    from packbed.sweep.forkserver import ForkServer
-
     from packbed.rundir import CHECKPOINT_NAME
+    from packbed.sweep.forkserver import ForkServer
 
     long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})  # runs until it is stopped
     file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}), long_base)
