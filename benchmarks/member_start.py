@@ -103,6 +103,5 @@ def _timed_at_once(job, together: int, turn: int) -> float:
     return time.perf_counter() - began
 
 
-
 if __name__ == "__main__":
     sys.exit(main())

@@ -7,7 +7,7 @@ it is the part that runs worst two at a time: two such starts at once ran
 1.80x as fast as one, a member started as a process 1.87x, a forked one 1.95x
 (benchmarks/member_start.py; docs/ensembles.md has every run). So a
 local sweep keeps its check process after the verdict, as the parent of its
-members: ``python -m packbed.sweep.forkserver`` runs the check exactly as
+members: ``python -P -m packbed.sweep.forkserver`` runs the check exactly as
 ``packbed sweep --check`` does, then forks one child per member, which calls
 the same ``packbed run`` command line in a process of its own (its own
 memory, signals, exit status and run directory; the bed is bit for bit a
@@ -40,6 +40,7 @@ import threading
 
 from packbed.sweep import interpreter
 from packbed.sweep.check import CheckFailed, check_failure
+from packbed.sweep.member import with_numba_threads
 
 READY = "ready"
 #: The member's file descriptors, in the order they travel with its request.
@@ -164,7 +165,7 @@ def _read_to_end(streams: dict[str, int]) -> dict[str, bytes]:
 
 
 class ForkServer:
-    """``python -m packbed.sweep.forkserver`` of one sweep file, started at once: the check, then the members.
+    """``python -P -m packbed.sweep.forkserver`` of one sweep file, started at once: the check, then the members.
 
     :meth:`wait` gives the check's verdict as :class:`packbed.sweep.check.PipelineCheck` does. ``numba_threads``
     is what each member's compiled kernels may use (numba reads it once, at its import in the server).
@@ -172,9 +173,7 @@ class ForkServer:
 
     def __init__(self, sweep_file, numba_threads: int | None):
         self.control, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        env = dict(os.environ)
-        if numba_threads and "NUMBA_NUM_THREADS" not in env:  # a user's own setting wins, as for a member
-            env["NUMBA_NUM_THREADS"] = str(numba_threads)
+        env = with_numba_threads(dict(os.environ), numba_threads)  # the rule each member's environment follows
         self.numba_threads = env.get("NUMBA_NUM_THREADS")
         self.ready = False
         self._sending = threading.Lock()

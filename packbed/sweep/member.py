@@ -6,7 +6,7 @@ member's bed is bit for bit the bed of a plain ``packbed run``, its
 checkpoints and signal handling are the runner's own, and a crash in a member
 cannot take the worker down. A local sweep's workers fork it from the sweep's
 fork server, which has checked the pipelines and so has packbed loaded
-(packbed/sweep/forkserver.py); other workers start it as ``python -m
+(packbed/sweep/forkserver.py); other workers start it as ``python -P -m
 packbed.sweep.member_child ...``. The child dies with the worker (Linux: the
 parent-death signal is SIGTERM, on which the runner writes a last
 checkpoint).
@@ -117,6 +117,13 @@ def threads_per_worker(workers_on_host: int) -> int:
     return max(1, host_cores() // workers_on_host)
 
 
+def with_numba_threads(env: dict[str, str], threads: int | None) -> dict[str, str]:
+    """``env`` with ``NUMBA_NUM_THREADS`` set to ``threads``, unless it is set already: a user's own setting wins."""
+    if threads and "NUMBA_NUM_THREADS" not in env:
+        env["NUMBA_NUM_THREADS"] = str(threads)
+    return env
+
+
 def _claim(path: Path) -> tuple[int, float]:
     """An exclusive lock on ``path`` (created); returns its descriptor and the seconds spent waiting."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -216,9 +223,7 @@ def run_member(job: dict[str, Any]) -> dict[str, Any]:
         args += ["--force"] if found == "restart" else []  # only pipeline.yaml there: nothing to lose
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         env.pop("PACKBED_PROGRESS", None)
-        threads = member_threads(job.get("workers_by_host", {}))
-        if threads and "NUMBA_NUM_THREADS" not in os.environ:  # a user's own setting wins
-            env["NUMBA_NUM_THREADS"] = str(threads)
+        with_numba_threads(env, member_threads(job.get("workers_by_host", {})))
         if _stopping.is_set():
             return _stopped_result(base, "the sweep is stopping")
         server = _forkserver

@@ -1,4 +1,4 @@
-"""``python -m packbed.sweep.member_child PARENT_PID ARGS...``: the packbed CLI, bound to die with its worker.
+"""``python -P -m packbed.sweep.member_child PARENT_PID ARGS...``: the packbed CLI, bound to die with its worker.
 
 On Linux the child asks the kernel for SIGTERM when the thread that started
 it dies (the Dask worker's task thread, which waits on it), so a killed
