@@ -79,7 +79,7 @@ def scene_data(name: str) -> tuple[dict[str, Any], str]:
 def fill_scene(name: str, plugins: Any = None) -> Any:
     """The bed of one reference scene, filled in this interpreter."""
     from packbed.engine import Run
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
 
     plugins = plugins or load_plugins()

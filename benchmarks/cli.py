@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     import numba
 
     import packbed
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
 
     start = time.perf_counter()
     commit = git_commit()  # the code this process imports now, not what the checkout holds when it ends
@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         "scale_settings": vars(scale) if hasattr(scale, "__dict__") else {},
     }
     CACHE.mkdir(exist_ok=True)
-    from packbed.bed import atomic_write_text
+    from packbed.solids.bed import atomic_write_text
 
     json_path = args.json or CACHE / f"last_{scale.name}.json"
     json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ import bed_hash  # noqa: E402
 
 def main(argv: list[str]) -> int:
     from packbed.engine import Run
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
 
     name = argv[0] if argv else "c6_fast"

@@ -18,7 +18,7 @@ class Unavailable(Exception):
 
 
 def load_case(case: str) -> dict[str, Any]:
-    from packbed.yamlio import load_yaml
+    from packbed.config.yamlio import load_yaml
 
     data, _ = load_yaml(ROOT / "configs" / "paper" / f"{case}.yaml")
     return data
@@ -115,7 +115,7 @@ class Fill:
         }
 
     def bed(self, n: int | None = None):
-        from packbed.bed import Bed
+        from packbed.solids.bed import Bed
 
         n = self.n if n is None else n
         full = self.run.bed()
@@ -124,7 +124,7 @@ class Fill:
                    meta=full.meta, drawn_names=full.drawn_names, drawn=full.drawn[:n].copy())
 
     def geometry(self, n: int | None = None):
-        from packbed.geometry import BedGeometry
+        from packbed.solids.geometry import BedGeometry
 
         n = self.n if n is None else n
         return self.run.geometry if n == self.n else BedGeometry.from_bed(self.bed(n), self.run.shapes)
@@ -175,8 +175,8 @@ class Filler:
 
 def analyse(filler: Filler, fill: Fill, analysers: list[Any], n: int | None = None) -> tuple[dict, dict]:
     """Run ``analysers`` (pipeline entries) on the first ``n`` elements; returns (results by analyser, seconds)."""
-    from packbed.analyser import AnalysisContext
-    from packbed.analysis import run_analysers
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.runs.analysis import run_analysers
 
     pipeline = build({**fill.data, "analysers": analysers}, filler.plugins)
     n = fill.n if n is None else n

@@ -27,7 +27,7 @@ def pipeline(scale, n: int) -> dict:
 
 def main(argv: list[str]) -> int:
     from packbed.engine import Run
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
 
     n = int(argv[0]) if argv else 30

@@ -81,7 +81,7 @@ def write_page(res: dict[str, Any], scale: Scale, out: Path, command: str) -> No
             if text:
                 parts.append(text)
     out.parent.mkdir(parents=True, exist_ok=True)
-    from packbed.bed import atomic_write_text
+    from packbed.solids.bed import atomic_write_text
 
     atomic_write_text(out, "\n\n".join(parts) + "\n")
 

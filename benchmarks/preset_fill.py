@@ -29,13 +29,13 @@ def main(argv: list[str]) -> int:
                         help="the exact contact model's tolerance, in Dp (settle.contact: {model: exact, tolerance: ...})")
     args = parser.parse_args(argv)
 
-    from packbed.analyser import AnalysisContext
-    from packbed.analysis import run_analysers
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.runs.analysis import run_analysers
     from packbed.engine import Run
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
     from packbed.study import apply_preset
-    from packbed.yamlio import load_yaml
+    from packbed.config.yamlio import load_yaml
 
     sys.path.insert(0, str(REPO / "benchmarks"))
     from bed_hash import bed_hash

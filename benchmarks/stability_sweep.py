@@ -12,7 +12,7 @@ audited by :func:`audit`:
 * no NaN or inf in any centre or quaternion;
 * no element lost: the bed holds every element asked for;
 * every element inside the column and above the base to within the overlap
-  bound (:func:`packbed.limits.overlap_bound`), on a dense surface cloud;
+  bound (:func:`packbed.config.limits.overlap_bound`), on a dense surface cloud;
 * no element frozen while still moving: each element the engine marked at
   rest is re-tested with the NumPy twin of the force assembly
   (``tests/naive.py``, no code shared with the kernel) against the elements
@@ -27,7 +27,7 @@ audited by :func:`audit`:
   thinnest section of a ring or cylinder that both lie inside one other
   element (:func:`crossings_of`).
 
-Two more tables run with the limits of :mod:`packbed.limits` switched off:
+Two more tables run with the limits of :mod:`packbed.config.limits` switched off:
 points on both sides of each limit, and marker count against stiffness for
 the two terms of the overlap bound. ``--write`` replaces the part of
 docs/stability.md between the ``<!-- sweep:begin -->`` and
@@ -63,8 +63,8 @@ from packbed.errors import PackbedError  # noqa: E402
 from packbed.kernels import settle as K  # noqa: E402
 from packbed.kernels.points import depths  # noqa: E402
 from packbed.kernels.rotation import matrices  # noqa: E402
-from packbed.limits import REST_BAND_FRACTION, SINK_POWER, marker_spacing, overlap_bound  # noqa: E402
-from packbed.manager import load_plugins  # noqa: E402
+from packbed.config.limits import REST_BAND_FRACTION, SINK_POWER, marker_spacing, overlap_bound  # noqa: E402
+from packbed.plugin.manager import load_plugins  # noqa: E402
 from packbed.pipeline import build_pipeline  # noqa: E402
 
 DOC = ROOT / "docs" / "stability.md"
@@ -269,7 +269,7 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
 
 @contextlib.contextmanager
 def unchecked():
-    """Build pipelines without :func:`packbed.limits.check_limits`: to measure what a refusal prevents."""
+    """Build pipelines without :func:`packbed.config.limits.check_limits`: to measure what a refusal prevents."""
     import packbed.pipeline as module
 
     saved = module.check_limits
@@ -311,7 +311,7 @@ def ring_markers(inner: float, spacing: float) -> int:
     """Markers that put those of a D = H = 1 ring with this bore ``spacing`` apart (as the limits count)."""
     from packbed_shapes.raschig_ring import RaschigRing
 
-    from packbed.limits import markers_for_spacing
+    from packbed.config.limits import markers_for_spacing
 
     return markers_for_spacing(RaschigRing(inner_diameter=inner), spacing)
 
@@ -380,7 +380,7 @@ def boundary_points() -> list[tuple[str, str, dict[str, Any]]]:
 
 
 def bound_points() -> list[tuple[str, str, dict[str, Any]]]:
-    """Marker count and stiffness crossed: the two terms of :func:`packbed.limits.overlap_bound`."""
+    """Marker count and stiffness crossed: the two terms of :func:`packbed.config.limits.overlap_bound`."""
     out = []
     for markers in (20, 100, 750, 5000):
         ks = (1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6) if markers == 750 else (1.0, 100.0, 1e4)

@@ -78,7 +78,7 @@ def main() -> int:
     import packbed.cli  # noqa: F401
 
     step("packbed.cli")
-    from packbed.manager import get_plugins
+    from packbed.plugin.manager import get_plugins
 
     plugins = get_plugins()
     step("plugins")

@@ -8,7 +8,7 @@ import gc
 import os
 import sys
 
-from packbed import interrupt
+from packbed.runs import interrupt
 
 if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "packbed":
     # the program's first act, before click, numba or trimesh are imported: a Ctrl-C from now on is
@@ -138,9 +138,9 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     then finishes the run with the bed an uninterrupted run would have given.
     Resuming a finished run says so and exits 0.
     """
-    from packbed.manager import get_plugins
-    from packbed.report import format_table
-    from packbed.runner import AlreadyFinished, Interrupted, execute, load_resumable, locked_for_resume, resume
+    from packbed.plugin.manager import get_plugins
+    from packbed.runs.report import format_table
+    from packbed.runs.runner import AlreadyFinished, Interrupted, execute, load_resumable, locked_for_resume, resume
 
     if resume_dir is not None and (pipeline_file is not None or seed is not None or out is not None or force):
         fail("--resume RUN_DIR takes the pipeline, seed and directory from RUN_DIR; "
@@ -156,7 +156,7 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
             try:
                 loaded = load_resumable(resume_dir, plugins)
             except AlreadyFinished as done:
-                from packbed.report import load_checked_report
+                from packbed.runs.report import load_checked_report
 
                 interrupt.done()  # nothing to stop: the run is whole
 
@@ -206,8 +206,8 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     confidence interval over the seeds, summary.csv, and plots overlaying
     the groups with confidence bands (into SWEEP_DIR/report, or --out).
     """
-    from packbed.manager import get_plugins
-    from packbed.report import format_table, load_checked_report
+    from packbed.plugin.manager import get_plugins
+    from packbed.runs.report import format_table, load_checked_report
     from packbed.sweep.spec import is_sweep_dir
 
     if any(is_sweep_dir(d) for d in run_dirs):
@@ -221,8 +221,8 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         click.echo(format_table(loaded, plugins))
     if not plots:
         return
-    from packbed.plots import run_labels, write_outputs
-    from packbed.rundir import record_if_run_dir
+    from packbed.output.plots import run_labels, write_outputs
+    from packbed.runs.rundir import record_if_run_dir
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
@@ -243,7 +243,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
 
 def missing_plots(runs) -> str:
     """The quantities no run has a result for, each with the analyser it needs."""
-    from packbed.plots import QUANTITIES, collect
+    from packbed.output.plots import QUANTITIES, collect
 
     needs: dict[str, list[str]] = {}
     for quantity in QUANTITIES:
@@ -292,7 +292,7 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
         finally:
             pipelines.stop()
         return
-    from packbed.manager import get_plugins
+    from packbed.plugin.manager import get_plugins
     from packbed.sweep.spec import load_sweep
 
     loaded = load_sweep(sweep_file, get_plugins())
@@ -354,7 +354,7 @@ def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
 @main.command()
 def plugins() -> None:
     """List the loaded plugins and what each registered, and the plugins that failed to load with their errors."""
-    from packbed.manager import get_plugins
+    from packbed.plugin.manager import get_plugins
 
     loaded = get_plugins()
     provided: dict[str, list[str]] = {}
@@ -385,9 +385,9 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
     """
     import yaml
 
-    from packbed.manager import get_plugins
-    from packbed.registry import UnknownName
-    from packbed.testing import CHECKS, check_shape as run_checks, plugin_of
+    from packbed.plugin.manager import get_plugins
+    from packbed.plugin.registry import UnknownName
+    from packbed.plugin.testing import CHECKS, check_shape as run_checks, plugin_of
 
     plugins = get_plugins()
     try:
@@ -403,7 +403,7 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
             given[key] = yaml.safe_load(text)
         except yaml.YAMLError:
             fail(f"parameter {key}: {text!r} is not a YAML value")
-    from packbed.schema import check_params
+    from packbed.config.schema import check_params
 
     checked = check_params(cls.params, given, name)
     for key, param in cls.params.items():
@@ -473,7 +473,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
     with the contacts treated and the mesh quality. --format openfoam writes
     a case directory for blockMesh, snappyHexMesh and simpleFoam.
     """
-    from packbed.export import export_run
+    from packbed.output.export import export_run
 
     options = {key: value for key, value in (
         ("treat", treat), ("region", region), ("inlet_length", inlet_length), ("outlet_length", outlet_length),

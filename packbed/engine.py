@@ -10,19 +10,19 @@ from typing import Any, Callable
 
 import numpy as np
 
-from packbed import distributions as dist
-from packbed.bed import Bed
+from packbed.config import distributions as dist
+from packbed.solids.bed import Bed
 from packbed.errors import RunFailed
-from packbed.geometry import BedGeometry
-from packbed.contact import ContactModel, compile_contact
+from packbed.solids.geometry import BedGeometry
+from packbed.plugin.contact_model import ContactModel, compile_contact
 from packbed.kernels import settle as K
 from packbed.kernels.dispatch import TypedCall
 from packbed.kernels.cache import FunctionHandle, typed
 from packbed.kernels.fields import no_field
-from packbed.plugin import FIELD_FORCE_SIGNATURE
+from packbed.kernels.api import FIELD_FORCE_SIGNATURE
 from packbed.kernels.layout import ContactSeam, Mover, Stage, new_memory, new_pair_seeds, new_settings, new_stats
 from packbed.kernels.rotation import quat_to_matrix, random_quaternion
-from packbed.patches import patch_markers
+from packbed.solids.patches import patch_markers
 from packbed.pipeline import Pipeline
 
 MAX_SPAWN_TRIES = 100_000
@@ -81,7 +81,7 @@ class ElementShape:
 
     shape: Any
     values: dict[str, Any]  # the drawn values ({} for the kind's own shape)
-    patches: Any  # packbed.patches.MarkerPatches
+    patches: Any  # packbed.solids.patches.MarkerPatches
     settings: np.ndarray  # the kernel's settings record for this shape (bounding radius, travel cap...)
     mover: Mover  # the kernel's view of it moving: markers, patches, kind, kernel parameters (any length)
 
@@ -124,7 +124,7 @@ class RunState:
     """Everything a run needs to go on from where it stopped (what a checkpoint holds)."""
 
     rng: np.random.Generator
-    #: draws shape parameters (packbed.distributions), apart from ``rng`` so pipelines without
+    #: draws shape parameters (packbed.config.distributions), apart from ``rng`` so pipelines without
     #: distributions place exactly the elements they placed before distributions existed
     draw_rng: np.random.Generator | None = None
     bed_top: float = 0.0
@@ -441,7 +441,7 @@ class Run:
         return self.bed()
 
     def drawn_table(self, n: int) -> tuple[list[str], np.ndarray]:
-        """The bed's drawn-parameter columns for the first ``n`` elements (see :class:`packbed.bed.Bed`)."""
+        """The bed's drawn-parameter columns for the first ``n`` elements (see :class:`packbed.solids.bed.Bed`)."""
         names = list(dict.fromkeys(name for laws in self.laws for name in laws))
         table = np.full((n, len(names)), np.nan)
         column = {name: c for c, name in enumerate(names)}
@@ -488,7 +488,7 @@ class Run:
                 }
         return out
 
-    # ---- checkpoint support (used by packbed.checkpoint; no part of the settle logic) --------
+    # ---- checkpoint support (used by packbed.runs.checkpoint; no part of the settle logic) --------
     def snapshot(self) -> dict[str, Any]:
         """The run's state between two elements: cheap enough to take after every element.
 

@@ -9,15 +9,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from packbed import distributions as dist
+from packbed.config import distributions as dist
 from packbed.errors import PipelineError
 from packbed.kernels.rotation import matrices, random_quaternion
-from packbed.limits import check_limits
-from packbed.manager import Plugins, get_plugins
+from packbed.config.limits import check_limits
+from packbed.plugin.manager import Plugins, get_plugins
 from packbed.presets import PRESETS
-from packbed.registry import UnknownName
-from packbed.rundir import NAME_PATTERN, default_name
-from packbed.schema import Param, ParamError, check_params, shown
+from packbed.plugin.registry import UnknownName
+from packbed.runs.rundir import NAME_PATTERN, default_name
+from packbed.config.schema import Param, ParamError, check_params, shown
 
 TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run")
 
@@ -75,11 +75,11 @@ DEFAULT_ANALYSERS = ["geometric", "montecarlo"]
 
 @dataclass
 class Particle:
-    shape: Any  # a packbed.shape.Shape; with distributions, the kind's nominal shape (medians, means)
+    shape: Any  # a packbed.plugin.shape.Shape; with distributions, the kind's nominal shape (medians, means)
     markers: int
     fraction: float
     rim_density: float = 1.0
-    #: parameter name -> packbed.distributions.Distribution: drawn anew for every element
+    #: parameter name -> packbed.config.distributions.Distribution: drawn anew for every element
     distributions: dict[str, Any] = field(default_factory=dict)
     #: the shapes at every corner of the drawn values' box, all checked before the run
     corner_shapes: list[Any] = field(default_factory=list)
@@ -98,7 +98,7 @@ class Particle:
 @dataclass
 class Stage:
     name: str
-    forces: list[Any]  # packbed.force.Force instances
+    forces: list[Any]  # packbed.plugin.force.Force instances
 
 
 @dataclass
@@ -118,7 +118,7 @@ class Pipeline:
     preset_overrides: dict[str, Any] = field(default_factory=dict)
     #: One-line notes for the person running the pipeline (a preset overridden by the file's keys).
     warnings: list[str] = field(default_factory=list)
-    contact: Any = None  # a packbed.contact.ContactModel; None: the markers alone
+    contact: Any = None  # a packbed.plugin.contact_model.ContactModel; None: the markers alone
 
     @property
     def column_radius(self) -> float:
@@ -287,7 +287,7 @@ class _Loader:
         self.array(shape, "markers", key, (particle.markers, 3), particle.markers, particle.rim_density)
         self.array(shape, "markers", key, (256, 3), 256)  # what narrowest_width asks
         # the contract itself (docs/plugins.md): a wrong sign, bound or marker set would run to exit 0 with overlaps
-        from packbed.testing import check_shape
+        from packbed.plugin.testing import check_shape
 
         failures = check_shape(shape, plugins=self.plugins, markers=particle.markers,
                                rim_density=particle.rim_density, quick=True)
@@ -376,7 +376,7 @@ def grid_cells(column_radius: float, bounding_radius: float, height: float) -> f
 
 def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | None = None) -> Pipeline:
     """Read and check a pipeline file; every fault raises :class:`PipelineError` before a run starts."""
-    from packbed.yamlio import load_yaml
+    from packbed.config.yamlio import load_yaml
 
     plugins = plugins or get_plugins()
     file = str(path)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from packbed import __version__
-from packbed.report import load_report
+from packbed.runs.report import load_report
 
 CASES = ("c1", "c2", "c3", "c4", "c5", "c6")
 LOOSE_DENSE = (("c1", "c4"), ("c2", "c5"), ("c3", "c6"))  # same Dc, loose then dense
@@ -21,10 +21,10 @@ LOOSE_DENSE = (("c1", "c4"), ("c2", "c5"), ("c3", "c6"))  # same Dc, loose then 
 
 def _run_case(config: str, out: str, preset: str | None) -> str:
     """One case in its own process (the kernels release nothing to share)."""
-    from packbed.manager import get_plugins
+    from packbed.plugin.manager import get_plugins
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
-    from packbed.yamlio import load_yaml
+    from packbed.runs.runner import execute
+    from packbed.config.yamlio import load_yaml
 
     plugins = get_plugins()
     data, locate = load_yaml(config)
@@ -124,7 +124,7 @@ def write_validation(
     reports: dict[str, dict[str, Any]], runs: Path, docs: Path, *, command: str, wall: float, preset: str | None,
     revision: str = "", note: str = "",
 ) -> Path:
-    from packbed.plots import write_outputs
+    from packbed.output.plots import write_outputs
 
     if command.startswith("packbed "):  # a study.json of an older packbed may hold a path of its machine
         command = main_command(shlex.split(command)[1:])
@@ -224,7 +224,7 @@ def write_validation(
         "",
     ]
     path = docs / "validation.md"
-    from packbed.bed import atomic_write_text
+    from packbed.solids.bed import atomic_write_text
 
     atomic_write_text(path, "\n".join(lines) + "\n")
     return path

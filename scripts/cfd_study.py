@@ -105,7 +105,7 @@ def slice_figure(cuts: list[tuple[str, Path]], out: Path, rc: float) -> None:
     from matplotlib.collections import PolyCollection
     from matplotlib.figure import Figure
 
-    from packbed.plots import save_figure
+    from packbed.output.plots import save_figure
 
     fig = Figure(figsize=(4.6 * len(cuts) + 1.0, 6.4), layout="constrained")
     axes = fig.subplots(1, 2 * len(cuts))
@@ -128,7 +128,7 @@ def slice_figure(cuts: list[tuple[str, Path]], out: Path, rc: float) -> None:
 
 
 def mesh_and_solve(case: Path, env: dict, log: list[str]) -> dict:
-    from packbed.cfd.openfoam import failed_checks, run_tool
+    from packbed.output.cfd.openfoam import failed_checks, run_tool
 
     timings = {}
     for tool in (("blockMesh",), ("snappyHexMesh", "-overwrite"), ("checkMesh",), ("simpleFoam",)):
@@ -163,13 +163,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="keep the bed and the cases already solved under --runs; only rewrite the page")
     args = parser.parse_args(argv)
 
-    from packbed.bed import Bed
-    from packbed.cfd.openfoam import openfoam_env
-    from packbed.cfd.region import _column, _slab, _to_manifold, bed_porosity
-    from packbed.export import export_run
-    from packbed.manager import get_plugins
+    from packbed.solids.bed import Bed
+    from packbed.output.cfd.openfoam import openfoam_env
+    from packbed.output.cfd.region import _column, _slab, _to_manifold, bed_porosity
+    from packbed.output.export import export_run
+    from packbed.plugin.manager import get_plugins
     from packbed.pipeline import load_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     env = openfoam_env()
     if env is None:
@@ -208,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     z_b, z_t = info["probe_planes"]
     rc = 0.5 * bed.column_diameter
     # porosity of the simulated fluid between the pressure planes (the exported geometry), and of the bed there
-    from packbed.cfd.openfoam import SURFACE
+    from packbed.output.cfd.openfoam import SURFACE
 
     import trimesh
 

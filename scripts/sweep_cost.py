@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from packbed.errors import PackbedError
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
     from packbed.sweep.spec import load_sweep
 
     plugins = load_plugins()

@@ -23,10 +23,10 @@ import os
 import sys
 from pathlib import Path
 
-from packbed.bed import atomic_write_text
+from packbed.solids.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.report import REPORT_NAME
-from packbed.rundir import PIPELINE_NAME
+from packbed.runs.report import REPORT_NAME
+from packbed.runs.rundir import PIPELINE_NAME
 from packbed.sweep.member import finished
 from packbed.sweep.spec import SWEEP_NAME, load_description
 

@@ -86,7 +86,7 @@ def span_hours(sweep_dir: Path, groups) -> float:
 
 
 def page(sweep_dir: Path, out: Path) -> str:
-    from packbed.plots import write_outputs as run_figures
+    from packbed.output.plots import write_outputs as run_figures
     from packbed.study import revision
     from packbed.sweep.ensemble import _result, aggregate, windows
     from packbed.sweep.ensemble import write_outputs as group_figures

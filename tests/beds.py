@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from packbed.analyser import AnalysisContext
-from packbed.bed import Bed
-from packbed.geometry import BedGeometry
+from packbed.plugin.analyser import AnalysisContext
+from packbed.solids.bed import Bed
+from packbed.solids.geometry import BedGeometry
 
 
 def hand_context(plugins, diameter, kind_table, centres, quats=None, kinds=None, seed: int = 5) -> AnalysisContext:

@@ -42,7 +42,7 @@ def merged(base: dict[str, Any], **sections: Any) -> dict[str, Any]:
 @pytest.fixture(scope="session")
 def plugins():
     """The built-in plugins and whatever is installed, loaded once for the session."""
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
 
     return load_plugins()
 

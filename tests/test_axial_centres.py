@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from packbed.analyser import AnalysisContext
+from packbed.plugin.analyser import AnalysisContext
 from packbed_plugins.axial import Axial
 from packbed_plugins.centres import Centres
 from beds import hand_context

@@ -11,7 +11,7 @@ import pytest
 
 import naive
 from conftest import SMALL, merged
-from packbed.bed import Bed
+from packbed.solids.bed import Bed
 from packbed.kernels import settle as K
 
 N = 36
@@ -117,7 +117,7 @@ def test_csv_header_and_values(small_run, tmp_path):
 
 
 def test_report_json(plugins, build, tmp_path):
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     data = merged(
         SMALL, seed=4, stop={"max_elements": 30, "fill_height": None},
@@ -148,7 +148,7 @@ def test_report_json(plugins, build, tmp_path):
 def test_csv_list_parameters_parse_back(small_run, plugins, tmp_path):
     """A composite's parts (a list of tables with lists in them) come back from bed.csv as they went in,
     and rebuild the element's shape; a Python repr (single quotes) would not parse as JSON."""
-    from packbed.bed import read_csv
+    from packbed.solids.bed import read_csv
 
     parts = [{"type": "sphere", "centre": [0.0, 0.0, -0.45], "diameter": 0.6},
              {"type": "cylinder", "centre": [0.0, 0.0, 0.0], "diameter": 0.3, "height": 0.9},

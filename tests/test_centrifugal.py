@@ -19,9 +19,9 @@ from packbed.engine import Run
 from packbed.kernels import settle as K
 from packbed.kernels.fields import no_field
 from packbed.kernels.rotation import matrices
-from packbed.manager import load_plugins
+from packbed.plugin.manager import load_plugins
 from packbed.pipeline import build_pipeline, load_pipeline
-from packbed.yamlio import load_yaml
+from packbed.config.yamlio import load_yaml
 from packbed_plugins.centrifugal import centrifugal_field
 
 REPO = Path(__file__).resolve().parents[1]

@@ -10,9 +10,9 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import SMALL, merged, run_cli
-from packbed.bed import Bed
-from packbed.cfd.region import PATCHES, fluid_region, solid_region
-from packbed.cfd.treatment import Treatment, parse_treatment
+from packbed.solids.bed import Bed
+from packbed.output.cfd.region import PATCHES, fluid_region, solid_region
+from packbed.output.cfd.treatment import Treatment, parse_treatment
 from packbed.cli import main
 
 CYLINDER = [{"shape": "cylinder", "diameter": 1.0, "height": 1.0}]
@@ -31,7 +31,7 @@ def hand_bed(centres, diameter: float = 4.0, quats=None) -> Bed:
 def run_dir(plugins, tmp_path_factory):
     """A settled bed of 30 cylinders in a Dc = 4 column."""
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     data = merged(SMALL, name="cfd", stop={"max_elements": 30}, settle={"preset": "fast"})
     out = tmp_path_factory.mktemp("cfd") / "run"
@@ -166,7 +166,7 @@ def test_bad_export_options_are_one_line_and_exit_2(run_dir, tmp_path, args, mes
 
 
 def test_openfoam_case_files(plugins, run_dir, tmp_path):
-    from packbed.geometry import BedGeometry
+    from packbed.solids.geometry import BedGeometry
     from packbed.kernels.points import depths
 
     case = tmp_path / "case"
@@ -202,7 +202,7 @@ def test_openfoam_case_files(plugins, run_dir, tmp_path):
 
 def test_drawn_parameters_have_their_own_contacts_and_bodies(plugins, build, tmp_path):
     """Cylinders whose heights are drawn per element: contacts and the fluid region use each element's own shape."""
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     data = merged(SMALL, stop={"max_elements": 15}, settle={"preset": "fast"},
                   particles=[{"shape": "cylinder", "diameter": 1.0, "markers": 750,

@@ -1,4 +1,4 @@
-"""packbed.testing.check_shape, 'packbed check-shape' and the run's validation: shipped shapes pass, broken ones are named.
+"""packbed.plugin.testing.check_shape, 'packbed check-shape' and the run's validation: shipped shapes pass, broken ones are named.
 
 The broken shapes are in tests/plugins/fixture_bad_shapes.py, each a unit
 cylinder wrong in one way.
@@ -12,7 +12,7 @@ import sys
 import pytest
 
 from conftest import FIXTURES_DIR, SMALL, install_fixture, merged, run_cli, write_yaml
-from packbed.testing import CHECKS, check_shape
+from packbed.plugin.testing import CHECKS, check_shape
 
 sys.path.insert(0, str(FIXTURES_DIR))
 import fixture_bad_shapes as bad  # noqa: E402

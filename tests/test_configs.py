@@ -35,7 +35,7 @@ def test_config_runs(plugins, path: Path):
     """The pipeline as written, but stopped after three elements and without analysers."""
     from packbed.engine import Run
     from packbed.pipeline import build_pipeline
-    from packbed.yamlio import load_yaml
+    from packbed.config.yamlio import load_yaml
 
     data, locate = load_yaml(path)
     data["stop"] = {"max_elements": 3, "fill_height": None}

@@ -9,7 +9,7 @@ import pytest
 
 from beds import hand_context
 from packbed.kernels.rotation import matrices, random_quaternion
-from packbed.proximity import BASE, WALL, find_contacts
+from packbed.solids.proximity import BASE, WALL, find_contacts
 from packbed_plugins.contacts import ContactsAnalyser, axis_cosines
 
 CYLINDER = [{"shape": "cylinder", "diameter": 1.0, "height": 1.0}]
@@ -89,7 +89,7 @@ def test_a_kernel_without_outside_distance_still_gives_overlaps(plugins, monkeyp
     import importlib
     from pathlib import Path
 
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
 
     monkeypatch.syspath_prepend(str(Path(__file__).parent / "plugins"))  # importable, as numba's cache needs
     fixture_cube = importlib.import_module("fixture_cube")
@@ -152,7 +152,7 @@ def test_radial_profile_splits_wall_zone_from_interior(plugins):
 
 def test_contacts_analyser_runs_on_every_shipped_shape(plugins, build, tmp_path):
     from conftest import SMALL, merged
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     for index, particle in enumerate( ({"shape": "cylinder", "diameter": 1.0, "height": 1.0},
                      {"shape": "raschig_ring", "diameter": 1.0, "height": 1.0, "inner_diameter": 0.5},

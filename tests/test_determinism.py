@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import SMALL, merged, run_cli, write_yaml
-from packbed.bed import Bed
+from packbed.solids.bed import Bed
 
 SCENES = {
     "cylinders": {},

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from conftest import SMALL, merged, run_cli, write_yaml
-from packbed import distributions as dist
-from packbed.bed import Bed
+from packbed.config import distributions as dist
+from packbed.solids.bed import Bed
 from packbed.errors import PipelineError
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 LOGNORMAL = {"distribution": "lognormal", "median": 1.0, "sigma": 0.4, "min": 0.5, "max": 1.8}
 DRAWN = {"particles": [{"shape": "cylinder", "diameter": 1.0, "height": LOGNORMAL, "markers": 400}],
@@ -176,7 +176,7 @@ def test_each_element_has_its_own_drawn_shape(drawn_run, plugins):
 
 
 def test_drawn_bed_files_round_trip(drawn_run, tmp_path, plugins):
-    from packbed.geometry import BedGeometry
+    from packbed.solids.geometry import BedGeometry
 
     run, bed = drawn_run
     bed.save(tmp_path / "bed.npz")
@@ -230,7 +230,7 @@ def test_same_seed_same_drawn_bed(small_run):
 
 
 def test_interrupted_and_resumed_drawn_run_is_the_uninterrupted_one(tmp_path, plugins):
-    from packbed import runner
+    from packbed.runs import runner
     from packbed.pipeline import load_pipeline
 
     data = merged(SMALL, **DRAWN, run={"checkpoint_every": 3, "checkpoint_seconds": 600.0}, analysers=["geometric"])
@@ -264,8 +264,8 @@ def sphere_bed(diameters, centres, column=4.0):
 
 
 def context(plugins, bed, seed=3):
-    from packbed.analyser import AnalysisContext
-    from packbed.geometry import BedGeometry
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.solids.geometry import BedGeometry
 
     return AnalysisContext(bed, BedGeometry.from_bed(bed, bed.shapes(plugins)), 0.0, seed)
 
@@ -298,7 +298,7 @@ def test_overlap_uses_each_elements_own_surface(plugins):
 def test_export_meshes_each_element_as_drawn(plugins, tmp_path):
     import trimesh
 
-    from packbed.export import bed_mesh, element_fields
+    from packbed.output.export import bed_mesh, element_fields
 
     bed = sphere_bed([0.6, 1.6, 1.0], [[0.0, 0.0, 1.0], [1.0, 1.0, 3.0], [-1.0, 0.0, 5.0]])
     bed.drawn[2, 0] = np.nan  # the third keeps its kind's diameter

@@ -165,8 +165,8 @@ def test_climb_respects_a_rings_hole():
 
 
 def _overlaps(plugins, bed):
-    from packbed.analyser import AnalysisContext
-    from packbed.geometry import BedGeometry
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.solids.geometry import BedGeometry
     from packbed_plugins.overlap import Overlap
 
     context = AnalysisContext(bed, BedGeometry.from_bed(bed, bed.shapes(plugins)), 0.0, 1)

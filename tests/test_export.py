@@ -12,14 +12,14 @@ import pytest
 import trimesh
 from click.testing import CliRunner
 
-from packbed.bed import Bed
+from packbed.solids.bed import Bed
 from packbed.cli import main
 from packbed.errors import PackbedError, PluginError
-from packbed.export import WALL_THICKNESS, atomic_path, column_mesh, local_meshes
+from packbed.output.export import WALL_THICKNESS, atomic_path, column_mesh, local_meshes
 from packbed.kernels.rotation import matrices
-from packbed.manager import load_plugins
+from packbed.plugin.manager import load_plugins
 from packbed.pipeline import build_pipeline
-from packbed.runner import execute
+from packbed.runs.runner import execute
 
 PLUGINS = load_plugins()
 SHAPES = [("cylinder", {}), ("raschig_ring", {}), ("raschig_ring", {"inner_diameter": 0.8, "height": 0.6}),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from packbed.geometry import BedGeometry
+from packbed.solids.geometry import BedGeometry
 from packbed.kernels.grid import gather_near
 
 

@@ -23,15 +23,15 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from packbed import manager
-from packbed.checkpoint import read as read_checkpoint
+from packbed.plugin import manager
+from packbed.runs.checkpoint import read as read_checkpoint
 from packbed.cli import main
 from packbed.errors import PipelineError, PluginError
-from packbed.manager import load_plugins
+from packbed.plugin.manager import load_plugins
 from packbed.pipeline import build_pipeline
 from packbed.plugin import hookimpl
-from packbed.runner import execute
-from packbed.yamlio import MAX_DEPTH, MAX_FILE_BYTES, MAX_VALUES
+from packbed.runs.runner import execute
+from packbed.config.yamlio import MAX_DEPTH, MAX_FILE_BYTES, MAX_VALUES
 from packbed_shapes.cylinder import Cylinder
 
 #: Valid, two particle kinds and two stages, and a stop rule of three elements
@@ -283,7 +283,7 @@ class Vanishing(Cylinder):
 
 
 def _boom_analyser():
-    from packbed.analyser import Analyser
+    from packbed.plugin.analyser import Analyser
 
     class Boom(Analyser):
         name = "boom"
@@ -530,8 +530,8 @@ def test_safe_loader_only():
     """The only YAML entry point builds plain data: no loader that could build Python objects is used."""
     import inspect
 
-    import packbed.yamlio as yamlio
-    from packbed.yamlio import parse_yaml
+    import packbed.config.yamlio as yamlio
+    from packbed.config.yamlio import parse_yaml
 
     source = inspect.getsource(yamlio)
     assert "yaml.load(" not in source and "FullLoader" not in source and "UnsafeLoader" not in source

@@ -12,7 +12,7 @@ import yaml
 from click.testing import CliRunner
 
 from packbed.cli import main
-from packbed.yamlio import parse_yaml
+from packbed.config.yamlio import parse_yaml
 
 BASE = "stop: {max_elements: 3, fill_height: null}\nanalysers: []\n"
 

@@ -57,7 +57,7 @@ def test_an_edited_packbed_kernel_helper_takes_effect(tmp_path):
     code = """
         import numpy as np
         import packbed
-        from packbed.geometry import BedGeometry
+        from packbed.solids.geometry import BedGeometry
         from packbed.kernels.neighbours import new_neighbour_list, refresh_neighbours
         from packbed_shapes.sphere import Sphere
 

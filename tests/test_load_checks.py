@@ -22,7 +22,7 @@ PIPELINE = merged(SMALL, name="loadcheck", stop={"max_elements": 5, "fill_height
 @pytest.fixture(scope="module")
 def finished(plugins, tmp_path_factory) -> Path:
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     out = tmp_path_factory.mktemp("loadcheck") / "run"
     execute(build_pipeline(merged(PIPELINE), "loadcheck.yaml", lambda key: None, plugins), plugins, out)

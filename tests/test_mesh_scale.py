@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from conftest import REPO, SMALL, merged
-from packbed import distributions as dist
+from packbed.config import distributions as dist
 from packbed.toolkit.surface import evaluate
 
 BEAN = REPO / "configs/examples/meshes/bean.stl"

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from packbed.bed import Bed
+from packbed.solids.bed import Bed
 from packbed.engine import Run
-from packbed.geometry import BedGeometry
+from packbed.solids.geometry import BedGeometry
 from packbed.kernels.points import depths
-from packbed.manager import load_plugins
+from packbed.plugin.manager import load_plugins
 from packbed.pipeline import build_pipeline, load_pipeline
-from packbed.runner import execute
+from packbed.runs.runner import execute
 from packbed_plugins.montecarlo import cylinder_sampler, void_fraction
 
 REPO = Path(__file__).resolve().parents[1]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import SMALL, merged
-from packbed.cfd.openfoam import failed_checks, openfoam_env, run_tool
+from packbed.output.cfd.openfoam import failed_checks, openfoam_env, run_tool
 
 ENV = openfoam_env()
 
@@ -26,7 +26,7 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def run_dir(plugins, tmp_path_factory):
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     data = merged(SMALL, name="foam", seed=4, stop={"max_elements": 30}, settle={"preset": "fast"})
     out = tmp_path_factory.mktemp("foam") / "run"

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from numba import njit
 
-from packbed.analyser import AnalysisContext
-from packbed.bed import Bed
-from packbed.geometry import BedGeometry
+from packbed.plugin.analyser import AnalysisContext
+from packbed.solids.bed import Bed
+from packbed.solids.geometry import BedGeometry
 from packbed.kernels.points import depths
 from packbed.plugin import PENETRATION_SIGNATURE
 from packbed.kernels.rotation import matrices, random_quaternion

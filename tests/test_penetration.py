@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import naive
-from packbed.geometry import BedGeometry
+from packbed.solids.geometry import BedGeometry
 from packbed.kernels.points import depths
 from packbed.kernels.rotation import matrices, random_quaternion
 from packbed_shapes.cylinder import Cylinder

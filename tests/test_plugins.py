@@ -19,9 +19,9 @@ import pluggy
 import pytest
 
 from conftest import SMALL, merged, run_cli
-from packbed import hookspecs
+from packbed.plugin import hookspecs
 from packbed.errors import PluginError
-from packbed.manager import BUILTIN_PLUGINS, load_plugins
+from packbed.plugin.manager import BUILTIN_PLUGINS, load_plugins
 from packbed.plugin import hookimpl
 
 FIXTURES = Path(__file__).parent / "plugins"
@@ -242,7 +242,7 @@ class Recorder:
 def test_run_hooks_fire_in_order(tmp_path, build):
     import json
 
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     recorder = Recorder()
     plugins = load_plugins(extra=(recorder,), entry_points=False)
@@ -300,10 +300,10 @@ def test_force_and_analyser_plugins_take_part_in_a_run(tmp_path, build):
     """``packbed_register_forces`` and ``packbed_register_analysers`` from one plugin, used by a pipeline."""
     import json
 
-    from packbed.analyser import Analyser
-    from packbed.force import Force
-    from packbed.runner import execute
-    from packbed.schema import Param
+    from packbed.plugin.analyser import Analyser
+    from packbed.plugin.force import Force
+    from packbed.runs.runner import execute
+    from packbed.config.schema import Param
 
     class Sideways(Force):
         name = "fixture_sideways"
@@ -346,7 +346,7 @@ def test_force_and_analyser_plugins_take_part_in_a_run(tmp_path, build):
     assert report["analysers"]["fixture_count"]["elements"] == 4
     assert report["analysers"]["fixture_count"]["params"] == {"above": 0.0}
     # pushed to +x against the wall, with no friction every element ends at the +x side
-    from packbed.bed import Bed
+    from packbed.solids.bed import Bed
 
     bed = Bed.load(tmp_path / "run" / "bed.npz")
     assert np.all(bed.centres[:, 0] > 0.5)
@@ -355,10 +355,10 @@ def test_force_and_analyser_plugins_take_part_in_a_run(tmp_path, build):
 def test_contact_model_plugin_selects_the_kernel(small_run, build):
     """``packbed_register_contact_models``: a third-party model is named in settle.contact and its
     parameters reach the kernel; a model that needs surface kernels is refused for shapes without one."""
-    from packbed.contact import ContactModel
+    from packbed.plugin.contact_model import ContactModel
     from packbed.engine import Run
     from packbed.pipeline import build_pipeline
-    from packbed.schema import Param
+    from packbed.config.schema import Param
 
     from packbed_plugins.contact_exact import MAX_KEPT, exact_contact
 

@@ -10,7 +10,7 @@ from conftest import REPO, SMALL, merged, write_yaml
 from packbed.cli import main
 from packbed.pipeline import build_pipeline
 from packbed.study import apply_preset
-from packbed.yamlio import load_yaml
+from packbed.config.yamlio import load_yaml
 
 
 def c1_with(settle_extra: dict, plugins):

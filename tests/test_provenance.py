@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from packbed.provenance import source_revision
+from packbed.runs.provenance import source_revision
 
 pytestmark = pytest.mark.skipif(shutil.which("git") is None, reason="git is not installed")
 

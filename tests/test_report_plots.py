@@ -32,7 +32,7 @@ ANALYSERS = [
 def run_dirs(plugins, tmp_path_factory):
     """Two finished run directories of one small pipeline, seeds 1 and 2."""
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     base = tmp_path_factory.mktemp("runs")
     dirs = []
@@ -102,7 +102,7 @@ def test_every_quantity_draws_one_series_per_run(run_dirs):
     """The figures themselves: one legend entry per run (plus the wall in the top view)."""
     from matplotlib.figure import Figure
 
-    from packbed.plots import QUANTITIES, collect, run_labels
+    from packbed.output.plots import QUANTITIES, collect, run_labels
 
     reports = [report_json(d) for d in run_dirs]
     runs = list(zip(run_labels(reports, run_dirs), reports))
@@ -118,7 +118,7 @@ def test_every_quantity_draws_one_series_per_run(run_dirs):
 
 
 def test_labels_tell_alike_runs_apart_by_directory():
-    from packbed.plots import run_labels
+    from packbed.output.plots import run_labels
 
     reports = [{"pipeline": {"name": name}, "seed": 1} for name in ("a", "a", "b")]
     labels = run_labels(reports, [Path("x/r1"), Path("y/r2"), Path("z/r3")])
@@ -127,7 +127,7 @@ def test_labels_tell_alike_runs_apart_by_directory():
 
 def test_a_run_without_plot_analysers_writes_nothing(plugins, tmp_path):
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     data = merged(SMALL, column={"diameter": 3.0}, stop={"max_elements": 5},
                   analysers=[{"analyser": "montecarlo", "points": 1000}])

@@ -26,8 +26,8 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import write_yaml
-from packbed.bed import Bed
-from packbed.checkpoint import CHECKPOINT_NAME, Checkpointer, read
+from packbed.solids.bed import Bed
+from packbed.runs.checkpoint import CHECKPOINT_NAME, Checkpointer, read
 from packbed.cli import main
 from packbed.errors import PackbedError
 

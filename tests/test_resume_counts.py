@@ -6,9 +6,9 @@ import pytest
 
 from conftest import SMALL, merged
 from packbed.errors import PluginError
-from packbed.manager import load_plugins
+from packbed.plugin.manager import load_plugins
 from packbed.plugin import hookimpl
-from packbed.runner import execute, resume
+from packbed.runs.runner import execute, resume
 
 #: dt = 0.1 asks for steps far longer than the travel cap allows: travel_capped_steps is large.
 PIPELINE = merged(SMALL, settle={"time_step": 0.1}, stop={"max_elements": 14, "fill_height": None},
@@ -77,7 +77,7 @@ def test_resume_hook_fires_instead_of_started(runs):
 
 
 def test_resume_hook_is_specified():
-    from packbed import hookspecs
+    from packbed.plugin import hookspecs
 
     spec = hookspecs.packbed_run_resumed
     assert spec.__doc__ and "resume" in spec.__doc__

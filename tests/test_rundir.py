@@ -15,8 +15,8 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import REPO, SMALL, merged, write_yaml
-from packbed import rundir
-from packbed.checkpoint import CHECKPOINT_NAME, read
+from packbed.runs import rundir
+from packbed.runs.checkpoint import CHECKPOINT_NAME, read
 from packbed.cli import main
 from packbed.errors import PackbedError, RunFailed
 
@@ -217,7 +217,7 @@ def test_a_folder_packbed_wrote_whole_is_its_own(tmp_path):
 
 def test_a_run_reports_the_code_it_ran(tmp_path, quick):
     """The commit of the checkout this session imported packbed from, or None for an installed copy."""
-    from packbed.provenance import source_revision
+    from packbed.runs.provenance import source_revision
 
     out = tmp_path / "run"
     assert cli("run", str(quick), "--out", str(out), "--quiet").exit_code == 0

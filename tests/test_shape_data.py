@@ -15,10 +15,10 @@ import pytest
 from numba import njit
 
 from conftest import SMALL, merged
-from packbed.geometry import BedGeometry, kernel_slots
+from packbed.solids.geometry import BedGeometry, kernel_slots
 from packbed.kernels.points import depths
 from packbed.plugin import PENETRATION_SIGNATURE
-from packbed.shape import Shape
+from packbed.plugin.shape import Shape
 from packbed_shapes.sphere import Sphere
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])

@@ -25,8 +25,8 @@ import numpy as np
 import pytest
 
 from conftest import write_yaml
-from packbed.bed import Bed
-from packbed.checkpoint import CHECKPOINT_NAME, read
+from packbed.solids.bed import Bed
+from packbed.runs.checkpoint import CHECKPOINT_NAME, read
 
 PIPELINE = {
     "name": "signals",

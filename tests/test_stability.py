@@ -4,7 +4,7 @@ Each parameter at both ends of the issue's range, the others at their
 published values (fixed step): either the fill passes every check of
 :func:`stability_sweep.audit` (finite, nothing lost, inside the column, no
 element frozen while still moving as the NumPy twin of the forces sees it,
-step-capped elements reported, overlap within :func:`packbed.limits.overlap_bound`,
+step-capped elements reported, overlap within :func:`packbed.config.limits.overlap_bound`,
 no wall through a wall) or the pipeline is refused at validation with one
 line naming the key and the limit (``packbed run``, exit 2).
 
@@ -33,7 +33,7 @@ from packbed.cli import main  # noqa: E402
 from packbed.engine import Run  # noqa: E402
 from packbed.errors import PipelineError  # noqa: E402
 from packbed.kernels import settle as K  # noqa: E402
-from packbed.limits import (  # noqa: E402
+from packbed.config.limits import (  # noqa: E402
     REST_BAND_FRACTION, SINK, SINK_POWER, marker_spacing, markers_for_spacing, overlap_bound,
 )
 from packbed.pipeline import build_pipeline  # noqa: E402

@@ -27,7 +27,7 @@ def test_the_validation_page_embeds_only_images_that_exist():
 
 def test_the_generator_writes_png_links_and_no_machine_path(plugins, tmp_path):
     from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     runs = tmp_path / "runs"
     pipeline = build_pipeline(merged(SMALL, name="c1", stop={"max_elements": 5, "fill_height": None},

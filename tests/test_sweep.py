@@ -216,7 +216,7 @@ def test_a_fork_server_stopped_before_its_verdict_ends_at_once(tmp_path):
 
 def test_a_forked_member_is_signalled_through_its_pidfd(tmp_path, plugins):
     """terminate() reaches the member it forked (which checkpoints), and the pidfd goes with the member's end."""
-    from packbed.rundir import CHECKPOINT_NAME
+    from packbed.runs.rundir import CHECKPOINT_NAME
     from packbed.sweep.forkserver import ForkServer
 
     long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})  # runs until it is stopped
@@ -315,9 +315,9 @@ def test_sweep_file_faults_name_the_key(tmp_path):
 STOP_AFTER = """
 import os, signal, sys
 from pathlib import Path
-from packbed.manager import get_plugins
+from packbed.plugin.manager import get_plugins
 from packbed.pipeline import load_pipeline
-from packbed.runner import Interrupted, execute
+from packbed.runs.runner import Interrupted, execute
 plugins = get_plugins()
 pipeline = load_pipeline(sys.argv[1], plugins)
 def progress(run):
@@ -340,7 +340,7 @@ def write_members(file: Path, out: Path, plugins) -> None:
 def run_members_here(file: Path, out: Path, plugins) -> None:
     """Every member of the sweep file run in this process, for tests of what reads a sweep (not of Dask)."""
     from packbed.pipeline import load_pipeline
-    from packbed.runner import execute
+    from packbed.runs.runner import execute
 
     write_members(file, out, plugins)
     for member in load_sweep(file, plugins).members:
@@ -352,7 +352,7 @@ def swept(tmp_path_factory):
     """One sweep of 2 groups x 2 seeds on a real LocalCluster with 2 workers. Member
     markers-300/seed-3 was interrupted first (SIGTERM at element 7, after two checkpoints), as a
     Ctrl-C of an earlier sweep would leave it, so the sweep has to resume it."""
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
 
     folder = tmp_path_factory.mktemp("sweep")
     file = make_sweep(folder)
@@ -363,7 +363,7 @@ def swept(tmp_path_factory):
                             str(interrupted)], capture_output=True, text=True, timeout=TIMEOUT)
     assert child.returncode == 143, child.stderr
     assert not (interrupted / "report.json").exists()
-    from packbed.checkpoint import read
+    from packbed.runs.checkpoint import read
 
     saved = read(interrupted / "checkpoint.pbk").elements
     assert 0 < saved < 14
@@ -580,8 +580,8 @@ def test_a_member_stopped_with_its_sweep_is_not_a_failed_task(tmp_path, plugins,
     it). A member stopped alone is still raised, for a retry that resumes it."""
     import threading
 
-    from packbed import interrupt
-    from packbed.rundir import CHECKPOINT_NAME
+    from packbed.runs import interrupt
+    from packbed.runs.rundir import CHECKPOINT_NAME
     from packbed.sweep import member
 
     long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from conftest import run_cli, write_yaml
-from packbed.checkpoint import CHECKPOINT_NAME, read
+from packbed.runs.checkpoint import CHECKPOINT_NAME, read
 from packbed.errors import PackbedError
 from test_sweep import same_bed
 

@@ -34,7 +34,7 @@ def _c6_bed(ctx: Context):
 
 
 def measure(ctx: Context) -> dict[str, Any]:
-    from packbed.analyser import AnalysisContext
+    from packbed.plugin.analyser import AnalysisContext
 
     bed, geometry, source, own_fill = _c6_bed(ctx)
     data = load_case("c6")

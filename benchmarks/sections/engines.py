@@ -63,7 +63,7 @@ def _version(label: str) -> str:
 
 
 def _bed(result, diameter: float):
-    from packbed.bed import Bed
+    from packbed.solids.bed import Bed
 
     shape = {"shape": "cylinder", "diameter": 1.0, "height": 1.0}
     return Bed(column_diameter=diameter, kind_table=[shape], kinds=np.zeros(result.elements, np.int64),
@@ -72,8 +72,8 @@ def _bed(result, diameter: float):
 
 
 def _overlap_of_bed(ctx: Context, bed) -> dict[str, Any]:
-    from packbed.analyser import AnalysisContext
-    from packbed.geometry import BedGeometry
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.solids.geometry import BedGeometry
 
     analyser = ctx.plugins.analysers.get("overlap")(points=ctx.scale.overlap_points)
     context = AnalysisContext(bed=bed, geometry=BedGeometry.from_bed(bed, bed.shapes(ctx.plugins)), fill_height=0.0, seed=1)

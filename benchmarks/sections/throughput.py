@@ -15,8 +15,8 @@ NAME = "throughput"
 
 
 def measure(ctx: Context) -> dict[str, Any]:
-    from packbed.bed import Bed
-    from packbed.geometry import BedGeometry
+    from packbed.solids.bed import Bed
+    from packbed.solids.geometry import BedGeometry
     from packbed.kernels.points import depths
 
     s = ctx.scale

@@ -15,8 +15,8 @@ import math
 import numpy as np
 
 from packbed.kernels._jit import jit_inline
-from packbed.kernels.contact import add_contact as _add_contact
-from packbed.kernels.contact import push
+from packbed.kernels.reaction import add_contact as _add_contact
+from packbed.kernels.reaction import push
 
 
 @jit_inline
@@ -29,7 +29,7 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
     meets the mover's, ``near_base``/``near_wall`` whether it reaches the container.
     With ``settings[0].track_seeds``, ``seeds`` gets each pair's deepest marker and
     edge marker; then the contact model (``contact``, a layout.ContactSeam, with
-    its ``memory``) adds its own contacts (packbed/contact.py).
+    its ``memory``) adds its own contacts (packbed/plugin/contact_model.py).
     """
     cfg = settings[0]
     k = cfg.stiffness

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from packbed.plugin import FIELD_FORCE_SIGNATURE
+from packbed.kernels.api import FIELD_FORCE_SIGNATURE
 
 
 @njit(FIELD_FORCE_SIGNATURE, cache=True, nogil=True)

@@ -93,7 +93,7 @@ def new_stats() -> np.ndarray:
 
 
 class Frozen(NamedTuple):
-    """The frozen bed as a kernel sees it (packbed.geometry.BedGeometry.frozen() builds it).
+    """The frozen bed as a kernel sees it (packbed.solids.geometry.BedGeometry.frozen() builds it).
 
     Element j has kind ``kinds[j]``, penetration kernel ``kernels[kinds[j]]``,
     surface kernel ``surfaces[kinds[j]]`` and parameters
@@ -198,7 +198,7 @@ class ContactMemory(NamedTuple):
 
 class ContactSeam(NamedTuple):
     """The scene's contact model as the kernel calls it: ``model[0]`` is its compiled function
-    (packbed.contact.CONTACT_FUNCTION_DOC has its signature) and ``params`` its parameters."""
+    (packbed.plugin.contact_model.CONTACT_FUNCTION_DOC has its signature) and ``params`` its parameters."""
 
     model: tuple
     params: np.ndarray

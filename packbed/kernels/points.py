@@ -95,7 +95,7 @@ def point_index(geometry) -> PointIndex:
 
 
 def depths(geometry, points: np.ndarray, exclude: int = -1) -> np.ndarray:
-    """Depth of each point inside the bed of ``geometry`` (a :class:`packbed.geometry.BedGeometry`)."""
+    """Depth of each point inside the bed of ``geometry`` (a :class:`packbed.solids.geometry.BedGeometry`)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     out = np.zeros(len(points))
     if geometry.n == 0 or len(points) == 0:

@@ -84,7 +84,7 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     layout.STATS). Frozen element j is tested with its kind's penetration
     kernel and its own parameters; with ``settings.edge_check`` its edge
     markers are tested against the mover too; then the contact model adds its
-    own contacts (packbed/contact.py; the exact model's in
+    own contacts (packbed/plugin/contact_model.py; the exact model's in
     plugins/packbed_plugins/contact_exact.py).
     """
     cfg = settings[0]

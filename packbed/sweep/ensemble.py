@@ -21,9 +21,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from packbed.report import load_report
+from packbed.runs.report import load_report
 from packbed.sweep.spec import load_description
-from packbed.tables import write_table
+from packbed.output.tables import write_table
 
 CONFIDENCE = 0.95
 
@@ -245,7 +245,7 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
     """``summary.csv`` (one row per group), and per curve a CSV and a PNG overlaying the groups."""
     from matplotlib.figure import Figure
 
-    from packbed.plots import save_figure
+    from packbed.output.plots import save_figure
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -35,9 +35,9 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
-from packbed import interrupt
-from packbed.report import REPORT_NAME
-from packbed.rundir import CHECKPOINT_NAME, is_run_dir
+from packbed.runs import interrupt
+from packbed.runs.report import REPORT_NAME
+from packbed.runs.rundir import CHECKPOINT_NAME, is_run_dir
 from packbed.sweep import interpreter
 
 #: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
@@ -188,7 +188,7 @@ def _stopped_result(base: dict[str, Any], reason: str) -> dict[str, Any]:
 def _the_sweep_is_stopping() -> bool:
     """Whether the signal that stopped a member also stopped this sweep (Ctrl-C to the process group).
 
-    Only a sweep's own process notes signals (packbed.interrupt) and has workers as threads; a scheduler's
+    Only a sweep's own process notes signals (packbed.runs.interrupt) and has workers as threads; a scheduler's
     worker is neither, and a member stopped there is retried. Here the member may end before the sweep's
     main thread has noted the signal and stopped: wait a moment for each.
     """

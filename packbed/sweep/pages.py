@@ -52,7 +52,7 @@ def main(argv: list[str] | None, *, description: str, default_out: Path, write_p
     parser.add_argument("sweep_dir", type=Path)
     parser.add_argument("--out", type=Path, default=default_out)
     args = parser.parse_args(argv)
-    from packbed.bed import atomic_write_text
+    from packbed.solids.bed import atomic_write_text
     from packbed.errors import PackbedError
 
     try:

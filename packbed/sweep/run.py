@@ -20,12 +20,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from packbed import interrupt
-from packbed.bed import atomic_write_text
+from packbed.runs import interrupt
+from packbed.solids.bed import atomic_write_text
 from packbed.errors import PackbedError
 from packbed.sweep.member import (MemberInterrupted, accept_children, forked_from, host_cores, lock_path, run_member,
                                   state, stop_children)
-from packbed.rundir import PIPELINE_NAME
+from packbed.runs.rundir import PIPELINE_NAME
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
 STATUS_NAME = "sweep_status.json"
@@ -243,7 +243,7 @@ def _submit_and_wait(jobs, cluster: Cluster, outcome: Outcome, total: int, echo,
 def _wait(futures, cluster, outcome: Outcome, total: int, echo, progress_every: float) -> None:
     """Collect the members as they finish, with a progress line at least every ``progress_every`` seconds.
 
-    Ctrl-C (or SIGTERM) is noted (packbed.interrupt) and turned into KeyboardInterrupt here, between two
+    Ctrl-C (or SIGTERM) is noted (packbed.runs.interrupt) and turned into KeyboardInterrupt here, between two
     polls, whatever handler the process started with: a sweep started in the background by a shell without
     job control inherits an ignored SIGINT, and kept it, so a signal sent to it on purpose was lost (a run
     always took it); and Python's own handler raises wherever the main thread happens to be, where code that

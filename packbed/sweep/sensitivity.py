@@ -104,7 +104,7 @@ def tornado(found: list[Effect], path: Path) -> Path | None:
     """One panel per (base, quantity): a bar per knob from its lowest to its highest difference, largest on top."""
     from matplotlib.figure import Figure
 
-    from packbed.plots import save_figure
+    from packbed.output.plots import save_figure
 
     panels = sorted({(e.base, e.quantity) for e in found}, key=lambda p: (p[0], [q[0] for q in QUANTITIES].index(p[1])))
     if not panels:

@@ -36,7 +36,7 @@ from typing import Any, Callable
 import yaml
 
 from packbed.errors import PackbedError, PipelineError
-from packbed.schema import Param, shown
+from packbed.config.schema import Param, shown
 
 SWEEP_KEYS = ("name", "pipeline", "seeds", "matrix", "set", "unset")
 SWEEP_NAME = "sweep.json"
@@ -223,8 +223,8 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
     checks the members' pipelines (:mod:`packbed.sweep.check`), without
     importing the engine and the plugins itself.
     """
-    from packbed.rundir import NAME_PATTERN, default_name
-    from packbed.yamlio import load_yaml
+    from packbed.runs.rundir import NAME_PATTERN, default_name
+    from packbed.config.yamlio import load_yaml
 
     file = Path(path)
     data, locate = load_yaml(file)

@@ -5,7 +5,7 @@ A shape whose variants differ in a few numbers only (a mesh scaled per element) 
 ``own`` just before the ones handed out earlier, so every vector is a view that ends with the one copy
 of the tail; the kernel reads its own numbers from the front and finds the tail from the back (the
 tail's last float gives its length). The frozen bed lays out its parameter store the same way
-(packbed/geometry.py), so a thousand drawn elements hold one grid, not a thousand.
+(packbed/solids/geometry.py), so a thousand drawn elements hold one grid, not a thousand.
 """
 
 from __future__ import annotations

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.plugin import hookimpl
-from packbed.schema import Param
+from packbed.config.schema import Param
 from packbed_plugins.montecarlo import cylinder_sampler
 from packbed_plugins.radial import DECIMALS, salt, void_counts
 

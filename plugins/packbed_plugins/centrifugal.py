@@ -13,9 +13,9 @@ import math
 import numpy as np
 from numba import njit
 
-from packbed.force import Force
+from packbed.plugin.force import Force
 from packbed.plugin import FIELD_FORCE_SIGNATURE, hookimpl
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 @njit(FIELD_FORCE_SIGNATURE, cache=True, nogil=True)

@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from packbed.contact import ContactModel
+from packbed.plugin.contact_model import ContactModel
 from packbed.kernels._jit import jit_inline
-from packbed.kernels.contact import push
+from packbed.kernels.reaction import push
 from packbed.kernels.layout import element_params
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 #: Most points kept per stage, on the mover and on its neighbours each (ring buffers: the oldest,
 #: left behind by a sliding contact, make room).
@@ -330,7 +330,7 @@ def discover(c, R, mover, bed, active, n_active, seeds, band, tolerance, travel,
 
 
 def exact_contact(c, R, mover, bed, active, n_active, seeds, memory, params, settings, K, gen):
-    """The exact model's contact function (packbed.contact's seam): the kept points' contacts, then
+    """The exact model's contact function (packbed.plugin.contact_model's seam): the kept points' contacts, then
     a climb per pair for new ones. ``params[0]``: the tolerance."""
     cfg = settings[0]
     found, deepest = kept_contacts(cfg.stiffness, c, R, cfg.bounding_radius, mover, bed, active, n_active, seeds,

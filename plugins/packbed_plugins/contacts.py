@@ -2,7 +2,7 @@
 
 Every pair of elements closer than ``tolerance`` (Dp; overlapping pairs
 included), and every element closer than that to the wall or the base, is a
-contact (:mod:`packbed.proximity`, any shape through the Shape contract). The
+contact (:mod:`packbed.solids.proximity`, any shape through the Shape contract). The
 result holds the contact list (``packbed report`` writes it as
 ``contacts.csv``) and:
 
@@ -26,10 +26,10 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.plugin import hookimpl
-from packbed.proximity import BASE, DEFAULT_POINTS, WALL, find_contacts
-from packbed.schema import Param
+from packbed.solids.proximity import BASE, DEFAULT_POINTS, WALL, find_contacts
+from packbed.config.schema import Param
 
 #: Bins of the axis-angle distribution, in degrees.
 ANGLE_BINS = 18

@@ -6,7 +6,7 @@ name). Options, shared by all formats:
 
 ``with_column`` (bool, default False)
     append the column as one closed, open-topped thin-walled cup (see
-    :mod:`packbed.export`).
+    :mod:`packbed.output.export`).
 ``column_height`` (float, Dp)
     height of the column wall; default: the bed top rounded up to a whole Dp.
 ``wall_thickness`` (float, Dp, default 0.1)
@@ -14,7 +14,7 @@ name). Options, shared by all formats:
 ``report`` (dict)
     the run's ``report.json``; VTU takes per-element overlap from it.
 ``treat`` (str), ``region`` (``solid`` or ``fluid``), ``inlet_length``, ``outlet_length``, ``contact_tolerance``
-    write a contact-treated region instead of separate bodies (:mod:`packbed.cfd.region`): the
+    write a contact-treated region instead of separate bodies (:mod:`packbed.output.cfd.region`): the
     treated particles united (``solid``) or the column interior minus them (``fluid``), one closed
     manifold with named patches (STL: one named solid per patch; OBJ: groups; PLY, VTU: a per-face
     ``patch`` index).
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from packbed.errors import PackbedError
-from packbed.export import WALL_THICKNESS, add_column, atomic_path, bed_mesh, element_fields, face_fields
+from packbed.output.export import WALL_THICKNESS, add_column, atomic_path, bed_mesh, element_fields, face_fields
 from packbed.plugin import hookimpl
 
 OPTIONS = ("with_column", "column_height", "wall_thickness", "report")
@@ -42,9 +42,9 @@ def wants_region(options: dict[str, Any]) -> bool:
 
 
 def build_region(bed: Any, shapes: Any, options: dict[str, Any]):
-    """The treated solid or fluid region the options ask for (a :class:`packbed.cfd.region.PatchedSurface`)."""
-    from packbed.cfd.region import CONTACT_TOLERANCE, INLET_LENGTH, OUTLET_LENGTH, fluid_region, solid_region
-    from packbed.cfd.treatment import parse_treatment
+    """The treated solid or fluid region the options ask for (a :class:`packbed.output.cfd.region.PatchedSurface`)."""
+    from packbed.output.cfd.region import CONTACT_TOLERANCE, INLET_LENGTH, OUTLET_LENGTH, fluid_region, solid_region
+    from packbed.output.cfd.treatment import parse_treatment
 
     if options.get("with_column"):
         raise PackbedError("--with-column: not with --region/--treat (the fluid region has the column wall as its patch 'wall')")
@@ -76,7 +76,7 @@ class _Exporter:
     description: str
 
     def export_region(self, bed: Any, shapes: Any, path: str | Path, options: dict[str, Any]) -> dict[str, Any]:
-        from packbed.cfd.writers import WRITERS
+        from packbed.output.cfd.writers import WRITERS
 
         self.check(options)
         surface = build_region(bed, shapes, options)
@@ -151,7 +151,7 @@ class VtuExporter(_Exporter):
 
 
 class OpenFoamExporter:
-    """A case directory for blockMesh + snappyHexMesh + simpleFoam (:mod:`packbed.cfd.openfoam`)."""
+    """A case directory for blockMesh + snappyHexMesh + simpleFoam (:mod:`packbed.output.cfd.openfoam`)."""
 
     name = "openfoam"
     suffix = ""  # a directory: never chosen from --out's suffix
@@ -161,9 +161,9 @@ class OpenFoamExporter:
                "reynolds", "velocity", "iterations", "with_column", "report")
 
     def __call__(self, bed: Any, shapes: Any, path: str | Path, **options: Any) -> dict[str, Any]:
-        from packbed.cfd.openfoam import CaseSettings, write_case
-        from packbed.cfd.region import CONTACT_TOLERANCE, INLET_LENGTH, OUTLET_LENGTH
-        from packbed.cfd.treatment import parse_treatment
+        from packbed.output.cfd.openfoam import CaseSettings, write_case
+        from packbed.output.cfd.region import CONTACT_TOLERANCE, INLET_LENGTH, OUTLET_LENGTH
+        from packbed.output.cfd.treatment import parse_treatment
 
         unknown = sorted(set(options) - set(self.OPTIONS))
         if unknown:

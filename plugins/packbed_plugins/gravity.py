@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from packbed.force import Force
+from packbed.plugin.force import Force
 from packbed.plugin import hookimpl
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 class Gravity(Force):

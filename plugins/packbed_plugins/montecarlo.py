@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.kernels.points import depths
 from packbed.plugin import hookimpl
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 CHUNK = 1_000_000
 

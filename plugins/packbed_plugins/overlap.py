@@ -28,12 +28,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.kernels._jit import JIT_OPTIONS
 from packbed.kernels.points import element_depth
 from packbed.kernels.surface_overlap import PatchedGrid, deepest_surface_point
 from packbed.plugin import hookimpl
-from packbed.schema import Param
+from packbed.config.schema import Param
 from packbed_plugins.radial import salt
 
 

@@ -36,8 +36,8 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
-from packbed.schema import Param, ParamError
-from packbed.shape import Shape
+from packbed.config.schema import Param, ParamError
+from packbed.plugin.shape import Shape
 from packbed.toolkit.distance import outside_distance
 from packbed.toolkit.surface import mesh_markers, surface_projector
 

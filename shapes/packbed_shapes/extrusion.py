@@ -22,8 +22,8 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
-from packbed.schema import Param, ParamError
-from packbed.shape import Shape
+from packbed.config.schema import Param, ParamError
+from packbed.plugin.shape import Shape
 from packbed.toolkit import profile as P
 from packbed.toolkit.surface import mesh_markers, surface_projector
 

@@ -25,8 +25,8 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
-from packbed.schema import Param, ParamError
-from packbed.shape import Shape
+from packbed.config.schema import Param, ParamError
+from packbed.plugin.shape import Shape
 from packbed.toolkit.sdf import grid_depth, mesh_distance, signed_distance_grid
 from packbed.toolkit.shared import SharedTail
 from packbed.toolkit.surface import area_candidates, mesh_markers, ray_crossings

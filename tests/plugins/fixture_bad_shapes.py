@@ -1,4 +1,4 @@
-"""Deliberately broken shapes, each wrong in one way that ``packbed.testing.check_shape`` must name.
+"""Deliberately broken shapes, each wrong in one way that ``packbed.plugin.testing.check_shape`` must name.
 
 All are a solid unit cylinder but for their one fault.
 """

@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from packbed.contact import ContactModel
-from packbed.kernels.contact import push
+from packbed.plugin.contact_model import ContactModel
+from packbed.kernels.reaction import push
 from packbed.plugin import hookimpl
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 def stiff_contact(c, R, mover, bed, active, n_active, seeds, memory, params, settings, K, gen):

@@ -8,8 +8,8 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import PENETRATION_SIGNATURE, hookimpl
-from packbed.schema import Param
-from packbed.shape import Shape
+from packbed.config.schema import Param
+from packbed.plugin.shape import Shape
 
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 

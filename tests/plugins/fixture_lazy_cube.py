@@ -14,8 +14,8 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import hookimpl
-from packbed.schema import Param
-from packbed.shape import Shape
+from packbed.config.schema import Param
+from packbed.plugin.shape import Shape
 
 
 @njit(cache=True)  # no signature: typed lazily, as a careless author would

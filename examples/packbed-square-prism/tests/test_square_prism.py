@@ -1,4 +1,4 @@
-"""The plugin's own tests: the contract (packbed.testing), its geometry, and a short fill through packbed."""
+"""The plugin's own tests: the contract (packbed.plugin.testing), its geometry, and a short fill through packbed."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from packbed.testing import check_shape
+from packbed.plugin.testing import check_shape
 from packbed_square_prism import SquarePrism
 
 
@@ -35,7 +35,7 @@ def test_volume_and_edges():
 
 
 def test_registered_through_its_entry_point():
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
 
     plugins = load_plugins()
     assert plugins.shapes.get("square_prism") is SquarePrism
@@ -44,7 +44,7 @@ def test_registered_through_its_entry_point():
 
 def test_fills_a_small_column():
     from packbed.engine import Run
-    from packbed.manager import load_plugins
+    from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
 
     plugins = load_plugins()

@@ -12,8 +12,8 @@ import numpy as np
 from numba import njit
 
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
-from packbed.schema import Param
-from packbed.shape import Shape
+from packbed.config.schema import Param
+from packbed.plugin.shape import Shape
 from packbed.toolkit.surface import mesh_markers
 
 

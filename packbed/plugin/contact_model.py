@@ -22,7 +22,7 @@ step after the markers' contacts are in::
 - ``params``: :meth:`ContactModel.kernel_params`; ``settings``: the one-element settings
   record (``settings[0].stiffness``, ``settings[0].seed_band``, ...).
 - ``K`` (6, 6, upper triangle) and ``gen`` (6,) = [F ; M]: add each contact's stiffness
-  and reaction, e.g. with :func:`packbed.kernels.contact.push`.
+  and reaction, e.g. with :func:`packbed.kernels.reaction.push`.
 
 The model hands a plain Python function (or a numba dispatcher, whose Python
 function is used); packbed compiles it once per scene with the exact types of
@@ -38,7 +38,7 @@ from typing import Any, Callable, ClassVar, Mapping
 import numpy as np
 
 from packbed.errors import PluginError
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 def no_contact(c, R, mover, bed, active, n_active, seeds, memory, params, settings, K, gen):
@@ -53,7 +53,7 @@ class ContactModel:
     markers alone; ``track_seeds``: the kernel should record each pair's deepest
     marker and edge marker for it; ``memory``: points per body it may keep;
     ``requires_surface_kernel``: it needs every shape's
-    :attr:`~packbed.shape.Shape.surface_kernel` (the pipeline refuses shapes without one).
+    :attr:`~packbed.plugin.shape.Shape.surface_kernel` (the pipeline refuses shapes without one).
     """
 
     name: ClassVar[str]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from packbed.plugin import SURFACE_SIGNATURE
+from packbed.kernels.api import SURFACE_SIGNATURE
 
 
 @njit(SURFACE_SIGNATURE, cache=True, nogil=True)

@@ -18,7 +18,7 @@ from typing import Any, Callable
 import yaml
 
 from packbed.errors import PipelineError
-from packbed.schema import shown
+from packbed.config.schema import shown
 
 #: A pipeline is a short text file; anything larger is not one.
 MAX_FILE_BYTES = 1 << 20

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from packbed.cfd.region import PatchedSurface
-from packbed.export import atomic_path
+from packbed.output.cfd.region import PatchedSurface
+from packbed.output.export import atomic_path
 
 
 def _normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 from packbed.kernels.cache import handle
 from packbed.kernels.layout import Frozen, Solids
 from packbed.kernels.rotation import quat_to_matrix
-from packbed.kernels.surface import no_surface
+from packbed.kernels.no_surface import no_surface
 
 #: Kernel tuples are padded to a power of two, at least this long, so that few compiled (and cached)
 #: specialisations serve every scene, whatever number of kinds it names (the length is part of the type).
@@ -58,7 +58,7 @@ class BedGeometry:
         self.shapes = list(shapes)
         self.column_radius = float(column_radius)
         self._edge_markers = edge_markers
-        from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
+        from packbed.kernels.api import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
 
         # class access: a numba dispatcher read off an instance becomes a bound method
         self.kernels = padded([handle(type(shape).kernel, PENETRATION_SIGNATURE, _label(shape))

@@ -34,9 +34,9 @@ from typing import Any, Callable
 import numpy as np
 
 from packbed import __version__
-from packbed.bed import atomic_write_bytes
+from packbed.solids.bed import atomic_write_bytes
 from packbed.errors import PackbedError
-from packbed.rundir import CHECKPOINT_NAME
+from packbed.runs.rundir import CHECKPOINT_NAME
 
 MAGIC = b"PACKBED-CHECKPOINT"
 VERSION = 1

@@ -64,7 +64,7 @@ def read_manifest(run_dir: Path) -> set[str] | None:
 
 def record(run_dir: Path, *names: str) -> None:
     """Add ``names`` (files directly in ``run_dir``) to its manifest, creating the manifest if need be."""
-    from packbed.bed import atomic_write_text
+    from packbed.solids.bed import atomic_write_text
 
     known = read_manifest(run_dir) or set()
     wanted = known | set(names)
@@ -219,7 +219,7 @@ def prepare(out: Path, force: bool) -> None:
 
 
 def write_failure(run_dir: Path, message: str, elements: int) -> None:
-    from packbed.bed import atomic_write_text
+    from packbed.solids.bed import atomic_write_text
 
     with contextlib.suppress(OSError):
         atomic_write_text(run_dir / FAILED_NAME, json.dumps({"failed": True, "reason": message, "elements": elements}))

@@ -1,7 +1,7 @@
 """From a pipeline file to a finished run directory: fill, checkpoint, save, analyse, report.
 
 A run directory holds ``pipeline.yaml`` (the pipeline text the run used),
-``checkpoint.pbk`` while the run is going (see :mod:`packbed.checkpoint`),
+``checkpoint.pbk`` while the run is going (see :mod:`packbed.runs.checkpoint`),
 then ``bed.npz``, ``bed.csv`` and last ``report.json``, whose presence marks a
 finished run. :func:`resume` continues a run from its checkpoint; the
 finished bed is the one an uninterrupted run with the same seed gives.
@@ -25,17 +25,17 @@ from typing import Any, Callable, Iterator
 import yaml
 
 from packbed import __version__
-from packbed.analyser import AnalysisContext
-from packbed.analysis import run_analysers
-from packbed.bed import atomic_write_text
-from packbed.checkpoint import CHECKPOINT_NAME, Checkpointer, read, remove_stale_temporaries
+from packbed.plugin.analyser import AnalysisContext
+from packbed.runs.analysis import run_analysers
+from packbed.solids.bed import atomic_write_text
+from packbed.runs.checkpoint import CHECKPOINT_NAME, Checkpointer, read, remove_stale_temporaries
 from packbed.engine import Run
-from packbed import interrupt, rundir
+from packbed.runs import interrupt, rundir
 from packbed.errors import PackbedError, PluginError, RunFailed
 from packbed.pipeline import Pipeline, build_pipeline, one_line
-from packbed.provenance import source_revision
-from packbed.report import REPORT_NAME
-from packbed.rundir import PIPELINE_NAME
+from packbed.runs.provenance import source_revision
+from packbed.runs.report import REPORT_NAME
+from packbed.runs.rundir import PIPELINE_NAME
 
 BED_NAME = "bed.npz"
 CSV_NAME = "bed.csv"
@@ -82,7 +82,7 @@ def claimed(out: Path, force: bool) -> Iterator[None]:
 
 def pipeline_text(pipeline: Pipeline) -> str:
     """The text the pipeline was read from (checked unchanged since), or its data as YAML."""
-    from packbed.yamlio import parse_yaml, read_text
+    from packbed.config.yamlio import parse_yaml, read_text
 
     if Path(pipeline.file).is_file():
         text = read_text(pipeline.file)
@@ -269,7 +269,7 @@ def execute(
 
 def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
     """The pipeline and checkpoint of an unfinished run directory, both checked."""
-    from packbed.yamlio import parse_yaml, read_text
+    from packbed.config.yamlio import parse_yaml, read_text
 
     if not run_dir.is_dir():
         raise PackbedError(f"{run_dir}: " + ("not a directory; --resume takes a run directory" if run_dir.exists()

@@ -2,7 +2,7 @@
 
 A shape or force plugin is a module (or object) with hook implementations::
 
-    from packbed.plugin import hookimpl
+    from packbed.kernels.api import hookimpl
 
     @hookimpl
     def packbed_register_shapes(registry):

@@ -17,7 +17,7 @@ def load_report(run_dir: str | Path) -> dict[str, Any]:
     try:
         report = json.loads(path.read_text())
     except FileNotFoundError:
-        from packbed.rundir import failure
+        from packbed.runs.rundir import failure
 
         failed = failure(Path(run_dir))
         if failed:
@@ -70,7 +70,7 @@ def check_readable(report: dict[str, Any], path: Path | str, plugins: Any) -> No
     """Read a report the way the table and the plots will, so that a damaged result is one line, not a crash."""
     from matplotlib.figure import Figure
 
-    from packbed.plots import QUANTITIES, collect
+    from packbed.output.plots import QUANTITIES, collect
 
     try:
         format_table(report, plugins)

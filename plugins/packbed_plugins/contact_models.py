@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from packbed.contact import ContactModel
+from packbed.plugin.contact_model import ContactModel
 from packbed.plugin import hookimpl
 from packbed_plugins.contact_exact import ExactContact
 

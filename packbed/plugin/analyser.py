@@ -7,15 +7,15 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 @dataclass
 class AnalysisContext:
     """What an analyser may read: the bed, its compiled geometry and the run's settings."""
 
-    bed: Any  # packbed.bed.Bed
-    geometry: Any  # packbed.geometry.BedGeometry
+    bed: Any  # packbed.solids.bed.Bed
+    geometry: Any  # packbed.solids.geometry.BedGeometry
     fill_height: float
     seed: int
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from packbed.analyser import AnalysisContext
+from packbed.plugin.analyser import AnalysisContext
 from packbed.errors import PluginError
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from packbed.plugin import hookspec
+from packbed.kernels.api import hookspec
 
 # --------------------------------------------------------------------------
 # registration: called once when the plugin manager is built
@@ -41,7 +41,7 @@ def packbed_register_analysers(registry: Any) -> None:
 
 @hookspec
 def packbed_register_contact_models(registry: Any) -> None:
-    """Add :class:`packbed.contact.ContactModel` subclasses (named in ``settle.contact``) with ``registry.add(cls)``."""
+    """Add :class:`packbed.plugin.contact_model.ContactModel` subclasses (named in ``settle.contact``) with ``registry.add(cls)``."""
 
 
 @hookspec

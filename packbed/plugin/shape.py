@@ -6,14 +6,14 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 class Shape:
     """A rigid particle shape, in its local frame: centroid at the origin, axis along z.
 
-    Subclasses set ``name``, ``params`` (a :class:`~packbed.schema.Param` schema),
-    ``kernel`` (a numba function with :data:`packbed.plugin.PENETRATION_SIGNATURE`),
+    Subclasses set ``name``, ``params`` (a :class:`~packbed.config.schema.Param` schema),
+    ``kernel`` (a numba function with :data:`packbed.kernels.api.PENETRATION_SIGNATURE`),
     optionally ``surface_kernel``, and implement the geometric methods below.
     Lengths are in units of Dp.
     """
@@ -21,7 +21,7 @@ class Shape:
     name: ClassVar[str]
     params: ClassVar[Mapping[str, Param]] = {}
     kernel: ClassVar[Any]
-    #: Optional: a numba function with :data:`packbed.plugin.SURFACE_SIGNATURE`
+    #: Optional: a numba function with :data:`packbed.kernels.api.SURFACE_SIGNATURE`
     #: (nearest surface point). Shapes that have one can settle with the exact
     #: contact model (``settle.contact: exact``).
     surface_kernel: ClassVar[Any] = None

@@ -22,8 +22,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from packbed.bed import atomic_write_bytes
-from packbed.tables import write_table
+from packbed.solids.bed import atomic_write_bytes
+from packbed.output.tables import write_table
 
 DPI = 150
 

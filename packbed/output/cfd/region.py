@@ -21,9 +21,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from packbed.cfd.treatment import Treatment
+from packbed.output.cfd.treatment import Treatment
 from packbed.errors import PackbedError
-from packbed.export import COLUMN_SECTIONS, element_groups, local_meshes
+from packbed.output.export import COLUMN_SECTIONS, element_groups, local_meshes
 from packbed.kernels.rotation import matrices
 
 PATCHES = ("inlet", "outlet", "wall", "particles")
@@ -80,8 +80,8 @@ def _transform(rot: np.ndarray, centre: np.ndarray) -> np.ndarray:
 
 def bed_contacts(bed: Any, shapes: Sequence[Any], tolerance: float):
     """Element–element and element–wall contacts closer than ``tolerance`` (the base is no wall of the fluid)."""
-    from packbed.geometry import BedGeometry
-    from packbed.proximity import find_contacts
+    from packbed.solids.geometry import BedGeometry
+    from packbed.solids.proximity import find_contacts
 
     return find_contacts(BedGeometry.from_bed(bed, shapes), tolerance, base=False)
 
@@ -89,7 +89,7 @@ def bed_contacts(bed: Any, shapes: Sequence[Any], tolerance: float):
 def treated_particles(bed: Any, shapes: Sequence[Any], treatment: Treatment,
                       tolerance: float = CONTACT_TOLERANCE) -> tuple[list[Any], dict[str, Any]]:
     """Every element as a manifold, treated; bridges appended as more manifolds; what was done."""
-    from packbed.proximity import WALL
+    from packbed.solids.proximity import WALL
 
     groups, group = element_groups(bed, shapes)  # drawn variants have their own meshes
     meshes = local_meshes(groups)
@@ -178,7 +178,7 @@ def _union(solids: list[Any]):
 
 def column_span(bed: Any, shapes: Sequence[Any], inlet_length: float, outlet_length: float) -> tuple[float, float]:
     """z of the inlet and outlet planes: ``inlet_length`` below the base, ``outlet_length`` above the bed's top point."""
-    from packbed.export import bed_mesh, bed_top
+    from packbed.output.export import bed_mesh, bed_top
 
     return -float(inlet_length), bed_top(bed_mesh(bed, shapes)) + float(outlet_length)
 
@@ -210,7 +210,7 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray) -> dict[str, Any]:
 def bed_porosity(bed: Any, shapes: Sequence[Any], z0: float, z1: float, points: int = POROSITY_POINTS,
                  seed: int = 0) -> tuple[float, float]:
     """Monte Carlo porosity of the untreated bed in r < Rc, z0 < z < z1 (the kernels' solids), ± standard error."""
-    from packbed.geometry import BedGeometry
+    from packbed.solids.geometry import BedGeometry
     from packbed_plugins.montecarlo import cylinder_sampler, void_fraction
 
     geometry = BedGeometry.from_bed(bed, shapes)

@@ -27,7 +27,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from packbed.schema import Param, shown
+from packbed.config.schema import Param, shown
 
 #: Least share of a normal or lognormal distribution that its bounds may keep: below it the
 #: bounds, not the distribution, decide the draws (and rejection sampling would crawl).
@@ -257,7 +257,7 @@ def variant(shape: Any, values: Mapping[str, Any]) -> Any:
     """The shape of ``shape``'s class with ``values`` replacing its own (the same object when there are none)."""
     if not values:
         return shape
-    derive = getattr(shape, "variant", None)  # packbed.shape.Shape has it; a duck-typed shape may not
+    derive = getattr(shape, "variant", None)  # packbed.plugin.shape.Shape has it; a duck-typed shape may not
     return derive(values) if derive is not None else type(shape)(**{**shape.values, **values})
 
 

@@ -27,10 +27,10 @@ from typing import Any
 
 import pluggy
 
-from packbed import hookspecs
+from packbed.plugin import hookspecs
 from packbed.errors import PluginError
-from packbed.plugin import ENTRY_POINT_GROUP, PROJECT
-from packbed.registry import Registry
+from packbed.kernels.api import ENTRY_POINT_GROUP, PROJECT
+from packbed.plugin.registry import Registry
 
 #: Built-in plugins, registered exactly as third-party ones are: each module
 #: implements ``packbed_register_*`` hooks.
@@ -51,7 +51,7 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_plugins.overlap",
     "packbed_plugins.contacts",
     "packbed_plugins.exporters",
-    "packbed_plugins.contact",
+    "packbed_plugins.contact_models",
 )
 
 

@@ -249,7 +249,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
 
 def find_exporter(plugins: Any, fmt: str | None, out: Path | None) -> Any:
     """The exporter for ``fmt``, or for ``out``'s suffix when no format is given."""
-    from packbed.registry import UnknownName
+    from packbed.plugin.registry import UnknownName
 
     if fmt is None:
         if out is None:
@@ -268,10 +268,10 @@ def find_exporter(plugins: Any, fmt: str | None, out: Path | None) -> Any:
 def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugins: Any = None,
                **options: Any) -> tuple[Path, dict[str, Any]]:
     """Export ``run_dir``'s bed; returns the file written and what the exporter reported."""
-    from packbed.bed import Bed
-    from packbed.manager import get_plugins
-    from packbed.report import REPORT_NAME
-    from packbed.runner import BED_NAME
+    from packbed.solids.bed import Bed
+    from packbed.plugin.manager import get_plugins
+    from packbed.runs.report import REPORT_NAME
+    from packbed.runs.runner import BED_NAME
 
     plugins = plugins or get_plugins()
     run_dir = Path(run_dir)
@@ -293,7 +293,7 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
     out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
-    from packbed.rundir import record_if_run_dir
+    from packbed.runs.rundir import record_if_run_dir
 
     record_if_run_dir(out)  # a file (or case folder) packbed writes into a run directory is one --force may replace
     try:

@@ -6,7 +6,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from packbed.schema import Param
+from packbed.config.schema import Param
 
 
 class Force:
@@ -15,7 +15,7 @@ class Force:
     A *uniform* force (``uniform = True``) has a constant total, acts at the
     centroid and has no moment: implement :meth:`total`. Otherwise set
     ``field_kernel`` (a numba function with
-    :data:`packbed.plugin.FIELD_FORCE_SIGNATURE`) and :meth:`kernel_params`; the
+    :data:`packbed.kernels.api.FIELD_FORCE_SIGNATURE`) and :meth:`kernel_params`; the
     engine evaluates it at every marker with 1/M of the weight each.
     """
 

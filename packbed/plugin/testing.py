@@ -1,6 +1,6 @@
 """Checks of a shape plugin against the contract of docs/plugins.md, for its own tests and for ``packbed check-shape``.
 
-    from packbed.testing import check_shape
+    from packbed.plugin.testing import check_shape
 
     def test_my_shape():
         assert check_shape(MyShape(height=2.0)) == []
@@ -11,7 +11,7 @@ checks, in order (a check that cannot run because an earlier one failed is
 skipped):
 
 ``signature``      the kernel (and surface kernel) is a numba function compiled for
-                   :data:`packbed.plugin.PENETRATION_SIGNATURE` (:data:`~packbed.plugin.SURFACE_SIGNATURE`)
+                   :data:`packbed.kernels.api.PENETRATION_SIGNATURE` (:data:`~packbed.kernels.api.SURFACE_SIGNATURE`)
 ``values``         ``kernel_params()`` a finite 1-D float array; ``volume()``,
                    ``bounding_radius()``, ``min_feature()`` finite and positive;
                    ``markers(n)`` and ``edge_markers(n)`` finite ``(n, 3)`` / ``(k, 3)`` arrays
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
+from packbed.kernels.api import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
 
 CHECKS = ("signature", "values", "markers", "bounding", "mesh", "sign", "normal", "surface")
 

@@ -12,7 +12,7 @@ import io
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from packbed.bed import atomic_write_bytes
+from packbed.solids.bed import atomic_write_bytes
 
 
 def _cell(value: Any) -> str:

@@ -33,7 +33,7 @@ class Bed:
     z) that turns the shape's local z axis into its axis. ``status[i]`` is 0
     for an element that came to rest and 1 for one frozen at the step cap.
 
-    Parameters drawn per element (``packbed.distributions``) are the columns
+    Parameters drawn per element (``packbed.config.distributions``) are the columns
     of ``drawn``, named by ``drawn_names``: ``drawn[i, c]`` is element i's own
     value of parameter ``drawn_names[c]``, NaN where it has its kind's value
     (another kind, or a parameter its kind does not draw).
@@ -61,7 +61,7 @@ class Bed:
 
     def element_shapes(self, shapes: list[Any]) -> list[Any]:
         """Each element's own Shape: its kind's (``shapes``), or that kind's variant with its drawn values."""
-        from packbed.distributions import variant
+        from packbed.config.distributions import variant
 
         cache: dict[tuple, Any] = {}
         out = []

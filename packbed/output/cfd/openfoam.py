@@ -1,6 +1,6 @@
 """An OpenFOAM case (v1912, openfoam.com, as Debian's ``openfoam`` package installs it) for a treated bed.
 
-The case meshes the fluid region (:func:`packbed.cfd.region.fluid_region`,
+The case meshes the fluid region (:func:`packbed.output.cfd.region.fluid_region`,
 one multi-solid STL with the solids inlet, outlet, wall and particles) with
 blockMesh (a box of cubic cells ``1/cells_per_dp`` Dp wide around the column)
 and snappyHexMesh (castellated and snapped, refined ``refinement`` levels at
@@ -26,9 +26,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from packbed.cfd.region import PatchedSurface, fluid_region
-from packbed.cfd.treatment import Treatment
-from packbed.cfd.writers import stl_text
+from packbed.output.cfd.region import PatchedSurface, fluid_region
+from packbed.output.cfd.treatment import Treatment
+from packbed.output.cfd.writers import stl_text
 from packbed.errors import PackbedError
 
 SURFACE = "fluid"
@@ -82,8 +82,8 @@ def fluid_point(bed: Any, shapes: Sequence[Any], surface: PatchedSurface, cell: 
     candidate counts only if its 26 neighbours one cell away lie outside every particle (the bed's
     kernels) and the cube two cells wide around it lies wholly inside the exported fluid region.
     """
-    from packbed.cfd.region import _manifold3d, _to_manifold
-    from packbed.geometry import BedGeometry
+    from packbed.output.cfd.region import _manifold3d, _to_manifold
+    from packbed.solids.geometry import BedGeometry
     from packbed.kernels.points import depths
 
     col = surface.info["column"]

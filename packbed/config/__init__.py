@@ -1,0 +1,1 @@
+"""Configuration: the parameter schema, YAML reading, size distributions and run limits."""
