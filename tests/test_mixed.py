@@ -18,7 +18,7 @@ from packbed.kernels.points import depths
 from packbed.plugin.manager import load_plugins
 from packbed.pipeline import build_pipeline, load_pipeline
 from packbed.runs.runner import execute
-from packbed_plugins.montecarlo import cylinder_sampler, void_fraction
+from packbed.solids.sampling import cylinder_sampler, void_fraction
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((REPO / "configs" / "examples").glob("*.yaml"))

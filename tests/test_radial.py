@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from packbed.errors import PipelineError
-from packbed_plugins.montecarlo import cylinder_sampler
+from packbed.solids.sampling import cylinder_sampler
 from packbed_plugins.radial import Radial, adaptive_void_fractions, sample_window, void_counts
 from beds import hand_context
 

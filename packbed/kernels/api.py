@@ -1,36 +1,46 @@
-"""What a plugin author imports: hook markers and the compiled-kernel signatures.
+"""What a plugin's compiled kernels may import from packbed: the signatures, the jit options, the helpers.
 
-A shape or force plugin is a module (or object) with hook implementations::
+Shapes, forces and contact models hand packbed numba functions; their signatures are numba
+types and belong to the kernel layer, so they live here (the plugin face, :mod:`packbed.plugin`,
+re-exports them for plugin authors)::
 
-    from packbed.kernels.api import hookimpl
+    from numba import njit
+    from packbed.kernels.api import PENETRATION_SIGNATURE
 
-    @hookimpl
-    def packbed_register_shapes(registry):
-        registry.add(MyShape)
+    @njit(PENETRATION_SIGNATURE, cache=True)
+    def my_kernel(x, y, z, params): ...
 
-and is announced to packbed by an entry point in its ``pyproject.toml``::
-
-    [project.entry-points.packbed]
-    my_shapes = "my_package.shapes"
+Besides the signatures: :data:`JIT_OPTIONS` / :func:`jit` (how packbed compiles its own kernels)
+and the helpers a contact function calls (:func:`push` adds one contact's reaction and stiffness,
+:func:`element_params` reads a frozen element's kernel parameters, :func:`element_depth` its depth
+at a point). Nothing else of ``packbed.kernels`` is a promise to plugins.
 
 This module imports nothing of the engine, so plugins stay light.
 """
 
 from __future__ import annotations
 
-import pluggy
 from numba import types
 
 from packbed.kernels import cache as _cache
+from packbed.kernels._jit import JIT_OPTIONS, jit
+from packbed.kernels.layout import element_params
+from packbed.kernels.points import element_depth
+from packbed.kernels.reaction import push
 
 # a plugin imports this before it decorates its kernels: their cache is keyed on its whole package
 _cache.install()
 
-PROJECT = "packbed"
-ENTRY_POINT_GROUP = "packbed"
-
-hookspec = pluggy.HookspecMarker(PROJECT)
-hookimpl = pluggy.HookimplMarker(PROJECT)
+__all__ = [
+    "PENETRATION_SIGNATURE",
+    "FIELD_FORCE_SIGNATURE",
+    "SURFACE_SIGNATURE",
+    "JIT_OPTIONS",
+    "jit",
+    "push",
+    "element_params",
+    "element_depth",
+]
 
 #: Penetration kernel of a shape: ``(x, y, z, params) -> (depth, nx, ny, nz)``.
 #: The point is in the shape's local frame (centroid at the origin, axis along z).

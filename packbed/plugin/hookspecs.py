@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from packbed.kernels.api import hookspec
+from packbed.plugin.hooks import hookspec
 
 # --------------------------------------------------------------------------
 # registration: called once when the plugin manager is built

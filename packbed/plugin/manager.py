@@ -29,7 +29,7 @@ import pluggy
 
 from packbed.plugin import hookspecs
 from packbed.errors import PluginError
-from packbed.kernels.api import ENTRY_POINT_GROUP, PROJECT
+from packbed.plugin.hooks import ENTRY_POINT_GROUP, PROJECT
 from packbed.plugin.registry import Registry
 
 #: Built-in plugins, registered exactly as third-party ones are: each module

@@ -22,6 +22,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from packbed.runs.report import load_report
+from packbed.sweep.groups import GroupResult
 from packbed.sweep.spec import load_description
 from packbed.output.tables import write_table
 
@@ -167,17 +168,6 @@ def curve_stats(series: list[tuple[Sequence[float], Sequence[float]]]) -> dict[s
         factor = np.array([t_quantile(int(k)) for k in n])
         half = factor * sd / np.sqrt(n)
     return {"x": grid, "n": n, "mean": mean, "sd": sd, "ci_lo": mean - half, "ci_hi": mean + half}
-
-
-@dataclass
-class GroupResult:
-    dir: str
-    label: str
-    values: dict[str, Any]
-    seeds: list[int]
-    missing: list[str]
-    reports: list[dict[str, Any]]
-    scalars: dict[str, dict[str, float]]
 
 
 def _label(values: dict[str, Any]) -> str:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from packbed.sweep.ensemble import GroupResult
+from packbed.sweep.groups import GroupResult
 
 #: (scalar key of ensemble.SCALARS, label, unit factor, unit) of the quantities the study reports.
 QUANTITIES = (

@@ -15,7 +15,7 @@ import numpy as np
 from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.plugin import hookimpl
 from packbed.config.schema import Param
-from packbed_plugins.montecarlo import cylinder_sampler
+from packbed.solids.sampling import cylinder_sampler
 from packbed_plugins.radial import DECIMALS, salt, void_counts
 
 

@@ -18,8 +18,7 @@ import numpy as np
 
 from packbed.plugin.contact_model import ContactModel
 from packbed.kernels._jit import jit_inline
-from packbed.kernels.reaction import push
-from packbed.kernels.layout import element_params
+from packbed.kernels.api import element_params, push
 from packbed.config.schema import Param
 
 #: Most points kept per stage, on the mover and on its neighbours each (ring buffers: the oldest,

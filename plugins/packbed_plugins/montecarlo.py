@@ -8,40 +8,10 @@ the last element landed on the rough top.
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from packbed.plugin.analyser import Analyser, AnalysisContext
-from packbed.kernels.points import depths
 from packbed.plugin import hookimpl
 from packbed.config.schema import Param
-
-CHUNK = 1_000_000
-
-
-def void_fraction(geometry, sampler, n_points: int, rng: np.random.Generator) -> tuple[float, float, int]:
-    """Estimate the void fraction with ``n_points`` from ``sampler(rng, n) -> (n, 3)``; returns (value, standard error, n)."""
-    void = 0
-    done = 0
-    while done < n_points:
-        n = min(CHUNK, n_points - done)
-        void += int(np.count_nonzero(depths(geometry, sampler(rng, n)) <= 0.0))
-        done += n
-    p = void / done
-    return p, math.sqrt(max(p * (1.0 - p), 0.0) / done), done
-
-
-def cylinder_sampler(radius: float, z_lo: float, z_hi: float, r_lo: float = 0.0):
-    """Points uniform by volume in the annular cylinder r_lo <= r < radius, z_lo <= z < z_hi."""
-
-    def sample(rng: np.random.Generator, n: int) -> np.ndarray:
-        u = rng.random((n, 3))
-        r = np.sqrt(r_lo**2 + (radius**2 - r_lo**2) * u[:, 0])
-        theta = 2.0 * math.pi * u[:, 1]
-        return np.column_stack([r * np.cos(theta), r * np.sin(theta), z_lo + (z_hi - z_lo) * u[:, 2]])
-
-    return sample
+from packbed.solids.sampling import cylinder_sampler, void_fraction
 
 
 class MonteCarlo(Analyser):

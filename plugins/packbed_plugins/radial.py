@@ -19,7 +19,7 @@ from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.kernels.points import depths
 from packbed.plugin import hookimpl
 from packbed.config.schema import Param
-from packbed_plugins.montecarlo import CHUNK, cylinder_sampler
+from packbed.solids.sampling import CHUNK, cylinder_sampler
 
 #: Ring and slice positions are rounded to this many decimals, so tables read 0.05, not 0.04999999999999982.
 DECIMALS = 12

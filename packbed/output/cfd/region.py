@@ -211,7 +211,7 @@ def bed_porosity(bed: Any, shapes: Sequence[Any], z0: float, z1: float, points: 
                  seed: int = 0) -> tuple[float, float]:
     """Monte Carlo porosity of the untreated bed in r < Rc, z0 < z < z1 (the kernels' solids), ± standard error."""
     from packbed.solids.geometry import BedGeometry
-    from packbed_plugins.montecarlo import cylinder_sampler, void_fraction
+    from packbed.solids.sampling import cylinder_sampler, void_fraction
 
     geometry = BedGeometry.from_bed(bed, shapes)
     value, stderr, _ = void_fraction(geometry, cylinder_sampler(0.5 * bed.column_diameter, z0, z1), points,
