@@ -1,14 +1,14 @@
 """numba's on-disk cache, made safe for kernels spread over several files and plugins.
 
 numba keys a cached function on its own source file alone: edit a helper in
-another file (``kernels/contact.py`` for the settle loop, ``_distance.py`` for
+another file (``kernels/reaction.py`` for the settle loop, ``_distance.py`` for
 a shape) and the next run loads the stale machine code. The locators here
 replace that stamp with a hash of every file the function may call into:
 packbed's kernel files, and every ``.py`` file of the function's own top-level
 package (a plugin's helpers live in its package). Any edit there recompiles
 on the next run; nothing else changes (same cache folders as numba's own).
 
-:func:`install` puts them first in numba's locator list; packbed.plugin and
+:func:`install` puts them first in numba's locator list; packbed.kernels.api and
 packbed.kernels._jit call it on import, before any kernel is decorated.
 :func:`typed` makes sure a plugin's kernel reaches the engine as a compiled
 function of its declared signature, so the engine's cached kernels never
@@ -26,7 +26,7 @@ from typing import Any
 PACKBED = Path(__file__).resolve().parents[1]
 
 #: packbed files whose code the compiled kernels (packbed's and plugins') may call into
-PACKBED_KERNEL_FILES = ("kernels", "contact.py", "plugin.py")
+PACKBED_KERNEL_FILES = ("kernels", "plugin/contact_model.py")  # the signatures live in kernels/api.py
 
 
 @lru_cache(maxsize=None)

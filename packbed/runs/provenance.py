@@ -10,7 +10,7 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(__file__).resolve().parents[1]  # packbed/, not this runs/ subpackage
 
 
 def _git(directory: Path, *args: str) -> subprocess.CompletedProcess | None:
