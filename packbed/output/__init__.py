@@ -1,1 +1,8 @@
-"""What a run is turned into: exports (meshes, VTU, CFD cases), plots and CSV tables."""
+"""What a finished run is turned into: exported meshes and CFD cases, plots and CSV tables.
+
+``export`` (the exporter registry's front: STL/OBJ/PLY/VTU and OpenFOAM through plugins), ``plots``
+(``packbed report``'s figures), ``tables`` (CSV writing) and ``cfd`` (the fluid region, its patches
+and the OpenFOAM case). Reads runs; nothing below it imports it.
+"""
+
+__all__ = ["export", "plots", "tables", "cfd"]

@@ -1,4 +1,4 @@
-"""The plugin's own tests: the contract (packbed.plugin.testing), its geometry, and a short fill through packbed."""
+"""The plugin's own tests: the contract (packbed.plugin.check_shape), its geometry, and a short fill through packbed."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from packbed.plugin.testing import check_shape
+from packbed.plugin import check_shape
 from packbed_square_prism import SquarePrism
 
 

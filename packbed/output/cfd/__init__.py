@@ -1,1 +1,3 @@
-"""From a bed to a flow solver: contact treatments, the fluid region with named patches, an OpenFOAM case."""
+"""CFD export: the fluid region of a bed with named patches (region, treatment) and its OpenFOAM case."""
+
+__all__ = ["region", "treatment", "writers", "openfoam"]

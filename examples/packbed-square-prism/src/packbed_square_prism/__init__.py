@@ -11,9 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
-from packbed.config.schema import Param
-from packbed.plugin.shape import Shape
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, Param, Shape, hookimpl
 from packbed.toolkit.surface import mesh_markers
 
 
