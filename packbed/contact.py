@@ -85,7 +85,9 @@ def compile_contact(model: ContactModel, samples: tuple) -> tuple:
     signature alone (a function pointer), never by the function itself, so
     the settle kernel's cache holds no reference to the plugin.
     """
-    from numba import njit, typeof, types
+    from numba import typeof, types
+
+    from packbed.kernels._jit import compile_for
 
     function = type(model).contact_function or no_contact
     python = getattr(function, "py_func", function)
@@ -93,7 +95,7 @@ def compile_contact(model: ContactModel, samples: tuple) -> tuple:
     key = (python, signature)
     if key not in _COMPILED:
         try:
-            _COMPILED[key] = njit(signature, cache=True, nogil=True)(python)
+            _COMPILED[key] = compile_for(python, signature)
         except Exception as exc:  # a typing or lowering error: name the model, not numba's internals
             first = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
             raise PluginError(f"contact model '{model.name}' ({type(model).__module__}.{type(model).__qualname__}): "

@@ -21,10 +21,9 @@ from __future__ import annotations
 import pluggy
 from numba import types
 
-from packbed.kernels import cache as _cache
-
-# a plugin imports this before it decorates its kernels: their cache is keyed on its whole package
-_cache.install()
+# a plugin imports this before it decorates its kernels (importing _jit installs packbed's cache keys,
+# so their cache is keyed on its whole package); ``kernel`` is the decorator plugin kernels use
+from packbed.kernels._jit import kernel  # noqa: F401
 
 PROJECT = "packbed"
 ENTRY_POINT_GROUP = "packbed"

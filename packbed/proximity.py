@@ -26,9 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import prange
 
-from numba import njit
-
-from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels._jit import jit
 from packbed.kernels.layout import element_params
 
 #: ``other`` of a contact with the column wall and with the column base.
@@ -42,7 +40,7 @@ DEFAULT_POINTS = 4000
 CLIMB_TOL = 1e-6
 
 
-@njit(inline="always", **JIT_OPTIONS)
+@jit(inline=True)
 def _signed(kernels, surfaces, has_surface, kind, params, centre, rot, px, py, pz):
     """Signed depth of world point p in the body (positive inside) and the body's outward normal there (world)."""
     wx, wy, wz = px - centre[0], py - centre[1], pz - centre[2]
@@ -65,7 +63,7 @@ def _signed(kernels, surfaces, has_surface, kind, params, centre, rot, px, py, p
     )
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def _one_way(s, t, points, counts, groups, kernels, surfaces, has_surface, bed, out):
     """Deepest point of body s's surface in body t: signed depth; ``out`` = point (world) and t's normal there.
 
@@ -115,7 +113,7 @@ def _one_way(s, t, points, counts, groups, kernels, surfaces, has_surface, bed, 
     return depth
 
 
-@njit(parallel=True, **JIT_OPTIONS)
+@jit(parallel=True)
 def _pair_contacts(pairs, points, counts, groups, kernels, surfaces, has_surface, bed, out):
     """``out[p]`` = (gap, point xyz, normal xyz from the first body to the second) for each pair."""
     for p in prange(pairs.shape[0]):
@@ -139,7 +137,7 @@ def _pair_contacts(pairs, points, counts, groups, kernels, surfaces, has_surface
         out[p, 4], out[p, 5], out[p, 6] = nx, ny, nz
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def _candidate_pairs(centres, brad, reach, n):
     """Pairs (i, j), i < j, whose bounding spheres come closer than ``reach``."""
     order = np.argsort(centres[:n, 2])
@@ -169,7 +167,7 @@ def _candidate_pairs(centres, brad, reach, n):
     return out[:count]
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def _push_out(surfaces, kind, params, centre, rot, lx, ly, lz, radial, best):
     """Climb surface point l (local) over the surface to larger radius (``radial``) or lower z; returns (value, l)."""
     step = 0.05
@@ -198,7 +196,7 @@ def _push_out(surfaces, kind, params, centre, rot, lx, ly, lz, radial, best):
     return best, lx, ly, lz
 
 
-@njit(parallel=True, **JIT_OPTIONS)
+@jit(parallel=True)
 def _extremes(points, counts, groups, surfaces, has_surface, bed, n, out):
     """Per element: (largest radius, its point xyz, lowest z, its point xyz) of its surface."""
     kinds, centres, rots = bed.kinds, bed.centres, bed.rots

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from packbed.kernels.numba_compat import can_compile, is_dispatcher, overload, return_type
 from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE
 
 CHECKS = ("signature", "values", "markers", "bounding", "mesh", "sign", "normal", "surface")
@@ -62,24 +63,24 @@ def _signature_text(args) -> str:
 
 def compile_error(kernel: Any, signature) -> str | None:
     """Why ``kernel`` cannot serve as a kernel of ``signature`` (None if it can), in one short line."""
-    if not hasattr(kernel, "overloads") or not hasattr(kernel, "compile"):
+    if not is_dispatcher(kernel):
         return f"is {type(kernel).__name__}, not a numba @njit function"
     args = signature.args
     wanted = f"{_signature_text(args)} -> {signature.return_type}"
-    if args not in kernel.overloads:
-        if not getattr(kernel, "_can_compile", True):  # @njit(signature): compiled for that signature only
+    if overload(kernel, args) is None:
+        if not can_compile(kernel):  # @kernel(signature): compiled for that signature only
             have = ", ".join(_signature_text(sig) for sig in kernel.signatures) or "nothing"
             return f"is compiled for {have}, not {wanted}"
         try:  # on a copy: compiling the plugin's own dispatcher would change how the engine types it
-            from numba import njit
+            from packbed.kernels._jit import compile_for
 
-            njit(signature, cache=False, nogil=True)(kernel.py_func)
+            compile_for(kernel.py_func, signature, cache=False)
         except Exception as exc:  # a typing error's message is pages long: keep its gist
             lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
             gist = next((line for line in lines[1:] if not line.startswith(("File ", "During", "def "))), lines[0] if lines else "")
             return f"does not compile for {wanted}: {gist[:160]}"
         return None
-    returned = kernel.overloads[args].signature.return_type
+    returned = return_type(kernel, args)
     if returned != signature.return_type:
         return f"returns {returned}, expected {signature.return_type}"
     return None

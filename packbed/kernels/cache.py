@@ -83,24 +83,25 @@ def install() -> None:
     global _installed
     if _installed:
         return
-    from numba.core import caching
+    from packbed.kernels import numba_compat
+
+    user_provided, in_tree, user_wide = numba_compat.locator_bases()
 
     class _PackageStamp:
         def get_source_stamp(self):
-            return source_stamp(self._py_file)
+            return source_stamp(numba_compat.locator_file(self))
 
-    class PackageUserProvidedLocator(_PackageStamp, caching.UserProvidedCacheLocator):
+    class PackageUserProvidedLocator(_PackageStamp, user_provided):
         pass
 
-    class PackageInTreeLocator(_PackageStamp, caching.InTreeCacheLocator):
+    class PackageInTreeLocator(_PackageStamp, in_tree):
         pass
 
-    class PackageUserWideLocator(_PackageStamp, caching.UserWideCacheLocator):
+    class PackageUserWideLocator(_PackageStamp, user_wide):
         pass
 
     ours = [PackageUserProvidedLocator, PackageInTreeLocator, PackageUserWideLocator]
-    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.60s
-    impl._locator_classes[:0] = ours
+    numba_compat.locator_classes()[:0] = ours
     _installed = True
 
 
@@ -110,14 +111,15 @@ _RECOMPILED: dict[tuple[Any, Any], Any] = {}
 def typed(kernel: Any, signature: Any, what: str) -> Any:
     """``kernel`` as a numba function compiled for ``signature`` alone (recompiled from its Python
     function if it was decorated without that exact signature); ``what`` names it in errors."""
-    from numba import njit
     from numba.core.registry import CPUDispatcher
 
     from packbed.errors import PluginError
+    from packbed.kernels._jit import compile_for
+    from packbed.kernels.numba_compat import can_compile
 
     # a dispatcher that may still compile (no signature given: typed lazily, perhaps already called
     # with the right types by a check) is typed by itself, not as a function pointer: recompile it
-    if isinstance(kernel, CPUDispatcher) and not kernel._can_compile and len(kernel.nopython_signatures) == 1:
+    if isinstance(kernel, CPUDispatcher) and not can_compile(kernel) and len(kernel.nopython_signatures) == 1:
         compiled = kernel.nopython_signatures[0]
         if compiled.args == signature.args and compiled.return_type == signature.return_type:
             return kernel
@@ -127,7 +129,7 @@ def typed(kernel: Any, signature: Any, what: str) -> Any:
     key = (python, signature)
     if key not in _RECOMPILED:
         try:
-            _RECOMPILED[key] = njit(signature, cache=True, nogil=True)(python)
+            _RECOMPILED[key] = compile_for(python, signature)
         except Exception as exc:  # a typing error: name the plugin's kernel, not numba's internals
             first = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
             raise PluginError(f"{what}: its kernel {getattr(python, '__qualname__', python)} does not compile "
@@ -158,9 +160,9 @@ class FunctionHandle:
 
     def __wrapper_address__(self) -> int:  # numba's wrapper address protocol
         if self._address is None:
-            from numba.experimental.function_type import _get_wrapper_address
+            from packbed.kernels.numba_compat import wrapper_address
 
-            self._address = _get_wrapper_address(self.dispatcher, self._numba_type_.signature)
+            self._address = wrapper_address(self.dispatcher, self._numba_type_.signature)
         return self._address
 
     def __call__(self, *args: Any) -> Any:

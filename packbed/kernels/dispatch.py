@@ -55,6 +55,7 @@ class TypedCall:
         result = self.dispatcher(*args)  # compiles (or loads) the version these types need
         from numba import typeof
 
-        overload = self.dispatcher.overloads.get(tuple(typeof(a) for a in args))
-        self._entries[key] = overload.entry_point if overload is not None else self.dispatcher
+        from packbed.kernels.numba_compat import entry_point
+
+        self._entries[key] = entry_point(self.dispatcher, tuple(typeof(a) for a in args)) or self.dispatcher
         return result

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from numba import njit
-
-from packbed.plugin import FIELD_FORCE_SIGNATURE
+from packbed.plugin import FIELD_FORCE_SIGNATURE, kernel
 
 
-@njit(FIELD_FORCE_SIGNATURE, cache=True, nogil=True)
+@kernel(FIELD_FORCE_SIGNATURE)
 def no_field(x, y, z, params):
     return 0.0, 0.0, 0.0

@@ -14,9 +14,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels._jit import jit
 
 #: One element's settle settings (engine.Run fills them per kind and stage).
 SETTINGS = np.dtype(
@@ -213,18 +212,18 @@ class Stage(NamedTuple):
     field_params: np.ndarray
 
 
-@njit(inline="always", **JIT_OPTIONS)
+@jit(inline=True)
 def element_params(bed, j):
     """Frozen element j's kernel parameters (``bed``: a Frozen or Solids): its block of the store, no copy."""
     return bed.param_store[bed.param_start[j]:bed.param_start[j] + bed.param_len[j]]
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def new_pair_seeds(n):
     return PairSeeds(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def new_memory(n):
     return ContactMemory(np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=np.int64),
                          np.zeros(3, dtype=np.int64), np.zeros(32), np.empty(n, dtype=np.int64),

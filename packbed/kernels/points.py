@@ -13,13 +13,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
-from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels._jit import jit
 from packbed.kernels.layout import Solids, element_params
 
 
-@njit(inline="always", **JIT_OPTIONS)
+@jit(inline=True)
 def element_depth(px, py, pz, j, kernels, bed):
     """Depth of world point (px, py, pz) inside element j of ``bed`` (a layout.Solids; <= 0 outside),
     its bounding sphere first; ``kernels[kind]`` are the shape kernels."""
@@ -34,7 +34,7 @@ def element_depth(px, py, pz, j, kernels, bed):
     return depth
 
 
-@njit(parallel=True, **JIT_OPTIONS)
+@jit(parallel=True)
 def point_depths(points, exclude, kernels, bed, index, cell_start, shape, origin, size, out):
     """``out[i]`` = deepest penetration of ``points[i]`` into any element of ``bed`` but ``exclude`` (0 if in none).
 

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from numba import njit
-
-from packbed.plugin import SURFACE_SIGNATURE
+from packbed.plugin import SURFACE_SIGNATURE, kernel
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def no_surface(x, y, z, params):
     return x, y, z

@@ -35,9 +35,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels._jit import jit
 from packbed.kernels.layout import element_params
 
 #: Points per patch the layout aims at, coarse and fine: a coarse patch's bound rules out most of the
@@ -98,7 +97,7 @@ class PatchedGrid:
         return len(self.coarse_centre)
 
 
-@njit(inline="always", **JIT_OPTIONS)
+@jit(inline=True)
 def _bound(cx, cy, cz, rho, jx, jy, jz, reach, r, kernel, params):
     """How deep any point within ``rho`` of world point (cx, cy, cz) can lie inside the element at (jx, jy, jz),
     turned by ``r``, bounding radius ``reach``, depth ``kernel(..., params)`` (<= 0: not at all)."""
@@ -115,7 +114,7 @@ def _bound(cx, cy, cz, rho, jx, jy, jz, reach, r, kernel, params):
     return rho  # outside, distance unknown (the -1 a kernel may return)
 
 
-@njit(inline="always", **JIT_OPTIONS)
+@jit(inline=True)
 def _placed(local, i, rot, centre):
     ax, ay, az = local[i, 0], local[i, 1], local[i, 2]
     return (rot[0, 0] * ax + rot[0, 1] * ay + rot[0, 2] * az + centre[0],
@@ -123,7 +122,7 @@ def _placed(local, i, rot, centre):
             rot[2, 0] * ax + rot[2, 1] * ay + rot[2, 2] * az + centre[2])
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def deepest_surface_point(points, start, centre_f, radius_f, fine_start, centre_c, radius_c, rot, centre,
                           neighbours, kernels, bed):
     """Largest depth (>= 0) of the grid ``points`` (placed by ``rot``, ``centre``) in any of ``neighbours``

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from packbed.kernels._jit import kernel
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def outside_distance(x, y, z, d, beyond_outer, beyond_inner, beyond_axial):
     """``(-distance, gradient)`` for a point outside an annular cylinder.
 
@@ -33,7 +33,7 @@ def outside_distance(x, y, z, d, beyond_outer, beyond_inner, beyond_axial):
     return -distance, gr, 0.0, gz
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def annulus_surface(x, y, z, radius, half_height, inner):
     """Nearest surface point of the annular cylinder ``inner <= r <= radius``, ``|z| <= half_height``."""
     d = math.sqrt(x * x + y * y)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+
+from packbed.kernels._jit import kernel
 
 #: Row width of one boundary segment in :meth:`Profile.kernel_rows`.
 SEGMENT_WIDTH = 14
@@ -465,7 +466,7 @@ def ribbed_ring(diameter: float, inner_diameter: float, ribs: int, rib_width: fl
 # ---- the compiled distance ---------------------------------------------------------
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def profile_distance(x, y, rows, first, count):
     """Signed distance of (x, y) to a profile's boundary (> 0 inside), its outward gradient and nearest point.
 

@@ -20,12 +20,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from packbed.kernels._jit import kernel
 
 GRID_HEADER = 8
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Nearest point of triangle abc to p and its feature: 0 face, 1-3 vertex a/b/c, 4-6 edge ab/bc/ca."""
     abx, aby, abz = bx - ax, by - ay, bz - az
@@ -87,7 +88,7 @@ def pseudo_normals(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return face_normals, vertex, edges
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _splat(tri, faces, face_n, vert_n, edge_n, origin, h, dims, band, best, sign):
     """Every triangle updates the exact unsigned distance and the sign at the grid nodes within ``band`` of it."""
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -124,7 +125,7 @@ def _splat(tri, faces, face_n, vert_n, edge_n, origin, h, dims, band, best, sign
     return best, sign
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _fill_sign(sign, dims):
     """Nodes no triangle reached (beyond the band) take the sign of the nearest reached node along x, then y, then z."""
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -171,7 +172,7 @@ def signed_distance_grid(mesh, spacing: float, band: float) -> np.ndarray:
     return np.concatenate([header, out.ravel()])
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def grid_depth(x, y, z, params, first):
     """Trilinear depth and normal from the grid vector stored at ``params[first:]``.
 
@@ -210,7 +211,7 @@ def grid_depth(x, y, z, params, first):
     return d, 0.0, 0.0, 0.0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def mesh_distance(points, tri):
     """Unsigned distance of each point to the triangles ``(faces, 3, 3)``, by brute force (for checks)."""
     out = np.empty(points.shape[0])

@@ -18,7 +18,8 @@ import math
 from typing import Callable
 
 import numpy as np
-from numba import njit
+
+from packbed.kernels._jit import kernel
 
 #: Edges whose faces meet at more than this angle (degrees between the normals) are sharp.
 SHARP_ANGLE = 30.0
@@ -101,7 +102,7 @@ def area_candidates(mesh, count: int) -> tuple[np.ndarray, np.ndarray]:
     return points, np.asarray(mesh.face_normals)[face]
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _farthest_points(candidates, fixed, count):
     """Indices of ``count`` candidates chosen one by one as far as possible from all chosen so far and ``fixed``."""
     n = candidates.shape[0]
@@ -161,7 +162,7 @@ def blue_noise(mesh, count: int, fixed: np.ndarray | None = None, spacing: float
     return points[_farthest_points(candidates, anchors, count)]
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _farthest_points_mixed(candidates, candidates_pos, fixed, count):
     """As :func:`_farthest_points`, but distances to ``fixed`` use positions only."""
     n = candidates.shape[0]

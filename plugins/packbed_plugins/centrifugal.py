@@ -11,14 +11,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-
 from packbed.force import Force
-from packbed.plugin import FIELD_FORCE_SIGNATURE, hookimpl
+from packbed.plugin import FIELD_FORCE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param
 
 
-@njit(FIELD_FORCE_SIGNATURE, cache=True, nogil=True)
+@kernel(FIELD_FORCE_SIGNATURE)
 def centrifugal_field(x, y, z, params):
     r = math.sqrt(x * x + y * y)
     if r == 0.0:

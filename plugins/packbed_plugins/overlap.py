@@ -26,10 +26,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from packbed.analyser import Analyser, AnalysisContext
-from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels._jit import jit
 from packbed.kernels.points import element_depth
 from packbed.kernels.surface_overlap import PatchedGrid, deepest_surface_point
 from packbed.plugin import hookimpl
@@ -37,7 +37,7 @@ from packbed.schema import Param
 from packbed_plugins.radial import salt
 
 
-@njit(parallel=True, **JIT_OPTIONS)
+@jit(parallel=True)
 def _surface_depths(local, rot, centre, neighbours, kernels, bed, out):
     """``out[i]``: depth of grid point ``local[i]`` (placed by ``rot``, ``centre``) in the deepest of ``neighbours``.
 

@@ -33,9 +33,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from numba import njit
-
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param, ParamError
 from packbed.shape import Shape
 from packbed.toolkit.distance import outside_distance
@@ -46,7 +44,7 @@ SPHERE, CYLINDER, BOX = 0.0, 1.0, 2.0
 SEGMENTS = 192
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def _part_depth(x, y, z, params, o):
     """Signed depth in part ``o`` (> 0 inside) and its outward normal in the shape frame."""
     cx, cy, cz = params[o + 1], params[o + 2], params[o + 3]
@@ -106,7 +104,7 @@ def _part_depth(x, y, z, params, o):
             params[o + 10] * nx + params[o + 11] * ny + params[o + 12] * nz)
 
 
-@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+@kernel(PENETRATION_SIGNATURE)
 def composite_penetration(x, y, z, params):
     best, bx, by, bz = -math.inf, 0.0, 0.0, 0.0
     for p in range(int(params[0])):
@@ -116,7 +114,7 @@ def composite_penetration(x, y, z, params):
     return best, bx, by, bz
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def composite_surface(x, y, z, params):
     n = int(params[0])
     for _ in range(32):

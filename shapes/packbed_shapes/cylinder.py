@@ -5,16 +5,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param
 from packbed.shape import Shape
 from packbed.toolkit.distance import annulus_surface, outside_distance
 from packbed.toolkit.markers import cylinder_markers
 
 
-@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+@kernel(PENETRATION_SIGNATURE)
 def cylinder_penetration(x, y, z, params):
     radius = params[0]
     half_height = params[1]
@@ -30,7 +28,7 @@ def cylinder_penetration(x, y, z, params):
     return axial, 0.0, 0.0, 1.0 if z >= 0.0 else -1.0
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def cylinder_surface(x, y, z, params):
     return annulus_surface(x, y, z, params[0], params[1], 0.0)
 

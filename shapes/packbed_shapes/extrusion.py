@@ -19,9 +19,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from numba import njit
-
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param, ParamError
 from packbed.shape import Shape
 from packbed.toolkit import profile as P
@@ -30,7 +28,7 @@ from packbed.toolkit.surface import mesh_markers, surface_projector
 HEADER = 2
 
 
-@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+@kernel(PENETRATION_SIGNATURE)
 def extrusion_penetration(x, y, z, params):
     half_height = params[0]
     signed, gx, gy, qx, qy = P.profile_distance(x, y, params, HEADER, int(params[1]))
@@ -47,7 +45,7 @@ def extrusion_penetration(x, y, z, params):
     return -distance, radial / distance * gx, radial / distance * gy, math.copysign(beyond / distance, z)
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def extrusion_surface(x, y, z, params):
     half_height = params[0]
     signed, gx, gy, qx, qy = P.profile_distance(x, y, params, HEADER, int(params[1]))
@@ -140,7 +138,7 @@ def wall_thickness(profile: P.Profile, params: np.ndarray) -> float:
     return float(2.0 * _least_peak(np.vstack(starts), np.vstack(inward), np.ascontiguousarray(params), step))
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _least_peak(starts, inward, params, step):
     least = np.inf
     n = int(params[1])

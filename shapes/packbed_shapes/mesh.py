@@ -22,9 +22,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from numba import njit
-
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param, ParamError
 from packbed.shape import Shape
 from packbed.toolkit.sdf import grid_depth, mesh_distance, signed_distance_grid
@@ -35,7 +33,7 @@ from packbed.toolkit.surface import area_candidates, mesh_markers, ray_crossings
 MAX_NODES = 4_000_000
 
 
-@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+@kernel(PENETRATION_SIGNATURE)
 def mesh_penetration(x, y, z, params):
     # params: [s, <other elements' s>, grid, grid length]; a uniform scale s maps depth(p) = s depth_grid(p / s)
     # with the normal unchanged, so one grid serves every scale of a mesh (s = 1 leaves every bit as it was)
@@ -51,7 +49,7 @@ def mesh_penetration(x, y, z, params):
     return depth, nx, ny, nz
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def mesh_surface(x, y, z, params):
     # one step along the distance gradient lands on the sampled surface (exactly, where the distance is exact)
     depth, nx, ny, nz = mesh_penetration(x, y, z, params)
@@ -100,12 +98,12 @@ def self_intersections(mesh) -> tuple[int, int] | None:
     return None if pair[0] < 0 else (int(pair[0]), int(pair[1]))
 
 
-@njit(inline="always", cache=True, nogil=True)
+@kernel(inline=True)
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _segment_hits_triangle(p, q, a, b, c):
     """Whether segment pq passes through the inside of triangle abc (touching does not count)."""
     e1 = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
@@ -127,7 +125,7 @@ def _segment_hits_triangle(p, q, a, b, c):
     return 1e-9 < t < 1 - 1e-9
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _sweep(tri, faces, order):
     n = tri.shape[0]
     lo = np.empty((n, 3))

@@ -5,15 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param
 from packbed.shape import Shape
 from packbed.toolkit.markers import GOLDEN_ANGLE
 
 
-@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+@kernel(PENETRATION_SIGNATURE)
 def sphere_penetration(x, y, z, params):
     radius = params[0]
     d = math.sqrt(x * x + y * y + z * z)
@@ -23,7 +21,7 @@ def sphere_penetration(x, y, z, params):
     return depth, 0.0, 0.0, 1.0
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def sphere_surface(x, y, z, params):
     radius = params[0]
     d = math.sqrt(x * x + y * y + z * z)

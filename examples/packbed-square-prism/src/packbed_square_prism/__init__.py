@@ -9,15 +9,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-
-from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl
+from packbed.plugin import PENETRATION_SIGNATURE, SURFACE_SIGNATURE, hookimpl, kernel
 from packbed.schema import Param
 from packbed.shape import Shape
 from packbed.toolkit.surface import mesh_markers
 
 
-@njit(PENETRATION_SIGNATURE, cache=True, nogil=True)
+@kernel(PENETRATION_SIGNATURE)
 def prism_penetration(x, y, z, params):
     """Depth (> 0 inside: the distance to the nearest face) and the outward normal; outside minus the distance."""
     a, h = params[0], params[1]  # half the side, half the height
@@ -35,7 +33,7 @@ def prism_penetration(x, y, z, params):
     return -distance, math.copysign(qx, x) / distance, math.copysign(qy, y) / distance, math.copysign(qz, z) / distance
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def prism_surface(x, y, z, params):
     """The nearest point of the prism's surface (for the exact contact model)."""
     a, h = params[0], params[1]
