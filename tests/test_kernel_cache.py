@@ -116,3 +116,102 @@ def test_uninstalling_a_plugin_leaves_other_runs_working(tmp_path):
     after = cli("run", str(cylinders), "--out", str(tmp_path / "c"), "--quiet", with_plugin=False)
     assert after.returncode == 0, after.stderr
     assert (tmp_path / "c" / "bed.npz").read_bytes() == (tmp_path / "b" / "bed.npz").read_bytes()
+
+
+def test_numba_internals_packbed_relies_on_are_there():
+    """numba_compat.check() names the first numba internal that moved; the installed numba is in the pinned range."""
+    import re
+
+    import numba
+
+    from packbed.kernels import numba_compat
+
+    numba_compat.check()
+    pinned = re.search(r'"numba>=([\d.]+),<([\d.]+)"', (REPO / "pyproject.toml").read_text())
+    assert pinned, "pyproject.toml pins numba as a range"
+
+    def version(text: str) -> tuple[int, ...]:
+        return tuple(int(part) for part in re.findall(r"\d+", text)[:2])
+
+    assert version(pinned[1]) <= version(numba.__version__) < version(pinned[2]), numba.__version__
+
+
+def test_the_compat_check_names_what_is_missing(monkeypatch):
+    from numba.core import caching
+
+    from packbed.kernels import numba_compat
+
+    impl = numba_compat.cache_impl()
+    monkeypatch.delattr(impl, "_locator_classes")
+    try:
+        numba_compat.check()
+    except numba_compat.NumbaCompatError as exc:
+        assert "_locator_classes" in str(exc) and "pyproject.toml" in str(exc)
+    else:
+        raise AssertionError("check() passed without CacheImpl._locator_classes")
+    assert caching  # the module stays importable
+
+
+def test_every_jit_decorator_goes_through_the_options_module():
+    """No file of packbed, shapes or plugins calls numba's njit/jit itself: kernels/_jit.py holds the options."""
+    import re
+
+    allowed = {REPO / "packbed" / "kernels" / "_jit.py", REPO / "packbed" / "kernels" / "numba_compat.py"}
+    direct = re.compile(r"(?<![\w.@])(njit|numba\.n?jit)\s*\(|^\s*@(njit|numba\.n?jit)\b|^\s*from numba import[^\n]*\bn?jit\b")
+    found = []
+    for root in ("packbed", "shapes", "plugins", "examples"):
+        for path in sorted((REPO / root).rglob("*.py")):
+            if path in allowed or "__pycache__" in path.parts:
+                continue
+            for number, line in enumerate(path.read_text().splitlines(), 1):
+                code = line.split("#", 1)[0]
+                if direct.search(code) and not code.lstrip().startswith(('"', "'")):
+                    found.append(f"{path.relative_to(REPO)}:{number}: {line.strip()}")
+    assert not found, "\n".join(found)
+
+
+def test_dependencies_name_called_files_and_constants():
+    """In-process, no compile: a constant read directly or as module.NAME, a called dispatcher's file and its constant."""
+    import types
+
+    from packbed.kernels import cache
+    from packbed.kernels.step import at_rest
+
+    values = types.ModuleType("values")
+    values.SCALE = 2.0
+    scope = {"SCALE": 3.0, "values": values, "at_rest": at_rest}
+    exec("def f(a):\n    return SCALE * values.SCALE * at_rest(a, a, a)\n", scope)
+    files, constants = cache.dependencies(scope["f"])
+    assert str((REPO / "packbed" / "kernels" / "step.py").resolve()) in files
+    assert any(c.endswith(":SCALE=float:3.0") for c in constants), constants
+    assert any(c.endswith(":values.SCALE=float:2.0") for c in constants), constants
+    before = cache.dependency_stamp(scope["f"])
+    values.SCALE = 2.5
+    assert cache.dependency_stamp(scope["f"]) != before
+
+
+def test_a_constant_imported_from_another_package_takes_effect(tmp_path):
+    """A plugin kernel reads a float from another package (by name and as module.NAME); edit it there alone."""
+    src = tmp_path / "src"
+    (src / "constkit").mkdir(parents=True)
+    (src / "constkit" / "__init__.py").write_text("")
+    (src / "constkit" / "values.py").write_text("SCALE = 2.0\nOFFSET = 0.5\n")
+    (src / "userkit").mkdir()
+    (src / "userkit" / "__init__.py").write_text("")
+    (src / "userkit" / "kernel.py").write_text(
+        "import constkit.values as V\nfrom constkit.values import SCALE\n\nfrom packbed.plugin import kernel\n\n\n"
+        "@kernel\ndef scaled(x):\n    return SCALE * x + V.OFFSET\n"
+    )
+    code = """
+        from userkit.kernel import scaled
+        print(scaled(1.5), sum(scaled.stats.cache_hits.values()))
+    """
+    cache = tmp_path / "cache"
+    runs = [python(code, [src, REPO], cache) for _ in range(2)]
+    assert [r.stdout.split() for r in runs] == [["3.5", "0"], ["3.5", "1"]], [r.stderr for r in runs]
+    (src / "constkit" / "values.py").write_text("SCALE = 4.0\nOFFSET = 0.5\n")
+    edited = python(code, [src, REPO], cache)
+    assert edited.stdout.split() == ["6.5", "0"], edited.stderr  # recompiled, not the stale 3.5
+    (src / "constkit" / "values.py").write_text("SCALE = 4.0\nOFFSET = 1.5\n")
+    edited = python(code, [src, REPO], cache)
+    assert edited.stdout.split() == ["7.5", "0"], edited.stderr  # module.NAME too

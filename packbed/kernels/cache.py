@@ -8,6 +8,29 @@ packbed's kernel files, and every ``.py`` file of the function's own top-level
 package (a plugin's helpers live in its package). Any edit there recompiles
 on the next run; nothing else changes (same cache folders as numba's own).
 
+numba also freezes the *values* of the globals a function reads (a float
+imported from another package is a constant in the machine code) and compiles
+the code of every compiled function it calls into its own. So the stamp also
+covers what the function's code reaches, walked through its globals, closure
+cells and defaults (:func:`dependency_stamp`): the value of every constant it
+reads (numbers, strings, tuples of them, numpy arrays and dtypes, numba
+types, also as ``module.NAME``), and the source file of every compiled
+function it calls, walked the same way. A constant imported from a module of
+another package, changed there, recompiles the kernel on the next run.
+
+Where the key is still blind (numba's own cache has the same limits):
+
+- the walk runs when the function is decorated, so a compiled function or
+  constant defined *below* it in its module is seen through the file's stamp
+  (its own package is stamped whole) but not walked further: a helper
+  defined below its caller that reads a constant from another package is
+  not followed (define helpers above their callers, as packbed does);
+- objects other than the constants above (a class, a jitclass, an enum
+  member, a function handed in at run time as an argument) are not stamped
+  by value: an argument is typed by its numba type, which is in numba's key;
+- a global reassigned after the function is decorated (numba freezes the
+  value at compile time, the stamp is taken at decoration).
+
 :func:`install` puts them first in numba's locator list; packbed.plugin and
 packbed.kernels._jit call it on import, before any kernel is decorated.
 :func:`typed` makes sure a plugin's kernel reaches the engine as a compiled
@@ -18,10 +41,14 @@ hold a reference to a plugin module (one uninstalled later would break them).
 from __future__ import annotations
 
 import hashlib
+import inspect
 import os
+import types as pytypes
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 PACKBED = Path(__file__).resolve().parents[1]
 
@@ -75,6 +102,95 @@ def source_stamp(source: str) -> str:
     return digest_of(files)
 
 
+_CONSTANTS = (bool, int, float, complex, str, bytes, type(None), np.generic)
+
+
+def _constant_text(value: Any) -> str | None:
+    """How a global value numba freezes into the code enters the stamp (None: not a frozen constant)."""
+    if isinstance(value, _CONSTANTS):
+        return f"{type(value).__name__}:{value!r}"
+    if isinstance(value, tuple):
+        items = [_constant_text(item) for item in value]
+        return None if None in items else "(" + ",".join(items) + ")"
+    if isinstance(value, np.ndarray):
+        return f"ndarray:{value.dtype.str}:{value.shape}:{hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()}"
+    if isinstance(value, np.dtype):
+        return f"dtype:{value!r}"
+    from numba.core.types import Type
+
+    if isinstance(value, Type):
+        return f"numba:{value}"
+    return None
+
+
+def _code_names(code: pytypes.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, pytypes.CodeType):  # comprehensions, nested functions
+            names |= _code_names(const)
+    return names
+
+
+def dependencies(function: Any) -> tuple[list[str], list[str]]:
+    """What ``function``'s compiled code depends on beyond its own file: (source files of the compiled
+    functions it calls, directly or through others; ``name=value`` of every constant they read)."""
+    files: set[str] = set()
+    constants: set[str] = set()
+    seen: set[int] = set()
+
+    def value(name: str, item: Any, names: set[str], depth: int) -> None:
+        text = _constant_text(item)
+        if text is not None:
+            constants.add(f"{name}={text}")
+        elif isinstance(item, pytypes.ModuleType):
+            if depth < 2:  # module.NAME, module.sub.NAME
+                for attr in sorted(names):
+                    if attr in vars(item):
+                        value(f"{name}.{attr}", vars(item)[attr], names, depth + 1)
+        else:
+            python = getattr(item, "py_func", None)  # a numba dispatcher
+            if isinstance(python, pytypes.FunctionType):
+                walk(python)
+
+    def walk(python: pytypes.FunctionType) -> None:
+        if id(python) in seen:
+            return
+        seen.add(id(python))
+        try:
+            files.add(str(Path(inspect.getfile(python)).resolve()))
+        except (TypeError, OSError):
+            pass
+        code = python.__code__
+        names = _code_names(code)
+        where = f"{python.__module__}.{python.__qualname__}"
+        scope = python.__globals__
+        for name in sorted(names):
+            if name in scope:
+                value(f"{where}:{name}", scope[name], names, 0)
+        for name, cell in zip(code.co_freevars, python.__closure__ or ()):
+            try:
+                value(f"{where}:{name}", cell.cell_contents, names, 0)
+            except ValueError:  # an empty cell
+                pass
+        for index, default in enumerate(python.__defaults__ or ()):
+            value(f"{where}:default{index}", default, names, 0)
+
+    python = getattr(function, "py_func", function)
+    if isinstance(python, pytypes.FunctionType):
+        walk(python)
+    return sorted(files), sorted(constants)
+
+
+def dependency_stamp(function: Any) -> str:
+    """A digest of :func:`dependencies`: the called files' contents and the constants' values."""
+    files, constants = dependencies(function)
+    total = hashlib.sha256(digest_of([Path(f) for f in files]).encode())
+    for text in constants:
+        total.update(text.encode())
+        total.update(b"\0")
+    return total.hexdigest()
+
+
 _installed = False
 
 
@@ -88,8 +204,13 @@ def install() -> None:
     user_provided, in_tree, user_wide = numba_compat.locator_bases()
 
     class _PackageStamp:
+        def __init__(self, py_func, py_file):
+            super().__init__(py_func, py_file)
+            self._packbed_function = py_func
+
         def get_source_stamp(self):
-            return source_stamp(numba_compat.locator_file(self))
+            own = source_stamp(numba_compat.locator_file(self))
+            return f"{own}:{dependency_stamp(self._packbed_function)}"
 
     class PackageUserProvidedLocator(_PackageStamp, user_provided):
         pass
