@@ -4,8 +4,9 @@ packbed leans on a few numba internals that numba does not promise to keep:
 
 - ``_nrt=False``: a jit option that compiles a function without reference
   counting (kernels/_jit.py, ``jit_inline``);
-- ``CacheImpl._locator_classes`` (``_CacheImpl`` before numba 0.60) and the
-  cache locator classes with their ``_py_file``: where packbed puts its
+- ``CacheImpl._locator_classes`` and the cache locator classes
+  (``_UserProvidedCacheLocator`` etc. up to numba 0.60), their
+  ``(py_func, py_file)`` constructor and ``_py_file``: where packbed puts its
   package-stamped locators (kernels/cache.py);
 - ``Dispatcher._can_compile``: whether a dispatcher still compiles new
   signatures (False once decorated with an explicit signature);
@@ -81,9 +82,9 @@ def locator_bases() -> list:
     caching = caching_module()
     bases = []
     for name in LOCATOR_NAMES:
-        base = getattr(caching, name, None)
+        base = getattr(caching, name, None) or getattr(caching, "_" + name, None)  # _-prefixed up to numba 0.60
         if base is None:
-            raise _missing(f"numba.core.caching.{name}")
+            raise _missing(f"numba.core.caching.{name} (or _{name})")
         bases.append(base)
     return bases
 
