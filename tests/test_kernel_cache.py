@@ -215,3 +215,41 @@ def test_a_constant_imported_from_another_package_takes_effect(tmp_path):
     (src / "constkit" / "values.py").write_text("SCALE = 4.0\nOFFSET = 1.5\n")
     edited = python(code, [src, REPO], cache)
     assert edited.stdout.split() == ["7.5", "0"], edited.stderr  # module.NAME too
+
+
+def test_cache_info_and_clear_touch_packbed_entries_only(tmp_path, monkeypatch):
+    """In-process, with numba's cache folder set to a tmp one: entries of a packbed module are counted and
+    removed; a file of another module in the same folder tree, and a non-numba file, are left."""
+    import json
+
+    from click.testing import CliRunner
+    from numba.core import config
+
+    from packbed.cli import main
+    from packbed.kernels import cache
+
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path))
+    folder, kind = cache.cache_folder(REPO / "packbed" / "kernels" / "step.py")
+    assert kind == "NUMBA_CACHE_DIR" and folder.is_relative_to(tmp_path)
+    folder.mkdir(parents=True, exist_ok=True)
+    ours = [folder / "step.at_rest-40.py311.nbi", folder / "step.at_rest-40.py311.1.nbc"]
+    for path in ours:
+        path.write_bytes(b"x" * 100)
+    others = [folder / "stepper.f-1.py311.nbi", folder / "step.notes.txt"]  # another module; not numba's
+    elsewhere = tmp_path / "unrelated_1234" / "thing.f-1.py311.nbi"
+    elsewhere.parent.mkdir()
+    for path in [*others, elsewhere]:
+        path.write_bytes(b"y")
+
+    runner = CliRunner()
+    info = runner.invoke(main, ["cache", "info", "--json"])
+    assert info.exit_code == 0, info.output
+    rows = {row["package"]: row for row in json.loads(info.output)}
+    assert rows["packbed"]["functions"] == 1 and rows["packbed"]["code_files"] == 1
+    assert rows["packbed"]["bytes"] == 200 and rows["packbed"]["cache_folders"] == [str(folder)]
+    assert len(rows["packbed"]["stamp"]) == 12
+    assert "packbed_shapes" in rows and "packbed_plugins" in rows
+    cleared = runner.invoke(main, ["cache", "clear"])
+    assert cleared.exit_code == 0 and "removed 2 cache files" in cleared.output, cleared.output
+    assert not any(path.exists() for path in ours)
+    assert all(path.exists() for path in [*others, elsewhere])

@@ -302,3 +302,121 @@ class FunctionHandle:
 def handle(kernel: Any, signature: Any, what: str) -> FunctionHandle:
     """:func:`typed`, as a :class:`FunctionHandle`."""
     return FunctionHandle(typed(kernel, signature, what), signature)
+
+
+# -- what `packbed cache info` and `packbed cache clear` see ---------------------------------------------------------
+
+#: the packages whose kernels packbed compiles: its own and its built-in plugins' (installed plugins are added)
+OWN_PACKAGES = ("packbed", "packbed_shapes", "packbed_plugins")
+
+
+class _Probe:
+    """Stands in for a Python function where numba's locators read one (its first line: the file name's part)."""
+
+    class __code__:  # noqa: N801
+        co_firstlineno = 0
+
+
+def package_folder(name: str) -> Path | None:
+    """The folder of top-level package ``name`` (a lone module's file), without importing it."""
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None:
+        return None
+    if spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations))).resolve()
+    return Path(spec.origin).resolve() if spec.origin and spec.origin.endswith(".py") else None
+
+
+def plugin_packages() -> list[str]:
+    """The top-level packages of the installed packbed plugins (entry points of group ``packbed``)."""
+    from importlib import metadata
+
+    names = {ep.value.split(":")[0].split(".")[0] for ep in metadata.entry_points(group="packbed")}
+    return sorted(names - set(OWN_PACKAGES))
+
+
+_KINDS = {"UserProvided": "NUMBA_CACHE_DIR", "InTree": "__pycache__ beside the sources",
+          "UserWide": "numba's user-wide cache folder"}
+
+
+def cache_folder(source: Path) -> tuple[Path, str] | None:
+    """Where numba keeps the cache of the functions of ``source`` (as its locators decide: packbed's,
+    then numba's own), and which kind of place that is."""
+    from packbed.kernels import numba_compat
+
+    install()
+    for locator_class in numba_compat.locator_classes():
+        try:
+            locator = locator_class.from_function(_Probe, str(source))
+        except Exception:  # IPython's or a zip's locator on a plain file: not this one
+            continue
+        if locator is not None:
+            kind = type(locator).__name__
+            kind = next((text for key, text in _KINDS.items() if key in kind), kind)
+            return Path(locator.get_cache_path()), kind
+    return None
+
+
+def cache_files(root: Path) -> dict[Path, list[Path]]:
+    """numba's cache files (``*.nbi`` index, ``*.nbc`` code) of the modules under ``root``, by cache folder."""
+    found: dict[Path, list[Path]] = {}
+    for source in _tree_files(root):
+        where = cache_folder(source)
+        if where is None or not where[0].is_dir():
+            continue
+        folder = where[0]
+        prefix = source.stem + "."  # numba names a module's files <module>.<qualname>-<line>.py311...
+        files = [p for p in folder.iterdir() if p.name.startswith(prefix) and p.suffix in (".nbi", ".nbc")]
+        if files:
+            found.setdefault(folder, []).extend(files)
+    return found
+
+
+def inventory() -> list[dict[str, Any]]:
+    """Per package (packbed's own and the installed plugins'): its folder, its cache folders and their
+    kind, the number of cached functions (index files) and code files, their bytes, and its stamp (what
+    its kernels' cache is keyed on besides each kernel's own reach: packbed's kernel files and the package)."""
+    rows = []
+    for name in (*OWN_PACKAGES, *plugin_packages()):
+        folder = package_folder(name)
+        if folder is None:
+            continue
+        by_folder = cache_files(folder)
+        files = [f for group in by_folder.values() for f in group]
+        probe = next(iter(_tree_files(folder)), folder)
+        where = cache_folder(probe)
+        rows.append({
+            "package": name,
+            "source": str(folder),
+            "cache_folders": sorted(str(f) for f in by_folder),
+            "kind": where[1] if where else "not cached (no writable cache folder)",
+            "functions": sum(1 for f in files if f.suffix == ".nbi"),
+            "code_files": sum(1 for f in files if f.suffix == ".nbc"),
+            "bytes": sum(f.stat().st_size for f in files if f.exists()),
+            "stamp": source_stamp(str(probe))[:12],
+        })
+    return rows
+
+
+def clear() -> tuple[int, int]:
+    """Remove the cache files of packbed's packages and the installed plugins' (nothing else numba
+    cached); returns (files, bytes) removed."""
+    removed = size = 0
+    for name in (*OWN_PACKAGES, *plugin_packages()):
+        folder = package_folder(name)
+        if folder is None:
+            continue
+        for files in cache_files(folder).values():
+            for path in files:
+                try:
+                    size += path.stat().st_size
+                    path.unlink()
+                    removed += 1
+                except FileNotFoundError:
+                    pass
+    return removed, size
