@@ -18,8 +18,8 @@ from packbed.contact import ContactModel, compile_contact
 from packbed.kernels import settle as K
 from packbed.kernels.dispatch import TypedCall
 from packbed.kernels.cache import FunctionHandle, typed
-from packbed.kernels.fields import no_field
-from packbed.plugin import FIELD_FORCE_SIGNATURE
+from packbed.kernels.fields import no_field, no_state_field
+from packbed.plugin import FIELD_FORCE_SIGNATURE, STATE_FIELD_FORCE_SIGNATURE
 from packbed.kernels.layout import ContactSeam, Mover, Stage, new_memory, new_pair_seeds, new_settings, new_stats
 from packbed.kernels.rotation import quat_to_matrix, random_quaternion
 from packbed.patches import patch_markers
@@ -199,22 +199,34 @@ class Run:
     @staticmethod
     def _compile_stage(stage: Any) -> CompiledStage:
         uniform = np.zeros(3)
-        kernels, params = [], []
+        kernels, params, state_kernels, state_params = [], [], [], []
         for force in stage.forces:
             if force.uniform:
                 uniform += np.asarray(force.total(), dtype=float)
             else:
                 label = f"force '{force.name}' ({type(force).__module__}.{type(force).__qualname__})"
-                kernels.append(typed(type(force).field_kernel, FIELD_FORCE_SIGNATURE, label))  # class access: no bound method
-                params.append(np.asarray(force.kernel_params(), dtype=float).ravel())
+                state = bool(getattr(type(force), "state", False))  # a state-aware field: its own tuple
+                signature = STATE_FIELD_FORCE_SIGNATURE if state else FIELD_FORCE_SIGNATURE
+                # class access: no bound method
+                (state_kernels if state else kernels).append(typed(type(force).field_kernel, signature, label))
+                (state_params if state else params).append(np.asarray(force.kernel_params(), dtype=float).ravel())
         n_fields = len(kernels)
         slots = max(MIN_FIELD_SLOTS, 1 << max(n_fields - 1, 0).bit_length())
         field_params = np.zeros((slots, max([p.size for p in params] + [1])))  # rows of any length
         for index, vector in enumerate(params):
             field_params[index, : vector.size] = vector
         fields = tuple(FunctionHandle(k, FIELD_FORCE_SIGNATURE) for k in kernels + [no_field] * (slots - n_fields))
-        load = float(np.linalg.norm(uniform)) + sum(float(np.abs(p).max()) for p in params)
-        return CompiledStage(stage.name, Stage(uniform, fields, field_params), n_fields, max(load, 1e-12))
+        # state-aware fields: as many params rows as there are forces (the kernel's count), the tuple padded alike
+        n_state = len(state_kernels)
+        state_slots = max(MIN_FIELD_SLOTS, 1 << max(n_state - 1, 0).bit_length())
+        state_rows = np.zeros((n_state, max([p.size for p in state_params] + [1])))
+        for index, vector in enumerate(state_params):
+            state_rows[index, : vector.size] = vector
+        state_fields = tuple(FunctionHandle(k, STATE_FIELD_FORCE_SIGNATURE)
+                             for k in state_kernels + [no_state_field] * (state_slots - n_state))
+        load = float(np.linalg.norm(uniform)) + sum(float(np.abs(p).max()) for p in params + state_params)
+        return CompiledStage(stage.name, Stage(uniform, fields, field_params, state_fields, state_rows), n_fields,
+                             max(load, 1e-12))
 
     def element_shape(self, kind: int, values: dict[str, Any]) -> ElementShape:
         """The kind's element shape, or its variant with the drawn ``values`` (built once per distinct values)."""

@@ -16,13 +16,18 @@ class Force:
     centroid and has no moment: implement :meth:`total`. Otherwise set
     ``field_kernel`` (a numba function with
     :data:`packbed.plugin.FIELD_FORCE_SIGNATURE`) and :meth:`kernel_params`; the
-    engine evaluates it at every marker with 1/M of the weight each.
+    engine evaluates it at every marker with 1/M of the weight each. A field
+    that depends on the element's state as well (velocity, orientation, time)
+    sets ``state = True`` and gives a kernel of
+    :data:`packbed.plugin.STATE_FIELD_FORCE_SIGNATURE` instead; position-only
+    fields keep their signature and their code path (no state is passed).
     """
 
     name: ClassVar[str]
     params: ClassVar[Mapping[str, Param]] = {}
     uniform: ClassVar[bool] = True
     field_kernel: ClassVar[Any] = None
+    state: ClassVar[bool] = False
 
     def __init__(self, **values: Any):
         self.values = {key: param.default for key, param in self.params.items()}

@@ -49,6 +49,18 @@ FIELD_FORCE_SIGNATURE = types.UniTuple(types.float64, 3)(
     types.float64, types.float64, types.float64, types.float64[::1]
 )
 
+#: State-aware body-force field (a force with ``state = True``): ``(x, y, z, vx, vy, vz, qw, qx, qy, qz, t,
+#: params) -> (fx, fy, fz)``: as :data:`FIELD_FORCE_SIGNATURE`, and also given the element's state: its
+#: velocity (vx, vy, vz), the last step's centre displacement divided by that step's time (zero before
+#: its first step in the stage: the overdamped model has no inertia, so this is the drift the force
+#: balance gave, C_F times the last step's force); its orientation, the unit quaternion (qw, qx, qy, qz)
+#: that rotates its local frame into the world; and t, the model time since it began the stage (the sum
+#: of the step sizes taken, ``model_time`` in the run record). A stage with such a force never jumps in
+#: free fall (the force need not be constant along the fall).
+STATE_FIELD_FORCE_SIGNATURE = types.UniTuple(types.float64, 3)(
+    *([types.float64] * 11), types.float64[::1]
+)
+
 #: Surface kernel of a shape (for the exact contact model): ``(x, y, z, params) ->
 #: (sx, sy, sz)``, the point of the solid's surface nearest (x, y, z), local frame.
 SURFACE_SIGNATURE = types.UniTuple(types.float64, 3)(

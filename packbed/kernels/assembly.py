@@ -21,9 +21,12 @@ from packbed.kernels.contact import push
 
 @jit_inline
 def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact,
-                      memory, K, gen):
+                      memory, K, gen, motion=None):
     """``gen`` = [F ; M] and ``K`` (upper triangle) of the mover at centre ``c``, rotation ``R``;
     returns (contacts, the contact model's contacts, deepest contact).
+
+    ``motion`` = (vx, vy, vz, qw, qx, qy, qz, t), the element's state the stage's state-aware field
+    forces are given (kernels/settle.py fills it); without it (None) they are not evaluated.
 
     ``neighbours.active[:n_active]`` are the frozen elements whose bounding sphere
     meets the mover's, ``near_base``/``near_wall`` whether it reaches the container.
@@ -49,6 +52,10 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
     # round-off of the two depths, so a marker the cut misses is outside by more than that)
     reach_cut = (-cfg.seed_band if exact else 0.0) - 1e-9
     fields, field_params = stage.fields, stage.field_params
+    state_fields, state_params = stage.state_fields, stage.state_params
+    n_state = 0
+    if motion is not None:  # numba prunes this where the caller passes none (typed as omitted)
+        n_state = state_params.shape[0]
     self_kernel = kernels[self_kind]
     active, reached, reached_slot = neighbours.active, neighbours.reached, neighbours.reached_slot
     seed_depth, seed_point, edge_depth, edge_point = seeds.seed_depth, seeds.seed_point, seeds.edge_depth, seeds.edge_point
@@ -65,7 +72,7 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
         for m in range(n_active):
             seed_depth[m] = -np.inf
             edge_depth[m] = -np.inf
-    if n_active > 0 or near_base or near_wall or n_fields > 0:
+    if n_active > 0 or near_base or near_wall or n_fields > 0 or n_state > 0:
         for patch in range(patch_start.shape[0] - 1):
             # which neighbours, and which container faces, this patch of markers can reach
             pl_x, pl_y, pl_z = patch_centre[patch, 0], patch_centre[patch, 1], patch_centre[patch, 2]
@@ -94,7 +101,7 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
                 n_reached += 1
             patch_base = near_base and pcz - pr < 0.0
             patch_wall = near_wall and math.sqrt(pcx * pcx + pcy * pcy) + pr > column_radius
-            if n_reached == 0 and not patch_base and not patch_wall and n_fields == 0:
+            if n_reached == 0 and not patch_base and not patch_wall and n_fields == 0 and n_state == 0:
                 continue
             for i in range(patch_start[patch], patch_start[patch + 1]):
                 lx, ly, lz = markers[i, 0], markers[i, 1], markers[i, 2]
@@ -108,6 +115,13 @@ def assemble_contacts(c, R, mover, bed, stage, settings, neighbours, n_active, n
                     gx += hx * field_scale
                     gy += hy * field_scale
                     gz += hz * field_scale
+                if motion is not None:
+                    for f in range(n_state):
+                        hx, hy, hz = state_fields[f](px, py, pz, motion[0], motion[1], motion[2], motion[3],
+                                                     motion[4], motion[5], motion[6], motion[7], state_params[f])
+                        gx += hx * field_scale
+                        gy += hy * field_scale
+                        gz += hz * field_scale
                 if patch_base and pz < 0.0:
                     rx, ry, rz = _add_contact(k, -pz, 0.0, 0.0, 1.0, ax, ay, az, K)
                     gx += rx

@@ -204,12 +204,16 @@ class ContactSeam(NamedTuple):
 
 
 class Stage(NamedTuple):
-    """A stage's forces: the uniform part (on the centroid) and the field forces ``fields[f]``
-    with parameters ``field_params[f]`` (the first ``settings.n_fields`` of them are real)."""
+    """A stage's forces: the uniform part (on the centroid), the field forces ``fields[f]``
+    with parameters ``field_params[f]`` (the first ``settings.n_fields`` of them are real), and the
+    state-aware field forces ``state_fields[f]`` (plugin.STATE_FIELD_FORCE_SIGNATURE) with parameters
+    ``state_params[f]``: as many real ones as ``state_params`` has rows (the tuple is padded)."""
 
     uniform: np.ndarray
     fields: tuple
     field_params: np.ndarray
+    state_fields: tuple
+    state_params: np.ndarray
 
 
 @jit(inline=True)

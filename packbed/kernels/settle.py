@@ -96,6 +96,9 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
     uniform = stage.uniform
     ux, uy, uz = uniform[0], uniform[1], uniform[2]
     uniform_norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+    n_state = stage.state_params.shape[0]  # state-aware field forces (plugin.STATE_FIELD_FORCE_SIGNATURE)
+    # their state: velocity (the last step's centre displacement / its time), orientation, model time
+    motion = np.zeros(8)
 
     neighbours = new_neighbour_list(INITIAL_SIZE)
     seeds = new_pair_seeds(INITIAL_SIZE)
@@ -149,7 +152,7 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
         near_wall = math.sqrt(c[0] * c[0] + c[1] * c[1]) + radius > column_radius
 
         # free fall: no contact possible, constant force: jump, do not step
-        if cfg.freefall and n_active == 0 and cfg.n_fields == 0 and uniform_norm > 0.0 and (
+        if cfg.freefall and n_active == 0 and cfg.n_fields == 0 and n_state == 0 and uniform_norm > 0.0 and (
             not (near_base or near_wall) or markers_clear(c, R, markers, column_radius)
         ):
             dirx, diry, dirz = ux / uniform_norm, uy / uniform_norm, uz / uniform_norm
@@ -170,8 +173,12 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
                 window_steps = 0
                 continue
 
+        if n_state > 0:
+            motion[3], motion[4], motion[5], motion[6] = q[0], q[1], q[2], q[3]
+            motion[7] = sim_time
         n_contacts, n_exact, max_depth = assemble_contacts(
-            c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact, memory, K, gen
+            c, R, mover, bed, stage, settings, neighbours, n_active, near_base, near_wall, seeds, contact, memory, K, gen,
+            motion
         )
         f_norm = math.sqrt(gen[0] * gen[0] + gen[1] * gen[1] + gen[2] * gen[2])
         m_norm = math.sqrt(gen[3] * gen[3] + gen[4] * gen[4] + gen[5] * gen[5])
@@ -219,6 +226,8 @@ def settle(c, q, mover, bed, stage, contact, settings, stats):
         c[1] += dq[1]
         c[2] += dq[2]
         rotate_by_vector(q, dq[3], dq[4], dq[5])
+        if n_state > 0 and h > 0.0:
+            motion[0], motion[1], motion[2] = dq[0] / h, dq[1] / h, dq[2] / h
         steps += 1
         if cfg.adaptive and window_steps == CYCLE_WINDOW:
             window_steps = 0
