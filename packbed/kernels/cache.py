@@ -31,8 +31,9 @@ Where the key is still blind (numba's own cache has the same limits):
 - a global reassigned after the function is decorated (numba freezes the
   value at compile time, the stamp is taken at decoration).
 
-:func:`install` puts them first in numba's locator list; packbed.plugin and
-packbed.kernels._jit call it on import, before any kernel is decorated.
+:func:`install` puts them first in numba's locator list; packbed.kernels._jit
+calls it on import (packbed.plugin imports that), before any kernel is decorated.
+The numba internals this touches are in packbed/kernels/numba_compat.py.
 :func:`typed` makes sure a plugin's kernel reaches the engine as a compiled
 function of its declared signature, so the engine's cached kernels never
 hold a reference to a plugin module (one uninstalled later would break them).
@@ -232,16 +233,14 @@ _RECOMPILED: dict[tuple[Any, Any], Any] = {}
 def typed(kernel: Any, signature: Any, what: str) -> Any:
     """``kernel`` as a numba function compiled for ``signature`` alone (recompiled from its Python
     function if it was decorated without that exact signature); ``what`` names it in errors."""
-    from numba.core.registry import CPUDispatcher
-
     from packbed.errors import PluginError
     from packbed.kernels._jit import compile_for
-    from packbed.kernels.numba_compat import can_compile
+    from packbed.kernels.numba_compat import can_compile, compiled_signatures, is_cpu_dispatcher
 
     # a dispatcher that may still compile (no signature given: typed lazily, perhaps already called
     # with the right types by a check) is typed by itself, not as a function pointer: recompile it
-    if isinstance(kernel, CPUDispatcher) and not can_compile(kernel) and len(kernel.nopython_signatures) == 1:
-        compiled = kernel.nopython_signatures[0]
+    if is_cpu_dispatcher(kernel) and not can_compile(kernel) and len(compiled_signatures(kernel)) == 1:
+        compiled = compiled_signatures(kernel)[0]
         if compiled.args == signature.args and compiled.return_type == signature.return_type:
             return kernel
     python = getattr(kernel, "py_func", kernel)

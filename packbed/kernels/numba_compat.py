@@ -10,6 +10,8 @@ packbed leans on a few numba internals that numba does not promise to keep:
   package-stamped locators (kernels/cache.py);
 - ``Dispatcher._can_compile``: whether a dispatcher still compiles new
   signatures (False once decorated with an explicit signature);
+  ``numba.core.registry.CPUDispatcher`` and ``Dispatcher.nopython_signatures``
+  (kernels/cache.typed);
 - ``Dispatcher.overloads[args]`` with its ``.entry_point`` and
   ``.signature``: a compiled version and its C-callable entry
   (kernels/dispatch.py, packbed/testing.py);
@@ -101,6 +103,18 @@ def is_dispatcher(value: Any) -> bool:
     return hasattr(value, "overloads") and hasattr(value, "compile")
 
 
+def is_cpu_dispatcher(value: Any) -> bool:
+    """Whether ``value`` is numba's CPU dispatcher (what ``@njit`` returns)."""
+    from numba.core.registry import CPUDispatcher
+
+    return isinstance(value, CPUDispatcher)
+
+
+def compiled_signatures(dispatcher: Any) -> list:
+    """The signatures ``dispatcher`` is compiled for (numba types)."""
+    return list(dispatcher.nopython_signatures)
+
+
 def can_compile(dispatcher: Any) -> bool:
     """Whether ``dispatcher`` still compiles new signatures (False once given an explicit one)."""
     return getattr(dispatcher, "_can_compile", True)
@@ -166,6 +180,8 @@ def check() -> None:
     for name in ("_can_compile", "overloads", "nopython_signatures", "py_func"):
         if not hasattr(probe, name):
             raise _missing(f"Dispatcher.{name}")
+    if not is_cpu_dispatcher(probe) or compiled_signatures(probe) != [signature]:
+        raise _missing("numba.core.registry.CPUDispatcher with nopython_signatures [the one it was given]")
     if can_compile(probe):
         raise _missing("Dispatcher._can_compile == False after an explicit signature")
     compiled = overload(probe, signature.args)
