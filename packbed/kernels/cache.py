@@ -117,7 +117,7 @@ def _constant_text(value: Any) -> str | None:
         return f"ndarray:{value.dtype.str}:{value.shape}:{hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()}"
     if isinstance(value, np.dtype):
         return f"dtype:{value!r}"
-    from numba.core.types import Type
+    from numba.types import Type
 
     if isinstance(value, Type):
         return f"numba:{value}"
@@ -272,7 +272,7 @@ class FunctionHandle:
     __slots__ = ("dispatcher", "_numba_type_", "_address")
 
     def __init__(self, dispatcher: Any, signature: Any):
-        from numba.core import types
+        from numba import types
 
         self.dispatcher = dispatcher
         self._numba_type_ = types.FunctionType(signature)
