@@ -91,7 +91,7 @@ class Plugin:
 
 
 @pytest.fixture(scope="module")
-def plugins():
+def state_plugins():
     return load_plugins(extra=(Plugin(),), entry_points=False)
 
 
@@ -108,38 +108,38 @@ def settle_from(run: Run, centre=START):
     return c, q, record
 
 
-def test_a_state_field_goes_in_its_own_tuple_and_a_position_field_keeps_its_own(plugins):
-    stage = one_element(plugins, ["gravity", {"force": "kick"}]).stages[0]
+def test_a_state_field_goes_in_its_own_tuple_and_a_position_field_keeps_its_own(state_plugins):
+    stage = one_element(state_plugins, ["gravity", {"force": "kick"}]).stages[0]
     assert stage.n_fields == 0 and all(f.dispatcher is no_field for f in stage.fields)
     assert stage.forces.state_params.tolist() == [[0.5, 1.0]]  # one row per real state field: its count
     assert stage.forces.state_fields[0].dispatcher is kick_field
     assert all(f.dispatcher is no_state_field for f in stage.forces.state_fields[1:])
-    pressed = one_element(plugins, ["gravity", {"force": "centrifugal", "magnitude": 1.0}]).stages[0]
+    pressed = one_element(state_plugins, ["gravity", {"force": "centrifugal", "magnitude": 1.0}]).stages[0]
     assert pressed.n_fields == 1 and pressed.fields[0].dispatcher is centrifugal_field
     assert pressed.forces.state_params.shape[0] == 0  # the state path is not entered
 
 
-def test_a_state_field_kernel_of_the_wrong_signature_is_refused(plugins):
+def test_a_state_field_kernel_of_the_wrong_signature_is_refused(state_plugins):
     with pytest.raises(PluginError, match="mislabelled.*does not compile for"):
-        one_element(plugins, ["gravity", {"force": "mislabelled"}])
+        one_element(state_plugins, ["gravity", {"force": "mislabelled"}])
 
 
-def test_a_field_switched_off_from_the_start_changes_nothing(plugins):
+def test_a_field_switched_off_from_the_start_changes_nothing(state_plugins):
     """kick until t = 0 is never on: the element lands bit for bit where gravity alone puts it (a state field
     stops the free-fall jump, so the reference steps its fall too)."""
-    c0, q0, r0 = settle_from(one_element(plugins, ["gravity"], free_fall=False))
-    c1, q1, r1 = settle_from(one_element(plugins, ["gravity", {"force": "kick", "until": 0.0}]))
+    c0, q0, r0 = settle_from(one_element(state_plugins, ["gravity"], free_fall=False))
+    c1, q1, r1 = settle_from(one_element(state_plugins, ["gravity", {"force": "kick", "until": 0.0}]))
     assert c1.tobytes() == c0.tobytes() and q1.tobytes() == q0.tobytes()
     assert r1["stages"][0]["steps"] == r0["stages"][0]["steps"]
 
 
-def test_a_field_that_switches_off_at_t0_pushes_only_until_then(plugins):
+def test_a_field_that_switches_off_at_t0_pushes_only_until_then(state_plugins):
     """Overdamped with C_F = 1, a push of 0.5 weights for one unit of model time moves the element 0.5 Dp
     sideways; pushed for three or for good, it ends against the wall (x = 1.5 in a column of Dc = 4).
     The kernel sees t: the landing points differ only through ``until``."""
     landed = {}
     for until in (0.0, 1.0, 3.0, 1e9):
-        c, _, record = settle_from(one_element(plugins, ["gravity", {"force": "kick", "until": until}]))
+        c, _, record = settle_from(one_element(state_plugins, ["gravity", {"force": "kick", "until": until}]))
         landed[until] = c
         model_time = record["stages"][0]["model_time"]
         if until == 1.0:
@@ -151,11 +151,11 @@ def test_a_field_that_switches_off_at_t0_pushes_only_until_then(plugins):
     assert math.hypot(*landed[1e9][:2]) == pytest.approx(1.5, abs=0.01)
 
 
-def test_a_velocity_field_acts_while_the_element_moves(plugins):
+def test_a_velocity_field_acts_while_the_element_moves(state_plugins):
     """A push of 0.5 times the sinking speed: the element drifts half as far sideways as it falls (2.5 Dp), so
     the velocity the kernel sees is the step's displacement over its time; at rest no push is left."""
-    c0, _, _ = settle_from(one_element(plugins, ["gravity"], free_fall=False))
-    c1, q1, record = settle_from(one_element(plugins, ["gravity", {"force": "sideslip", "gain": 0.5}]))
+    c0, _, _ = settle_from(one_element(state_plugins, ["gravity"], free_fall=False))
+    c1, q1, record = settle_from(one_element(state_plugins, ["gravity", {"force": "sideslip", "gain": 0.5}]))
     assert c1[0] - c0[0] == pytest.approx(0.5 * (START[2] - c0[2]), abs=0.05)
     assert c1[2] == pytest.approx(c0[2], abs=0.05)  # still on the base
     assert record["stages"][0]["force"] < 1e-2  # at rest: no speed, no push left
