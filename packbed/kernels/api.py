@@ -4,13 +4,13 @@ Shapes, forces and contact models hand packbed numba functions; their signatures
 types and belong to the kernel layer, so they live here (the plugin face, :mod:`packbed.plugin`,
 re-exports them for plugin authors)::
 
-    from numba import njit
-    from packbed.kernels.api import PENETRATION_SIGNATURE
+    from packbed.kernels.api import PENETRATION_SIGNATURE, kernel
 
-    @njit(PENETRATION_SIGNATURE, cache=True)
+    @kernel(PENETRATION_SIGNATURE)
     def my_kernel(x, y, z, params): ...
 
-Besides the signatures: :data:`JIT_OPTIONS` / :func:`jit` (how packbed compiles its own kernels)
+Besides the signatures: :func:`kernel` (how a plugin's kernels are compiled), :data:`JIT_OPTIONS` /
+:func:`jit` (how packbed compiles its own)
 and the helpers a contact function calls (:func:`push` adds one contact's reaction and stiffness,
 :func:`element_params` reads a frozen element's kernel parameters, :func:`element_depth` its depth
 at a point). Nothing else of ``packbed.kernels`` is a promise to plugins.
@@ -23,20 +23,23 @@ from __future__ import annotations
 from numba import types
 
 from packbed.kernels import cache as _cache
-from packbed.kernels._jit import JIT_OPTIONS, jit
+from packbed.kernels._jit import JIT_OPTIONS, jit, kernel
 from packbed.kernels.layout import element_params
 from packbed.kernels.points import element_depth
 from packbed.kernels.reaction import push
 
 # a plugin imports this before it decorates its kernels: their cache is keyed on its whole package
+# (importing _jit installs the keys too; saying it here keeps the promise where plugins read it)
 _cache.install()
 
 __all__ = [
     "PENETRATION_SIGNATURE",
     "FIELD_FORCE_SIGNATURE",
+    "STATE_FIELD_FORCE_SIGNATURE",
     "SURFACE_SIGNATURE",
     "JIT_OPTIONS",
     "jit",
+    "kernel",
     "push",
     "element_params",
     "element_depth",
@@ -58,6 +61,18 @@ PENETRATION_SIGNATURE = types.UniTuple(types.float64, 4)(
 #: engine gives each of the M markers 1/M of it.
 FIELD_FORCE_SIGNATURE = types.UniTuple(types.float64, 3)(
     types.float64, types.float64, types.float64, types.float64[::1]
+)
+
+#: State-aware body-force field (a force with ``state = True``): ``(x, y, z, vx, vy, vz, qw, qx, qy, qz, t,
+#: params) -> (fx, fy, fz)``: as :data:`FIELD_FORCE_SIGNATURE`, and also given the element's state: its
+#: velocity (vx, vy, vz), the last step's centre displacement divided by that step's time (zero before
+#: its first step in the stage: the overdamped model has no inertia, so this is the drift the force
+#: balance gave, C_F times the last step's force); its orientation, the unit quaternion (qw, qx, qy, qz)
+#: that rotates its local frame into the world; and t, the model time since it began the stage (the sum
+#: of the step sizes taken, ``model_time`` in the run record). A stage with such a force never jumps in
+#: free fall (the force need not be constant along the fall).
+STATE_FIELD_FORCE_SIGNATURE = types.UniTuple(types.float64, 3)(
+    *([types.float64] * 11), types.float64[::1]
 )
 
 #: Surface kernel of a shape (for the exact contact model): ``(x, y, z, params) ->

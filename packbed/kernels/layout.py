@@ -14,9 +14,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from packbed.kernels._jit import JIT_OPTIONS
+from packbed.kernels._jit import jit
 
 #: One element's settle settings (engine.Run fills them per kind and stage).
 SETTINGS = np.dtype(
@@ -205,26 +204,30 @@ class ContactSeam(NamedTuple):
 
 
 class Stage(NamedTuple):
-    """A stage's forces: the uniform part (on the centroid) and the field forces ``fields[f]``
-    with parameters ``field_params[f]`` (the first ``settings.n_fields`` of them are real)."""
+    """A stage's forces: the uniform part (on the centroid), the field forces ``fields[f]``
+    with parameters ``field_params[f]`` (the first ``settings.n_fields`` of them are real), and the
+    state-aware field forces ``state_fields[f]`` (plugin.STATE_FIELD_FORCE_SIGNATURE) with parameters
+    ``state_params[f]``: as many real ones as ``state_params`` has rows (the tuple is padded)."""
 
     uniform: np.ndarray
     fields: tuple
     field_params: np.ndarray
+    state_fields: tuple
+    state_params: np.ndarray
 
 
-@njit(inline="always", **JIT_OPTIONS)
+@jit(inline=True)
 def element_params(bed, j):
     """Frozen element j's kernel parameters (``bed``: a Frozen or Solids): its block of the store, no copy."""
     return bed.param_store[bed.param_start[j]:bed.param_start[j] + bed.param_len[j]]
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def new_pair_seeds(n):
     return PairSeeds(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
 
 
-@njit(**JIT_OPTIONS)
+@jit
 def new_memory(n):
     return ContactMemory(np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=np.int64),
                          np.zeros(3, dtype=np.int64), np.zeros(32), np.empty(n, dtype=np.int64),

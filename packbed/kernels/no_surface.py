@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from numba import njit
-
+from packbed.kernels._jit import kernel
 from packbed.kernels.api import SURFACE_SIGNATURE
 
 
-@njit(SURFACE_SIGNATURE, cache=True, nogil=True)
+@kernel(SURFACE_SIGNATURE)
 def no_surface(x, y, z, params):
     return x, y, z

@@ -6,11 +6,13 @@ the submodules are where each piece is defined: ``hooks`` (pluggy markers, entry
 ``hookspecs`` (the hooks), ``shape``, ``force``, ``analyser``, ``contact_model`` (the contracts),
 ``registry`` and ``manager`` (how packbed collects plugins) and ``testing`` (:func:`check_shape`).
 What a plugin's compiled kernels may import is :mod:`packbed.kernels.api`, re-exported here for
-its signatures.
+its signatures and
+the ``kernel`` decorator.
 """
 
 from packbed.config.schema import Param, ParamError
-from packbed.kernels.api import FIELD_FORCE_SIGNATURE, PENETRATION_SIGNATURE, SURFACE_SIGNATURE
+from packbed.kernels.api import (FIELD_FORCE_SIGNATURE, PENETRATION_SIGNATURE, STATE_FIELD_FORCE_SIGNATURE,
+                                SURFACE_SIGNATURE, kernel)
 from packbed.plugin.analyser import Analyser, AnalysisContext
 from packbed.plugin.contact_model import ContactModel
 from packbed.plugin.force import Force
@@ -32,6 +34,8 @@ __all__ = [
     "ParamError",
     "PENETRATION_SIGNATURE",
     "FIELD_FORCE_SIGNATURE",
+    "STATE_FIELD_FORCE_SIGNATURE",
     "SURFACE_SIGNATURE",
+    "kernel",
     "check_shape",
 ]

@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from packbed.kernels.cache import handle
+from packbed.kernels._jit import handle
 from packbed.kernels.layout import Frozen, Solids
 from packbed.kernels.rotation import quat_to_matrix
 from packbed.kernels.no_surface import no_surface
