@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from packbed.analyser import AnalysisContext
+from packbed.analyser import DECLARED, AnalysisContext, to_json
 from packbed.errors import PluginError
 
 
@@ -26,4 +26,6 @@ def run_analysers(analysers: list[Any], context: AnalysisContext) -> tuple[dict[
             raise PluginError(f"analyser '{analyser.name}' ({type(analyser).__module__}) failed: {exc}") from exc
         seconds[key] = time.perf_counter() - start
         results[key] = {"analyser": analyser.name, "params": dict(analyser.values), **result}
+        # what the result holds, written beside it: the report is then read without the plugin's code
+        results[key].setdefault(DECLARED, to_json(type(analyser).outputs))
     return results, seconds

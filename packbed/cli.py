@@ -193,8 +193,8 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
 @main.command()
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--plots/--no-plots", default=True, show_default=True,
-              help="write a PNG plot and a CSV table per quantity (porosity_height, radial_porosity, centres_top, "
-                   "centres_radial, overlap, axial_porosity) for the analysers the runs have")
+              help="write a PNG plot and a CSV table per curve and table the runs' analysers declare (see "
+                   "'packbed plugins')")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="write the plots here, all runs overlaid in one plot per quantity (default: each run's own "
                    "plots into its run directory)")
@@ -242,13 +242,18 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
 
 
 def missing_plots(runs) -> str:
-    """The quantities no run has a result for, each with the analyser it needs."""
-    from packbed.plots import QUANTITIES, collect
+    """The plots that the installed analysers declare and no run has a result for, each with its analyser."""
+    from packbed.analyser import Curve, Table
+    from packbed.manager import get_plugins
+    from packbed.plots import quantities
 
+    plugins = get_plugins()
+    have = {q.stem for q in quantities(runs, plugins)}
     needs: dict[str, list[str]] = {}
-    for quantity in QUANTITIES:
-        if not collect(runs, quantity):
-            needs.setdefault(quantity.analyser, []).append(quantity.stem)
+    for name in plugins.analysers:
+        for output in plugins.analysers.get(name).outputs:
+            if isinstance(output, (Curve, Table)) and output.name not in have:
+                needs.setdefault(name, []).append(output.name)
     return "; ".join(f"{', '.join(stems)} (analyser '{analyser}')" for analyser, stems in needs.items())
 
 

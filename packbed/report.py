@@ -70,17 +70,24 @@ def check_readable(report: dict[str, Any], path: Path | str, plugins: Any) -> No
     """Read a report the way the table and the plots will, so that a damaged result is one line, not a crash."""
     from matplotlib.figure import Figure
 
-    from packbed.plots import QUANTITIES, collect
+    from packbed.plots import quantities
 
     try:
+        from packbed.analyser import output_problem, results
+
+        for result in results(report, plugins):
+            for output in result.outputs:
+                problem = output_problem(result.data, output)
+                if problem:
+                    raise ValueError(f"analysers.{result.key}: {problem}")
         format_table(report, plugins)
-        for quantity in QUANTITIES:
-            series = collect([("run", report)], quantity)
-            for one in series:
+        for quantity in quantities([("run", report)], plugins, usable_only=False):
+            for one in quantity.series:
                 for row in quantity.rows(one.result):
                     for value in row:
                         if value is not None and not _number(value) and not isinstance(value, str):  # 'wall', say
                             raise ValueError(f"the {quantity.analyser} result holds {value!r:.40} where a value belongs")
+            series = [s for s in quantity.series if quantity.usable(s.result)]
             if series:  # drawn, not saved: what the plot reads, it reads here first
                 quantity.draw(Figure(figsize=quantity.size), series)
     except PackbedError:
@@ -98,12 +105,16 @@ def load_checked_report(run_dir: str | Path, plugins: Any) -> dict[str, Any]:
 
 
 def table_rows(report: dict[str, Any], plugins: Any) -> list[tuple[str, float, float | None]]:
+    """The rows of every analyser result: its installed analyser's ``summary``, else its declared scalars
+    (so a report whose plugin is not installed here still shows what it measured)."""
+    from packbed.analyser import results, scalar_rows
+
     rows = []
-    for key, result in report.get("analysers", {}).items():
-        name = result.get("analyser", key)
-        if name in plugins.analysers:
-            cls = plugins.analysers.get(name)
-            rows += cls(**result.get("params", {})).summary(result)
+    for result in results(report, plugins):
+        if result.cls is not None:
+            rows += result.cls(**result.data.get("params", {})).summary(result.data)
+        else:
+            rows += scalar_rows(result.outputs, result.data)
     return rows
 
 

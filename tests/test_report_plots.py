@@ -102,15 +102,17 @@ def test_every_quantity_draws_one_series_per_run(run_dirs):
     """The figures themselves: one legend entry per run (plus the wall in the top view)."""
     from matplotlib.figure import Figure
 
-    from packbed.plots import QUANTITIES, collect, run_labels
+    from packbed.plots import quantities, run_labels
 
     reports = [report_json(d) for d in run_dirs]
     runs = list(zip(run_labels(reports, run_dirs), reports))
-    for quantity in QUANTITIES:
-        series = collect(runs, quantity)
+    found = quantities(runs)
+    assert sorted(q.stem for q in found) == sorted(STEMS)  # in the order of the pipeline's analysers
+    for quantity in found:
+        series = quantity.series
         assert [s.label for s in series] == ["tiny seed 1", "tiny seed 2"], quantity.stem
         fig = Figure()
-        quantity.draw(fig, series)
+        assert quantity.draw(fig, series)
         ax = fig.axes[0]
         legend = [text.get_text() for text in ax.get_legend().get_texts()]
         assert sum("tiny seed 1" in t for t in legend) == 1 and sum("tiny seed 2" in t for t in legend) == 1

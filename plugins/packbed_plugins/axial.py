@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.analyser import Analyser, AnalysisContext, Column, Curve
+from packbed.plots import joined, legend, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.montecarlo import cylinder_sampler
@@ -28,6 +29,12 @@ class Axial(Analyser):
         "z_max": Param(float, None, gt=0, optional=True,
                        help="top of the highest slice (default: the highest point any element can reach)"),
     }
+    outputs = (
+        Curve("axial_porosity", x=Column("z", "z", "height z", "Dp"), y=Column("porosity", "porosity", "porosity ε of the slice"),
+              stderr="stderr", title="Axial porosity profile", figsize=(6.0, 7.0),
+              table=(Column("z_lo", "z_lo", unit="Dp"), Column("z_hi", "z_hi", unit="Dp"), Column("porosity", "porosity"),
+                     Column("stderr", "stderr"), Column("points", "points"))),
+    )
 
     def analyse(self, context: AnalysisContext) -> dict:
         v = self.values
@@ -55,6 +62,37 @@ class Axial(Analyser):
             "stderr": np.sqrt(p * (1.0 - p) / n).tolist(),
             "points": n.tolist(),
         }
+
+    @classmethod
+    def plot(cls, output, fig, series) -> bool:
+        draw = {"axial_porosity": draw_axial}.get(output.name)
+        if draw is None:
+            return False
+        draw(fig, series)
+        return True
+
+
+# ---- its plots (packbed report) ----------------------------------------------
+
+
+def draw_axial(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for s in series:
+        r = s.result
+        p, err, z = np.asarray(r["porosity"]), np.asarray(r["stderr"]), np.asarray(r["z"])
+        (line,) = ax.plot(p, z, lw=1.2, label=s.label)
+        ax.fill_betweenx(z, p - err, p + err, color=line.get_color(), alpha=0.25, lw=0)
+        if "bed_height" in s.report:
+            ax.axhline(s.report["bed_height"], color=line.get_color(), ls=":", lw=1)
+    ax.set_xlabel("porosity ε of the slice")
+    ax.set_ylabel("height z / Dp")
+    ax.set_xlim(0, 1.05)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    thickness = joined(s.param("thickness") for s in series)
+    title(ax, "Axial porosity profile",
+           f"horizontal slices {thickness} Dp thick\nband: ±1 standard error; dotted: highest centre")
+    legend(ax, series, loc="lower left")
 
 
 @hookimpl

@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.analyser import INDEX, Analyser, AnalysisContext, Column, ElementField, Scalar, Table
+from packbed.plots import joined, legend, mark_axis, title
 from packbed.plugin import hookimpl
 from packbed.proximity import BASE, DEFAULT_POINTS, WALL, find_contacts
 from packbed.schema import Param
@@ -64,6 +65,26 @@ class ContactsAnalyser(Analyser):
         "top_margin": Param(float, 1.0, ge=0, help="centres this close below the highest centre are left out of the statistics"),
         "bin_width": Param(float, 0.25, gt=0, help="width of the rings of the radial profiles, in Dp"),
     }
+    outputs = (
+        Scalar("coordination", "coordination.mean", "coordination number"),
+        Scalar("coordination_interior", "coordination.interior", "coordination number, interior"),
+        Scalar("coordination_wall_zone", "coordination.wall_zone", "coordination number, wall zone"),
+        Scalar("order_parameter", "orientation.order_parameter", "order parameter S"),
+        # the contact list is the table of the coordination plot
+        Table("contacts", "Coordination number",
+              (Column("element", "contacts.element"), Column("other", "contacts.other", codes=((WALL, "wall"), (BASE, "base"))),
+               Column("gap", "contacts.gap", unit="Dp"), Column("x", "contacts.x", unit="Dp"),
+               Column("y", "contacts.y", unit="Dp"), Column("z", "contacts.z", unit="Dp"), Column("nx", "contacts.nx"),
+               Column("ny", "contacts.ny"), Column("nz", "contacts.nz"))),
+        Table("orientation", "Orientation of the elements",
+              (Column("element", INDEX), Column("theta_deg", "orientation.theta", "axis angle to the column axis", "degrees"),
+               Column("coordination", "coordination.per_element"))),
+        Table("contacts_radial", "Coordination number and orientation against the distance from the wall",
+              (Column("xi_lo", "radial.xi_lo", unit="Dp"), Column("xi_hi", "radial.xi_hi", unit="Dp"),
+               Column("elements", "radial.elements"), Column("coordination", "radial.coordination"),
+               Column("order_parameter", "radial.order_parameter"), Column("wall_contacts", "radial.wall_contacts"))),
+        ElementField("coordination", "coordination.per_element", label="element-element contacts"),
+    )
 
     def analyse(self, context: AnalysisContext) -> dict:
         v = self.values
@@ -143,6 +164,84 @@ class ContactsAnalyser(Analyser):
                              ("coordination wall zone", c["wall_zone"]), ("order parameter S", o["order_parameter"])):
             rows.append((label, math.nan if value is None else value, None))
         return rows
+
+    @classmethod
+    def plot(cls, output, fig, series) -> bool:
+        draw = {"contacts": draw_coordination, "orientation": draw_orientation, "contacts_radial": draw_contacts_radial}.get(output.name)
+        if draw is None:
+            return False
+        draw(fig, series)
+        return True
+
+
+# ---- its plots (packbed report) ----------------------------------------------
+
+
+def draw_coordination(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for index, s in enumerate(series):
+        c = s.result["coordination"]
+        line = None
+        for zone, style in (("interior", "-"), ("wall_zone", "--")):
+            counts = np.asarray(c["distribution"][zone], dtype=float)
+            if not counts.sum():
+                continue
+            edges = np.arange(len(counts) + 1) - 0.5
+            label = None
+            if line is None:
+                fmt = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
+                label = f"{s.label}: mean {fmt(c['mean'])} (interior {fmt(c['interior'])}, wall zone {fmt(c['wall_zone'])})"
+            line = ax.stairs(counts / counts.sum(), edges, lw=1.5, ls=style, label=label, color=f"C{index}")
+    ax.set_xlabel("coordination number (element–element contacts of an element)")
+    ax.set_ylabel("share of elements")
+    ax.set_xlim(left=-0.5)
+    ax.grid(alpha=0.3)
+    tolerance = joined(s.param("tolerance") for s in series)
+    zone = joined(s.param("wall_zone") for s in series)
+    title(ax, "Coordination number (solid: interior, dashed: wall zone)",
+           f"contact: gap below {tolerance} Dp; wall zone: centre within {zone} Dp of the wall")
+    legend(ax, series)
+
+def draw_orientation(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for s in series:
+        o = s.result["orientation"]
+        edges = np.asarray(o["histogram"]["edges"])
+        counts = np.asarray(o["histogram"]["counts"], dtype=float)
+        if counts.sum():
+            ax.stairs(counts / counts.sum(), edges, lw=1.5, label=f"{s.label}: S = {o['order_parameter']:.3f}")
+    edges = np.radians(np.linspace(0.0, 90.0, 19))
+    ax.stairs(np.cos(edges[:-1]) - np.cos(edges[1:]), np.degrees(edges), color="0.4", ls="--", lw=1,
+              label="isotropic (S = 0)")
+    ax.set_xlabel("angle θ of the element axis to the column axis / degrees")
+    ax.set_ylabel("share of elements")
+    ax.set_xlim(0, 90)
+    ax.grid(alpha=0.3)
+    title(ax, "Orientation of the elements", "nematic order parameter S = <(3 cos²θ − 1)/2>")
+    legend(ax, series)
+
+def draw_contacts_radial(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    order = ax.twinx()
+    for s in series:
+        r = s.result["radial"]
+        xi = 0.5 * (np.asarray(r["xi_lo"]) + np.asarray(r["xi_hi"]))
+        as_float = lambda key: np.array([np.nan if v is None else v for v in r[key]], dtype=float)  # noqa: E731
+        (line,) = ax.plot(xi, as_float("coordination"), "-o", ms=2.5, lw=1.2,
+                          label=f"{s.label}: mean {s.result['coordination']['mean'] or float('nan'):.2f}, "
+                                f"S = {s.result['orientation']['order_parameter'] or float('nan'):.3f}")
+        order.plot(xi, as_float("order_parameter"), "--s", ms=2.5, lw=1.0, color=line.get_color())
+    ax.set_ylabel("mean coordination number (solid)")
+    order.set_ylabel("order parameter S (dashed)")
+    order.axhline(0.0, color="0.6", lw=0.8, ls=":")
+    ax.set_xlabel("distance of the centre from the wall ξ = (Rc − r) / Dp")
+    ax.set_xlim(left=0)
+    ax.grid(alpha=0.3)
+    mark_axis(ax, series)
+    widths = joined(s.param("bin_width") for s in series)
+    title(ax, "Coordination number and orientation against the distance from the wall",
+           f"rings {widths} Dp wide by the centre's distance from the wall")
+    legend(ax, series)
 
 
 @hookimpl

@@ -15,7 +15,8 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.analyser import Analyser, AnalysisContext, Column, Curve, Scalar
+from packbed.plots import joined, legend, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 
@@ -28,6 +29,14 @@ class Geometric(Analyser):
         "h_report": Param(float, None, gt=0, optional=True, help="plane of the reported value (default: the fill height)"),
         "plateau_margin": Param(float, 2.0, ge=0, help="plateau window: this far above the base and below the fill height"),
     }
+    outputs = (
+        Scalar("plateau", "plateau.porosity", "geometric plateau ε", where="z {plateau[z_min]:.3g}–{plateau[z_max]:.3g} Dp",
+               tags=("table", "porosity")),
+        Scalar("eps_fill_height", "porosity", "geometric ε at the fill height", where="h = {h:.3g} Dp", tags=("table",)),
+        Curve("porosity_height", x=Column("h", "curve.h", "height of the plane h", "Dp"),
+              y=Column("porosity", "curve.porosity", "porosity ε(h) below the plane"),
+              title="Global porosity below height h"),
+    )
 
     def analyse(self, context: AnalysisContext) -> dict:
         bed, g = context.bed, context.geometry
@@ -62,6 +71,30 @@ class Geometric(Analyser):
         if plateau:
             rows.append((f"geometric plateau eps(z {plateau['z_min']:.3g}-{plateau['z_max']:.3g})", plateau["porosity"], None))
         return rows
+
+    @classmethod
+    def plot(cls, output, fig, series) -> bool:
+        if output.name != "porosity_height":
+            return False
+        draw_height(fig, series)
+        return True
+
+
+# ---- its plots (packbed report) ----------------------------------------------
+
+
+def draw_height(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for s in series:
+        ax.plot(s.result["curve"]["h"], s.result["curve"]["porosity"], lw=1.5,
+                label=f"{s.label}: ε = {s.result['porosity']:.4f} at h = {s.result['h']:.3g} Dp")
+    ax.set_xlabel("height of the plane h / Dp")
+    ax.set_ylabel("porosity ε(h) below the plane")
+    ax.set_xlim(left=0)
+    ax.grid(alpha=0.3)
+    title(ax, "Global porosity below height h, from element centres",
+           "ε(h) = 1 − N(h)·Vp / (π·Rc²·h), N(h) = elements with their centre below h")
+    legend(ax, series)
 
 
 @hookimpl

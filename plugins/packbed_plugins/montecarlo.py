@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.analyser import Analyser, AnalysisContext, Scalar
 from packbed.kernels.points import depths
 from packbed.plugin import hookimpl
 from packbed.schema import Param
@@ -51,6 +51,10 @@ class MonteCarlo(Analyser):
         "z_min": Param(float, 2.0, ge=0, help="bottom of the sample volume, in Dp"),
         "z_max": Param(float, None, gt=0, optional=True, help="top of the sample volume (default: fill height minus 2 Dp)"),
     }
+    outputs = (
+        Scalar("montecarlo", "porosity", "interior Monte Carlo ε", stderr="stderr",
+               where="z {z_min:.3g}–{z_max:.3g} Dp", tags=("table", "porosity", "sensitivity")),
+    )
 
     def analyse(self, context: AnalysisContext) -> dict:
         z_lo = self.values["z_min"]

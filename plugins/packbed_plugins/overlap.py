@@ -28,10 +28,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.analyser import Analyser, AnalysisContext, Column, ElementField, Scalar, Table
 from packbed.kernels._jit import JIT_OPTIONS
 from packbed.kernels.points import element_depth
 from packbed.kernels.surface_overlap import PatchedGrid, deepest_surface_point
+from packbed.plots import joined, legend, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.radial import salt
@@ -111,6 +112,13 @@ class Overlap(Analyser):
                         help="bound: rule out patches that cannot hold the deepest point; dense: test every point "
                              "(the same maxima, far slower)"),
     }
+    outputs = (
+        Scalar("overlap_mean", "mean", "mean overlap", "Dp", tags=("sensitivity",), scale=100.0, display_unit="% Dp"),
+        Scalar("overlap_max", "max", "largest overlap", "Dp", scale=100.0, display_unit="% Dp"),
+        Table("overlap", "Overlap of frozen elements",
+              (Column("element", "elements"), Column("max_overlap", "max_overlap", "largest overlap", "Dp"))),
+        ElementField("overlap", "max_overlap", index="elements", label="largest overlap with a neighbour", unit="Dp"),
+    )
 
     def analyse(self, context: AnalysisContext) -> dict:
         v = self.values
@@ -163,6 +171,38 @@ class Overlap(Analyser):
             (f"overlap mean/Dp ({n} el.)", result["mean"], None),
             (f"overlap max/Dp ({n} el.)", result["max"], None),
         ]
+
+    @classmethod
+    def plot(cls, output, fig, series) -> bool:
+        draw = {"overlap": draw_overlap}.get(output.name)
+        if draw is None:
+            return False
+        draw(fig, series)
+        return True
+
+
+# ---- its plots (packbed report) ----------------------------------------------
+
+
+def draw_overlap(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    top = max(max(s.result["max_overlap"], default=0.0) for s in series) or 1e-3
+    bins = max(int(s.param("bins", 20)) for s in series)
+    edges = np.linspace(0.0, top, bins + 1)
+    for s in series:
+        r = s.result
+        counts, _ = np.histogram(r["max_overlap"], bins=edges)
+        step = ax.stairs(counts, edges, lw=1.5,
+                         label=f"{s.label}: mean {r['mean']:.3g}, max {r['max']:.3g} ({len(r['elements'])} el.)")
+        ax.axvline(r["mean"], color=step.get_edgecolor(), ls="--", lw=1)
+    ax.set_xlabel("largest overlap of an element with its neighbours δmax / Dp")
+    ax.set_ylabel("elements")
+    ax.set_xlim(left=0)
+    ax.grid(alpha=0.3)
+    points = joined((s.result["points_per_element"] for s in series), "{:,}")
+    title(ax, "Overlap of frozen elements (dashed: mean)",
+           f"deepest of {points} surface points per element inside any other element")
+    legend(ax, series)
 
 
 @hookimpl

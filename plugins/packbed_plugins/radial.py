@@ -15,8 +15,9 @@ import zlib
 
 import numpy as np
 
-from packbed.analyser import Analyser, AnalysisContext
+from packbed.analyser import Analyser, AnalysisContext, Column, Curve, Scalar
 from packbed.kernels.points import depths
+from packbed.plots import joined, legend, mark_axis, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.montecarlo import CHUNK, cylinder_sampler
@@ -81,6 +82,23 @@ def adaptive_void_fractions(geometry, samplers, target: float, n_min: int, n_max
         batch = np.where(unfinished, np.clip(need - n, n_min, n_max - n), 0)
 
 
+def first_minimum(xi, porosity, within: float = 1.0) -> tuple[float, float] | None:
+    """(ξ, ε) of the lowest ring within ``within`` Dp of the wall: the radial profile's first minimum (about
+    0.5 Dp from the wall for cylinders and spheres of Dp = 1)."""
+    x = np.asarray(xi, dtype=float)
+    y = np.asarray([math.nan if v is None else v for v in porosity], dtype=float)
+    near = np.flatnonzero((x <= within) & np.isfinite(y))
+    if not len(near):
+        return None
+    i = near[np.argmin(y[near])]
+    return float(x[i]), float(y[i])
+
+
+def first_minimum_of(result: dict) -> dict | None:
+    found = first_minimum(result["xi"], result["porosity"]) if result.get("xi") and result.get("porosity") else None
+    return None if found is None else {"xi": found[0], "porosity": found[1]}
+
+
 def sample_window(context: AnalysisContext, z_min, z_max, height) -> tuple[float, float]:
     """``[z_min, z_max]`` (defaults 2 Dp and bed height − 2 Dp), shrunk to its central ``height`` if taller."""
     lo = 2.0 if z_min is None else float(z_min)
@@ -103,6 +121,18 @@ class Radial(Analyser):
         "min_points_per_ring": Param(int, 2_000, ge=FIRST_BATCH_FLOOR, help="first batch of points per ring"),
         "max_points_per_ring": Param(int, 1_000_000, ge=FIRST_BATCH_FLOOR, help="cap on points per ring"),
     }
+    outputs = (
+        Scalar("radial_mean", "mean", "radial ring mean ε", stderr="mean_stderr", where="z {z_min:.3g}–{z_max:.3g} Dp"),
+        Scalar("radial_min", "first_minimum.porosity",
+               "radial profile's first minimum ε (lowest ring within 1 Dp of the wall)", tags=("sensitivity",)),
+        Scalar("radial_min_xi", "first_minimum.xi", "wall distance of that minimum ξ", "Dp"),
+        Curve("radial_porosity", x=Column("xi", "xi", "distance from the wall ξ = (Rc − r)", "Dp"),
+              y=Column("porosity", "porosity", "porosity ε of the ring"), stderr="stderr",
+              title="Radial porosity profile",
+              table=(Column("xi", "xi", "distance from the wall", "Dp"), Column("r_inner", "r_inner", unit="Dp"),
+                     Column("r_outer", "r_outer", unit="Dp"), Column("porosity", "porosity"),
+                     Column("stderr", "stderr"), Column("points", "points"))),
+    )
 
     def __init__(self, **values):
         super().__init__(**values)
@@ -128,7 +158,7 @@ class Radial(Analyser):
         )
         # ring volumes weight the rings into the window's mean porosity, a check against 'montecarlo'
         weight = (r_outer**2 - r_inner**2) / rc**2
-        return {
+        result = {
             "xi": np.round(rc - 0.5 * (r_outer + r_inner), DECIMALS).tolist(),
             "r_inner": np.round(r_inner, DECIMALS).tolist(),
             "r_outer": np.round(r_outer, DECIMALS).tolist(),
@@ -142,12 +172,51 @@ class Radial(Analyser):
             "mean": float(weight @ p),
             "mean_stderr": float(math.sqrt(np.sum((weight * err) ** 2))),
         }
+        result["first_minimum"] = first_minimum_of(result)
+        return result
+
+    @classmethod
+    def upgrade(cls, result: dict) -> dict:
+        """A report from before ``first_minimum`` was written: derived from the profile, as now."""
+        if "first_minimum" in result or result.get("porosity") is None:
+            return result
+        return {**result, "first_minimum": first_minimum_of(result)}
 
     def summary(self, result: dict) -> list:
         if result.get("porosity") is None:
             return [("radial eps (ring mean)", float("nan"), None)]
         label = f"radial eps (ring mean, z {result['z_min']:.3g}-{result['z_max']:.3g})"
         return [(label, result["mean"], result["mean_stderr"])]
+
+    @classmethod
+    def plot(cls, output, fig, series) -> bool:
+        draw = {"radial_porosity": draw_radial}.get(output.name)
+        if draw is None:
+            return False
+        draw(fig, series)
+        return True
+
+
+# ---- its plots (packbed report) ----------------------------------------------
+
+
+def draw_radial(fig, series: list[Series]) -> None:
+    ax = fig.add_subplot()
+    for s in series:
+        r = s.result
+        ax.errorbar(r["xi"], r["porosity"], yerr=r["stderr"], fmt="-o", ms=2.5, lw=1.2, elinewidth=0.8, capsize=1.5,
+                    label=f"{s.label}: z = {r['z_min']:.3g}–{r['z_max']:.3g} Dp, ring mean ε = {r['mean']:.4f}")
+    ax.set_xlabel("distance from the wall ξ = (Rc − r) / Dp")
+    ax.set_ylabel("porosity ε of the ring")
+    ax.set_xlim(left=0)
+    ax.set_ylim(0, 1.05)
+    ax.axhline(1.0, color="0.6", lw=0.8, ls=":")
+    mark_axis(ax, series)
+    ax.grid(alpha=0.3)
+    widths = joined(s.param("width") for s in series)
+    title(ax, "Radial porosity profile (ξ = 0 at the wall)",
+           f"coaxial rings {widths} Dp wide; error bars ±1 Monte Carlo standard error")
+    legend(ax, series, loc="lower right")
 
 
 @hookimpl
