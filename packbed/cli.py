@@ -371,6 +371,29 @@ def plugins() -> None:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
     for failed in loaded.failed:
         click.echo(f"{failed.name:<32} {failed.source:<24} FAILED: {terminal_safe(failed.error)}")
+    for kind, registry in (("export", loaded.exporters), ("analyser", loaded.analysers)):
+        for name in registry:
+            lines = describe_plugin(kind, registry.get(name))
+            if lines:
+                click.echo(terminal_safe(f"{kind} {name}: {getattr(registry.get(name), 'description', '')}".rstrip(": ")))
+                for line in lines:
+                    click.echo(f"  {terminal_safe(line)}")
+
+
+def describe_plugin(kind: str, item) -> list[str]:
+    """What ``packbed plugins`` says under an exporter or analyser: one line per option (``--option KEY=VALUE``
+    of an exporter, a pipeline key of an analyser), then the names of what an analyser declares."""
+    from packbed.analyser import Curve, ElementField, Scalar, Table
+
+    word = "option" if kind == "export" else "parameter"
+    lines = [f"{word} {key}: {param.allowed()}, default {param.default!r}{'; ' + param.help if param.help else ''}"
+             for key, param in (getattr(item, "params", None) or {}).items()]
+    outputs = getattr(item, "outputs", ()) if kind == "analyser" else ()
+    for label, cls in (("scalars", Scalar), ("curves", Curve), ("tables", Table), ("element fields", ElementField)):
+        names = [o.name for o in outputs if isinstance(o, cls)]
+        if names:
+            lines.append(f"declares {label}: {', '.join(names)}")
+    return lines
 
 
 @main.command("check-shape")
@@ -455,10 +478,12 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
               help="openfoam: particle Reynolds number Re_p = u·Dp/nu that sets the inlet velocity (default 5)")
 @click.option("--velocity", type=float, default=None,
               help="openfoam: superficial velocity in m/s instead of --reynolds")
+@click.option("--option", "option_items", multiple=True, metavar="KEY=VALUE",
+              help="any option of the format, the value in YAML (repeatable); each format's options: 'packbed plugins'")
 def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, treat: str | None,
            region: str | None, inlet_length: float | None, outlet_length: float | None,
            contact_tolerance: float | None, cells_per_dp: float | None, reynolds: float | None,
-           velocity: float | None) -> None:
+           velocity: float | None, option_items: tuple[str, ...]) -> None:
     """Write the bed of RUN_DIR as a triangle mesh, a treated solid or fluid region, or an OpenFOAM case.
 
     Without --treat/--region every element is its shape's closed surface,
@@ -477,20 +502,49 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
     is reported against the bed's Monte Carlo porosity in the same zone,
     with the contacts treated and the mesh quality. --format openfoam writes
     a case directory for blockMesh, snappyHexMesh and simpleFoam.
+
+    --option KEY=VALUE sets any option a format declares, its own or a
+    plugin format's (column_height, wall_thickness, refinement,
+    iterations...; 'packbed plugins' lists them per format); an unknown key
+    or a bad value stops with one line naming the format, the key and what
+    is allowed.
     """
     from packbed.export import export_run
 
     options = {key: value for key, value in (
         ("treat", treat), ("region", region), ("inlet_length", inlet_length), ("outlet_length", outlet_length),
         ("contact_tolerance", contact_tolerance), ("cells_per_dp", cells_per_dp), ("reynolds", reynolds),
-        ("velocity", velocity)) if value is not None}
-    path, info = export_run(run_dir, fmt, out, with_column=with_column, **options)
+        ("velocity", velocity), ("with_column", with_column or None)) if value is not None}
+    for key, value in parse_options(option_items).items():
+        if key in options:
+            fail(f"--option {key}: given twice (also by its own flag)")
+        options[key] = value
+    path, info = export_run(run_dir, fmt, out, **options)
     if "porosity_exported" in info:
         click.echo(describe_region(path, info))
         return
     extra = f", fields {', '.join(info['fields'])}" if info.get("fields") else ""
     column = " + column" if info.get("column") else ""
     click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra})")
+
+
+def parse_options(items: tuple[str, ...]) -> dict:
+    """``KEY=VALUE`` items as a mapping, each value read as YAML (as check-shape reads its parameters)."""
+    import yaml
+
+    given: dict = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            fail(f"--option {item!r}: write KEY=VALUE (see 'packbed plugins' for each format's options)")
+        if key in given:
+            fail(f"--option {key}: given twice")
+        try:
+            given[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            fail(f"--option {key}: {text!r} is not a YAML value")
+    return given
 
 
 def describe_region(path: Path, info: dict) -> str:

@@ -157,37 +157,56 @@ def add_column(mesh: BedMesh, diameter: float, height: float | None = None,
 
 # ---- per-element data ----------------------------------------------------
 
-def overlap_per_element(report: dict[str, Any] | None, n: int) -> np.ndarray | None:
-    """Each element's maximal overlap (in Dp) from an ``overlap`` analyser's result, or None if the report has none.
+def declared_element_fields(report: dict[str, Any] | None, n: int, plugins: Any = None) -> dict[str, np.ndarray]:
+    """Per-element values the report's analysers declare (:class:`packbed.analyser.ElementField`), by name.
 
-    The overlap analyser reports ``max_overlap[k]`` for element ``elements[k]``
-    (all elements, or a random subset); elements it did not analyse get NaN.
-    A result that does not fit a bed of ``n`` elements is not trusted.
+    A field with an ``index`` gives ``values[k]`` to element ``index[k]`` (an analyser that measured a
+    subset); the other elements get NaN. A result that does not fit a bed of ``n`` elements, or a report
+    that cannot be read, is not trusted: its fields are left out (the bed itself is complete without them).
     """
-    if not report:
-        return None
-    for result in (report.get("analysers") or {}).values():
-        if not isinstance(result, dict) or result.get("analyser") != "overlap":
-            continue
-        values, indices = result.get("max_overlap"), result.get("elements")
-        if not isinstance(values, list) or not isinstance(indices, list) or len(values) != len(indices):
-            continue
-        try:
-            index = np.asarray(indices, dtype=np.int64)
-            value = np.array([np.nan if v is None else float(v) for v in values])
-        except (TypeError, ValueError):
-            continue
-        if index.size and (index.min() < 0 or index.max() >= n):
-            continue
-        out = np.full(n, np.nan)
-        out[index] = value
-        return out
-    return None
+    from packbed.analyser import ElementField, lookup, results
+
+    if not report or not isinstance(report, dict):
+        return {}
+    try:
+        found = results(report, plugins)
+    except (ValueError, TypeError, AttributeError):
+        return {}
+    out: dict[str, np.ndarray] = {}
+    for result in found:
+        for field in result.outputs:
+            if not isinstance(field, ElementField):
+                continue
+            values, indices = lookup(result.data, field.path), lookup(result.data, field.index)
+            if indices is None and field.index is None:
+                indices = list(range(len(values))) if isinstance(values, list) else None
+            if not isinstance(values, list) or not isinstance(indices, list) or len(values) != len(indices):
+                continue
+            try:
+                index = np.asarray(indices, dtype=np.int64)
+                value = np.array([np.nan if v is None else float(v) for v in values])
+            except (TypeError, ValueError):
+                continue
+            if index.size and (index.min() < 0 or index.max() >= n):
+                continue
+            name = result.output_key(field.name)
+            if name in out:  # two analysers declare one name: the later is told apart by its analyser
+                name = f"{result.analyser}_{name}"
+            column = np.full(n, np.nan)
+            column[index] = value
+            out[name] = column
+    return out
 
 
-def element_fields(bed: Any, report: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
-    """Per-element data written with the meshes: id, kind index, centre height, status, overlap if analysed,
-    and ``shape_<name>`` for each drawn parameter (NaN where an element has its kind's value)."""
+def overlap_per_element(report: dict[str, Any] | None, n: int) -> np.ndarray | None:
+    """Each element's maximal overlap (in Dp) as the overlap analyser declares it, or None if the report has none."""
+    return declared_element_fields(report, n).get("overlap")
+
+
+def element_fields(bed: Any, report: dict[str, Any] | None = None, plugins: Any = None) -> dict[str, np.ndarray]:
+    """Per-element data written with the meshes: id, kind index, centre height, status, ``shape_<name>`` for
+    each drawn parameter (NaN where an element has its kind's value), and every per-element field the
+    report's analysers declare (the overlap analyser's ``overlap``, say)."""
     n = len(bed)
     fields: dict[str, np.ndarray] = {
         "element_id": np.arange(n, dtype=np.int64),
@@ -197,9 +216,8 @@ def element_fields(bed: Any, report: dict[str, Any] | None = None) -> dict[str, 
     }
     for column, name in enumerate(getattr(bed, "drawn_names", None) or []):
         fields[f"shape_{name}"] = np.asarray(bed.drawn, dtype=float)[:, column].copy()
-    overlap = overlap_per_element(report, n)
-    if overlap is not None:
-        fields["overlap"] = overlap
+    for name, values in declared_element_fields(report, n, plugins).items():
+        fields[name if name not in fields else f"analyser_{name}"] = values  # the bed's own fields keep their names
     return fields
 
 
@@ -265,9 +283,37 @@ def find_exporter(plugins: Any, fmt: str | None, out: Path | None) -> Any:
         raise PackbedError(f"--format: {exc}") from None
 
 
+def check_options(exporter: Any, given: dict[str, Any]) -> dict[str, Any]:
+    """``given`` checked against the exporter's ``params`` schema, defaults filled in; an exporter without
+    one takes what it is given. An unknown key or a bad value is a one-line :class:`PackbedError` that names
+    the exporter, the key and what is allowed."""
+    import difflib
+
+    schema = getattr(exporter, "params", None)
+    if schema is None:
+        return dict(given)
+    out: dict[str, Any] = {}
+    for key, value in given.items():
+        if key not in schema:
+            close = difflib.get_close_matches(str(key), list(schema), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise PackbedError(f"export {exporter.name}: option '{key}': unknown; allowed: "
+                               f"{', '.join(schema) or 'none'}{hint}")
+        try:
+            out[key] = schema[key].check(value)
+        except ValueError as exc:
+            raise PackbedError(f"export {exporter.name}: option '{key}': {exc}") from None
+    for key, param in schema.items():
+        out.setdefault(key, param.default)
+    return out
+
+
 def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugins: Any = None,
                **options: Any) -> tuple[Path, dict[str, Any]]:
-    """Export ``run_dir``'s bed; returns the file written and what the exporter reported."""
+    """Export ``run_dir``'s bed; returns the file written and what the exporter reported.
+
+    ``options`` are checked against the exporter's ``params`` (:func:`check_options`) before anything is read.
+    """
     from packbed.bed import Bed
     from packbed.manager import get_plugins
     from packbed.report import REPORT_NAME
@@ -278,6 +324,7 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     if not run_dir.is_dir():
         raise PackbedError(f"{run_dir}: {'not a directory' if run_dir.exists() else 'no such run directory'}")
     exporter = find_exporter(plugins, fmt, out)
+    options = check_options(exporter, options)
     bed = Bed.load(run_dir / BED_NAME)
     try:
         shapes = bed.shapes(plugins)

@@ -38,7 +38,7 @@ def page(sweep_dir: Path, out: Path) -> str:
         raise SystemExit(f"{sweep_dir}: not a one-knob-at-a-time sweep with finished members (a baseline group per "
                          "base pipeline, every other group changing one key)")
     picture = out.with_name(f"{out.stem}_tornado.png")
-    sensitivity.tornado(found, picture)
+    sensitivity.tornado(found, picture, groups)
     finished = sum(len(g.reports) for g in groups)
     total = finished + sum(len(g.missing) for g in groups)
     seeds = sorted({s for g in groups for s in g.seeds})
@@ -74,12 +74,13 @@ def page(sweep_dir: Path, out: Path) -> str:
         "",
     ]
     design = sensitivity.design(groups)
-    labels = {q[0]: q for q in sensitivity.QUANTITIES}
+    declared = sensitivity.quantities(groups)  # what the analysers declare for the ranking
+    labels = {q[0]: q for q in declared}
     for base, (baseline, changed) in design.items():
         lines += [f"## {base}", "", "Knobs ranked by their largest effect on each quantity:", ""]
         lines += ["| quantity | knobs, largest effect first (difference at the farthest value; * beyond the seed scatter) |",
                   "| --- | --- |"]
-        for key, label, factor, unit in sensitivity.QUANTITIES:
+        for key, label, factor, unit in declared:
             ranked = [e for e in found if e.base == base and e.quantity == key]
             text = "; ".join(
                 f"{sensitivity.knob_label(e.knob)} {factor * max(e.points, key=lambda p: abs(p[2]))[2]:+.3g}"

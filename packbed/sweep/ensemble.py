@@ -1,12 +1,15 @@
 """A sweep's answer: per group of the matrix, each quantity's mean, spread and confidence over the seeds.
 
 The members of a group differ only by seed, so their scatter is the
-bed-to-bed scatter. For every scalar (the geometric plateau, the interior
-Monte Carlo porosity, ...) a group gets the mean, the sample standard
-deviation and the 95 % confidence interval of the mean, ``mean ± t(0.975,
-n−1)·sd/√n`` (Student t, so a handful of seeds is not over-trusted). Curves
-(ε(h), the radial and axial profiles, the radial centre density) are
-averaged point by point over the members' common range, with the same band.
+bed-to-bed scatter. For every scalar the members' analysers declare
+(:class:`packbed.analyser.Scalar`: the geometric plateau, the interior Monte
+Carlo porosity, a third-party analyser's value, ...) and the run's element
+count and fill time, a group gets the mean, the sample standard deviation
+and the 95 % confidence interval of the mean, ``mean ± t(0.975,
+n−1)·sd/√n`` (Student t, so a handful of seeds is not over-trusted). Every
+declared curve (:class:`packbed.analyser.Curve`: ε(h), the radial and axial
+profiles, ...) is averaged point by point over the members' common range,
+with the same band. Nothing here knows an analyser by name.
 The analysers' own standard errors (Monte Carlo noise) are not added in:
 they are far below the seed scatter at the default point counts, and the
 seed scatter already contains them.
@@ -15,7 +18,7 @@ seed scatter already contains them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -29,58 +32,25 @@ CONFIDENCE = 0.95
 
 
 def _result(report: dict[str, Any], analyser: str) -> dict[str, Any] | None:
+    """The first result of the analyser named ``analyser`` (a page script's own reading of a known analyser)."""
     for key, result in report.get("analysers", {}).items():
         if result.get("analyser", key) == analyser:
             return result
     return None
 
 
-def _get(analyser: str, *path: str) -> Callable[[dict[str, Any]], float | None]:
-    def read(report: dict[str, Any]) -> float | None:
-        value: Any = _result(report, analyser)
-        for key in path:
-            value = value.get(key) if isinstance(value, dict) else None
-        return float(value) if isinstance(value, (int, float)) else None
-
-    return read
-
-
-def first_minimum(xi: Sequence[float], porosity: Sequence[float], within: float = 1.0) -> tuple[float, float] | None:
-    """(ξ, ε) of the lowest ring within ``within`` Dp of the wall: the radial profile's first minimum (about
-    0.5 Dp from the wall for cylinders and spheres of Dp = 1)."""
-    x = np.asarray(xi, dtype=float)
-    y = np.asarray([math.nan if v is None else v for v in porosity], dtype=float)
-    near = np.flatnonzero((x <= within) & np.isfinite(y))
-    if not len(near):
-        return None
-    i = near[np.argmin(y[near])]
-    return float(x[i]), float(y[i])
-
-
-def _radial_min(part: int) -> Callable[[dict[str, Any]], float | None]:
-    def read(report: dict[str, Any]) -> float | None:
-        result = _result(report, "radial") or {}
-        found = first_minimum(result["xi"], result["porosity"]) if result.get("xi") and result.get("porosity") else None
-        return None if found is None else found[part]
-
-    return read
-
-
 @dataclass(frozen=True)
 class Scalar:
+    """One number per member that the aggregate gives mean, sd and confidence interval for."""
+
     key: str
     label: str
     read: Callable[[dict[str, Any]], float | None]
+    declared: Any = None  # the analyser's packbed.analyser.Scalar; None for a run's own counts and timings
 
 
-SCALARS: tuple[Scalar, ...] = (
-    Scalar("plateau", "geometric plateau ε", _get("geometric", "plateau", "porosity")),
-    Scalar("montecarlo", "interior Monte Carlo ε", _get("montecarlo", "porosity")),
-    Scalar("eps_fill_height", "geometric ε at the fill height", _get("geometric", "porosity")),
-    Scalar("radial_mean", "radial ring mean ε", _get("radial", "mean")),
-    Scalar("radial_min", "radial profile's first minimum ε (lowest ring within 1 Dp of the wall)", _radial_min(1)),
-    Scalar("radial_min_xi", "wall distance of that minimum ξ / Dp", _radial_min(0)),
-    Scalar("overlap_mean", "mean overlap / Dp", _get("overlap", "mean")),
+#: What every run reports whatever its analysers: aggregated after the analysers' declared scalars.
+RUN_SCALARS: tuple[Scalar, ...] = (
     Scalar("elements", "elements", lambda r: float(r.get("counts", {}).get("elements", math.nan))),
     Scalar("fill_seconds", "fill time / s", lambda r: float(r.get("timings", {}).get("fill", math.nan))),
 )
@@ -88,45 +58,62 @@ SCALARS: tuple[Scalar, ...] = (
 
 @dataclass(frozen=True)
 class Curve:
+    """A declared curve over the members: its file stem and how each member's (x, y) is read."""
+
     stem: str
-    analyser: str
     xlabel: str
     ylabel: str
     title: str
-    points: Callable[[dict[str, Any]], tuple[Sequence[float], Sequence[float]] | None]
+    declared: Any  # packbed.analyser.Curve
 
 
-def _pairs(x: str, y: str) -> Callable[[dict[str, Any]], tuple[Sequence[float], Sequence[float]] | None]:
-    def read(result: dict[str, Any]):
-        xs, ys = result.get(x), result.get(y)
-        return (xs, ys) if xs and ys else None
+def _reader(analyser_key: str, declared: Any) -> Callable[[dict[str, Any]], float | None]:
+    from packbed.analyser import number
+
+    def read(report: dict[str, Any]) -> float | None:
+        found = report.get("_results", {}).get(analyser_key)
+        return None if found is None else number(found.data, declared.path)
 
     return read
 
 
-def _height(result):
-    curve = result.get("curve") or {}
-    return (curve["h"], curve["porosity"]) if curve.get("h") else None
+def declared(reports: Sequence[dict[str, Any]]) -> tuple[list[Scalar], list[Curve]]:
+    """The scalars and curves the members' analysers declare, in order of first appearance (the members'
+    results resolved by :func:`resolve` first)."""
+    from packbed.analyser import Curve as DeclaredCurve
+    from packbed.analyser import Scalar as DeclaredScalar
+
+    scalars: dict[str, Scalar] = {}
+    curves: dict[str, Curve] = {}
+    for report in reports:
+        for result in report.get("_results", {}).values():
+            for output in result.outputs:
+                key = result.output_key(output.name)
+                if isinstance(output, DeclaredScalar) and key not in scalars:
+                    unit = f" / {output.unit}" if output.unit else ""
+                    scalars[key] = Scalar(key, output.label + unit, _reader(result.key, output), output)
+                elif isinstance(output, DeclaredCurve) and key not in curves:
+                    curves[key] = Curve(key, output.x.axis_label(), output.y.axis_label(),
+                                        f"{output.title or output.y.label}, mean over seeds", output)
+    return list(scalars.values()) + list(RUN_SCALARS), list(curves.values())
 
 
-def _centres(result):
-    radial = result.get("radial") or {}
-    if not radial.get("xi_lo"):
-        return None
-    mid = [0.5 * (a + b) for a, b in zip(radial["xi_lo"], radial["xi_hi"])]
-    return mid, [math.nan if d is None else d for d in radial["density"]]
+def resolve(report: dict[str, Any], plugins: Any = None) -> dict[str, Any]:
+    """``report`` with its results and their declarations under ``_results`` (never written back)."""
+    from packbed.analyser import results
+
+    return {**report, "_results": {r.key: r for r in results(report, plugins)}}
 
 
-CURVES: tuple[Curve, ...] = (
-    Curve("porosity_height", "geometric", "height of the plane h / Dp", "porosity ε(h) below the plane",
-          "Global porosity below height h, mean over seeds", _height),
-    Curve("radial_porosity", "radial", "distance from the wall ξ = (Rc − r) / Dp", "porosity ε of the ring",
-          "Radial porosity profile, mean over seeds", _pairs("xi", "porosity")),
-    Curve("axial_porosity", "axial", "height z / Dp", "porosity ε of the slice",
-          "Axial porosity profile, mean over seeds", _pairs("z", "porosity")),
-    Curve("centres_radial", "centres", "distance of the centre from the wall ξ / Dp", "centres per unit volume / Dp⁻³",
-          "Radial distribution of element centres, mean over seeds", _centres),
-)
+def curve_points(curve: Curve, report: dict[str, Any]) -> tuple[Sequence[float], Sequence[float]] | None:
+    from packbed.plots import curve_points as points
+
+    for result in report.get("_results", {}).values():
+        if result.output_key(curve.declared.name) == curve.stem and curve.declared in result.outputs:
+            found = points(curve.declared, result.data)
+            if found is not None:
+                return found
+    return None
 
 
 def t_quantile(n: int) -> float:
@@ -178,6 +165,8 @@ class GroupResult:
     missing: list[str]
     reports: list[dict[str, Any]]
     scalars: dict[str, dict[str, float]]
+    declared: list[Scalar] = field(default_factory=list)  # what the scalars are, in the order of the table
+    curves: list[Curve] = field(default_factory=list)
 
 
 def _label(values: dict[str, Any]) -> str:
@@ -191,32 +180,62 @@ def _label(values: dict[str, Any]) -> str:
     return " ".join(parts) or "base"
 
 
-def aggregate(sweep_dir: Path) -> tuple[dict[str, Any], list[GroupResult]]:
-    """The sweep's description and, per group, its finished members' reports and scalar statistics."""
+def aggregate(sweep_dir: Path, plugins: Any = None) -> tuple[dict[str, Any], list[GroupResult]]:
+    """The sweep's description and, per group, its finished members' reports and scalar statistics.
+
+    The scalars and curves are those the members' analysers declare (:mod:`packbed.analyser`), the same
+    set for every group (a group without a value gets n = 0).
+    """
+    if plugins is None:
+        from packbed.manager import get_plugins
+
+        plugins = get_plugins()
     description = load_description(sweep_dir)
-    groups = []
+    found = []
     for group in description["groups"]:
         members = [m for m in description["members"] if m["group"] == group["dir"]]
         reports, seeds, missing = [], [], []
         for member in members:
             try:
-                reports.append(load_report(Path(sweep_dir) / member["dir"]))
+                reports.append(resolve(load_report(Path(sweep_dir) / member["dir"]), plugins))
                 seeds.append(member["seed"])
             except Exception:  # unfinished or failed: counted, not averaged
                 missing.append(member["id"])
-        scalars = {s.key: stats([s.read(r) for r in reports]) for s in SCALARS}
-        groups.append(GroupResult(group["dir"], _label(group["values"]), group["values"], seeds, missing, reports, scalars))
+        found.append((group, reports, seeds, missing))
+    scalars, curves = declared([r for _, reports, _, _ in found for r in reports])
+    groups = []
+    for group, reports, seeds, missing in found:
+        stats_of = {s.key: stats([s.read(r) for r in reports]) for s in scalars}
+        groups.append(GroupResult(group["dir"], _label(group["values"]), group["values"], seeds, missing, reports,
+                                  stats_of, scalars, curves))
     return description, groups
 
 
+def tagged(groups: list[GroupResult], tag: str) -> list[Scalar]:
+    """The declared scalars that opt into a view (``table``, ``porosity``, ``sensitivity``)."""
+    return [s for s in (groups[0].declared if groups else []) if s.declared is not None and tag in s.declared.tags]
+
+
 def windows(groups: list[GroupResult]) -> str:
-    """The plateau and Monte Carlo windows the members used, for the table's heading."""
-    plateau = {(p["z_min"], p["z_max"]) for g in groups for r in g.reports
-               if (p := (_result(r, "geometric") or {}).get("plateau"))}
-    mc = {(m["z_min"], m["z_max"]) for g in groups for r in g.reports
-          if (m := _result(r, "montecarlo")) and m.get("porosity") is not None}
-    text = lambda found: ", ".join(f"{a:.3g}–{b:.3g}" for a, b in sorted(found)) or "–"
-    return f"plateau window z {text(plateau)} Dp; Monte Carlo window z {text(mc)} Dp"
+    """Where in the bed the table's scalars come from (their declared ``where``), for the table's heading."""
+    from packbed.analyser import described
+
+    parts = []
+    for scalar in tagged(groups, "table"):
+        if not scalar.declared.where:
+            continue
+        found = sorted({text for g in groups for r in g.reports
+                        if (res := r.get("_results", {}).get(_analyser_key(r, scalar)))
+                        and (text := described(scalar.declared.where, res.data))})
+        parts.append(f"{scalar.declared.label}: {', '.join(found) or '–'}")
+    return "; ".join(parts) or "no windows declared"
+
+
+def _analyser_key(report: dict[str, Any], scalar: Scalar) -> str | None:
+    for key, result in report.get("_results", {}).items():
+        if scalar.declared in result.outputs and result.output_key(scalar.declared.name) == scalar.key:
+            return key
+    return None
 
 
 def format_table(description: dict[str, Any], groups: list[GroupResult]) -> str:
@@ -225,11 +244,12 @@ def format_table(description: dict[str, Any], groups: list[GroupResult]) -> str:
     lines = [f"packbed sweep '{description['name']}': {len(groups)} groups, {finished} of {total} members finished",
              f"  mean ± 95 % confidence half-width (Student t over seeds), sd in brackets; {windows(groups)}"]
     width = max([len(g.label) for g in groups] + [5])
-    lines.append(f"  {'group':<{width}}  seeds   geometric plateau ε           interior Monte Carlo ε        ε at fill height")
+    shown = tagged(groups, "table")
+    lines.append(f"  {'group':<{width}}  seeds   " + "  ".join(f"{s.declared.label[:28]:<28}" for s in shown))
     for g in groups:
         cells = []
-        for key in ("plateau", "montecarlo", "eps_fill_height"):
-            s = g.scalars[key]
+        for scalar in shown:
+            s = g.scalars[scalar.key]
             if s["n"] == 0:
                 cells.append(f"{'–':<28}")
             elif s["n"] == 1:
@@ -251,11 +271,12 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
     out_dir.mkdir(parents=True, exist_ok=True)
     keys = list(description.get("keys", []))
     columns = ["group", *keys, "seeds", "finished", "unfinished"]
-    columns += [f"{s.key}_{part}" for s in SCALARS for part in ("mean", "sd", "ci95_lo", "ci95_hi")]
+    scalars = groups[0].declared if groups else []
+    columns += [f"{s.key}_{part}" for s in scalars for part in ("mean", "sd", "ci95_lo", "ci95_hi")]
     rows = []
     for g in groups:
         row = [g.dir, *(g.values.get(k) for k in keys), " ".join(map(str, g.seeds)), len(g.reports), len(g.missing)]
-        for s in SCALARS:
+        for s in scalars:
             st = g.scalars[s.key]
             row += [st["mean"], st["sd"], st["ci_lo"], st["ci_hi"]]
         rows.append([None if isinstance(v, float) and math.isnan(v) else v for v in row])
@@ -267,15 +288,18 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
     if found:  # one knob at a time: rank the knobs
         written.append(write_table(out_dir / "tornado.csv", ("base", "knob", "quantity", "value", "mean", "difference",
                                                               "ci95_half_width"), sensitivity.effect_rows(found)))
-        plot = sensitivity.tornado(found, out_dir / "tornado.png")
+        plot = sensitivity.tornado(found, out_dir / "tornado.png", groups)
         if plot is not None:
             written.append(plot)
 
     fig = Figure(figsize=(max(6.0, 0.9 * len(groups) + 3.0), 4.8), layout="constrained")
     ax = fig.add_subplot()
     positions = np.arange(len(groups))
-    for offset, key, label in ((-0.12, "plateau", "geometric plateau"), (0.12, "montecarlo", "interior Monte Carlo")):
-        s = [g.scalars[key] for g in groups]
+    points = tagged(groups, "porosity")
+    for index, scalar in enumerate(points):
+        offset = 0.24 * (index - 0.5 * (len(points) - 1)) / max(1, len(points) - 1) if len(points) > 1 else 0.0
+        label = scalar.declared.label
+        s = [g.scalars[scalar.key] for g in groups]
         mean = np.array([v["mean"] for v in s])
         err = np.array([v["ci_hi"] - v["mean"] if v["n"] > 1 else 0.0 for v in s])
         if np.isfinite(mean).any():
@@ -285,13 +309,14 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
     ax.set_ylabel("porosity ε")
     ax.grid(alpha=0.3)
     ax.set_title(f"Porosity per group, mean and 95 % confidence interval over seeds\n{windows(groups)}", fontsize=10)
-    ax.legend(fontsize=8)
-    written.append(save_figure(fig, out_dir / "porosity.png"))
+    if points:
+        ax.legend(fontsize=8)
+        written.append(save_figure(fig, out_dir / "porosity.png"))
 
-    for curve in CURVES:
+    for curve in groups[0].curves if groups else []:
         per_group = []
         for g in groups:
-            series = [pts for r in g.reports if (res := _result(r, curve.analyser)) and (pts := curve.points(res))]
+            series = [pts for r in g.reports if (pts := curve_points(curve, r)) is not None]
             st = curve_stats(series)
             if st is not None:
                 per_group.append((g, st))

@@ -19,12 +19,16 @@ from typing import Any
 
 from packbed.sweep.ensemble import GroupResult
 
-#: (scalar key of ensemble.SCALARS, label, unit factor, unit) of the quantities the study reports.
-QUANTITIES = (
-    ("montecarlo", "interior porosity ε (Monte Carlo)", 1.0, ""),
-    ("radial_min", "radial profile: first minimum ε", 1.0, ""),
-    ("overlap_mean", "mean overlap", 100.0, "% Dp"),
-)
+def quantities(groups: list[GroupResult]) -> list[tuple[str, str, float, str]]:
+    """(scalar key, label, display factor, display unit) of the scalars the analysers declare for the
+    sensitivity ranking (tag ``sensitivity``), in declaration order."""
+    from packbed.sweep.ensemble import tagged
+
+    out = []
+    for scalar in tagged(groups, "sensitivity"):
+        d = scalar.declared
+        out.append((scalar.key, d.label, d.scale, d.display_unit if d.display_unit is not None else d.unit))
+    return out
 
 
 @dataclass
@@ -80,7 +84,7 @@ def effects(groups: list[GroupResult]) -> list[Effect]:
     """Every (base, knob, quantity) effect, largest first within each base and quantity."""
     out = []
     for stem, (baseline, changed) in design(groups).items():
-        for key, _, _, _ in QUANTITIES:
+        for key, _, _, _ in quantities(groups):
             b = baseline.scalars[key]
             if b["n"] == 0:
                 continue
@@ -100,13 +104,16 @@ def knob_label(knob: str) -> str:
     return knob.replace("settle.", "").replace("particles[0].", "")
 
 
-def tornado(found: list[Effect], path: Path) -> Path | None:
+def tornado(found: list[Effect], path: Path, groups: list[GroupResult] | None = None) -> Path | None:
     """One panel per (base, quantity): a bar per knob from its lowest to its highest difference, largest on top."""
     from matplotlib.figure import Figure
 
     from packbed.plots import save_figure
 
-    panels = sorted({(e.base, e.quantity) for e in found}, key=lambda p: (p[0], [q[0] for q in QUANTITIES].index(p[1])))
+    declared = quantities(groups or [])
+    order = [q[0] for q in declared]
+    panels = sorted({(e.base, e.quantity) for e in found},
+                    key=lambda p: (p[0], order.index(p[1]) if p[1] in order else len(order), p[1]))
     if not panels:
         return None
     bases = sorted({p[0] for p in panels})
@@ -114,11 +121,11 @@ def tornado(found: list[Effect], path: Path) -> Path | None:
     knobs = max(sum(1 for e in found if (e.base, e.quantity) == p) for p in panels)
     fig = Figure(figsize=(5.2 * cols, 0.42 * knobs * len(bases) + 1.6 * len(bases)), layout="constrained")
     axes = fig.subplots(len(bases), cols, squeeze=False)
-    units = {q[0]: (q[1], q[2], q[3]) for q in QUANTITIES}
+    units = {q[0]: (q[1], q[2], q[3]) for q in declared}
     for r, base in enumerate(bases):
         for c, (_, quantity) in enumerate(p for p in panels if p[0] == base):
             ax = axes[r][c]
-            label, factor, unit = units[quantity]
+            label, factor, unit = units.get(quantity, (quantity, 1.0, ""))
             rows = [e for e in found if e.base == base and e.quantity == quantity][::-1]  # largest on top
             for y, e in enumerate(rows):
                 (lo_value, lo), (hi_value, hi) = e.low, e.high

@@ -1,23 +1,17 @@
 """Bed exporters: surface meshes (STL, OBJ, PLY via trimesh) and an unstructured grid with per-element data (VTU via meshio).
 
-Each exporter is called as ``exporter(bed, shapes, path, **options)`` and
-writes ``path`` atomically (a half-written file never carries the final
-name). Options, shared by all formats:
-
-``with_column`` (bool, default False)
-    append the column as one closed, open-topped thin-walled cup (see
-    :mod:`packbed.export`).
-``column_height`` (float, Dp)
-    height of the column wall; default: the bed top rounded up to a whole Dp.
-``wall_thickness`` (float, Dp, default 0.1)
-    thickness of the column wall and base, outward of r = Rc and below z = 0.
-``report`` (dict)
-    the run's ``report.json``; VTU takes per-element overlap from it.
-``treat`` (str), ``region`` (``solid`` or ``fluid``), ``inlet_length``, ``outlet_length``, ``contact_tolerance``
-    write a contact-treated region instead of separate bodies (:mod:`packbed.cfd.region`): the
-    treated particles united (``solid``) or the column interior minus them (``fluid``), one closed
-    manifold with named patches (STL: one named solid per patch; OBJ: groups; PLY, VTU: a per-face
-    ``patch`` index).
+Each exporter is called as ``exporter(bed, shapes, path, report=..., **options)``
+and writes ``path`` atomically (a half-written file never carries the final
+name). Its options are declared in its ``params`` (:class:`packbed.schema.Param`),
+which ``packbed export --option KEY=VALUE`` and ``packbed plugins`` read:
+``with_column``, ``column_height``, ``wall_thickness`` (the column as one closed,
+open-topped thin-walled cup, :mod:`packbed.export`); ``treat``, ``region``,
+``inlet_length``, ``outlet_length``, ``contact_tolerance`` (a contact-treated
+region instead of separate bodies, :mod:`packbed.cfd.region`: the treated
+particles united, ``solid``, or the column interior minus them, ``fluid``, one
+closed manifold with named patches; STL: one named solid per patch; OBJ:
+groups; PLY, VTU: a per-face ``patch`` index). ``report`` is the run's
+``report.json``: VTU writes the per-element fields its analysers declare.
 
 Return a dict describing what was written (bodies, faces, fields).
 """
@@ -32,9 +26,27 @@ import numpy as np
 from packbed.errors import PackbedError
 from packbed.export import WALL_THICKNESS, add_column, atomic_path, bed_mesh, element_fields, face_fields
 from packbed.plugin import hookimpl
+from packbed.schema import Param
 
-OPTIONS = ("with_column", "column_height", "wall_thickness", "report")
-REGION_OPTIONS = ("treat", "region", "inlet_length", "outlet_length", "contact_tolerance")
+# Bounds that the region and case code check with their own messages are left to it: the schema checks types.
+COLUMN_PARAMS = {
+    "with_column": Param(bool, False, help="add the column as one closed, open-topped thin-walled cup"),
+    "column_height": Param(float, None, gt=0, optional=True,
+                           help="height of the column wall, in Dp (default: the bed top rounded up to a whole Dp)"),
+    "wall_thickness": Param(float, WALL_THICKNESS, gt=0, help="thickness of the column wall and base, in Dp"),
+}
+REGION_PARAMS = {
+    "treat": Param(str, None, optional=True, help="contact treatment: shrink:F, caps:GAP, bridges:R or none"),
+    "region": Param(str, None, optional=True, choices=("solid", "fluid"),
+                    help="write one treated region: the particles united (solid) or the column interior minus them (fluid)"),
+    "inlet_length": Param(float, None, optional=True, help="fluid: empty column below the base, in Dp (default 1)"),
+    "outlet_length": Param(float, None, optional=True,
+                           help="fluid: empty column above the highest particle point, in Dp (default 1)"),
+    "contact_tolerance": Param(float, None, optional=True,
+                               help="surfaces closer than this (Dp) are a contact (default 0.01)"),
+}
+OPTIONS = (*COLUMN_PARAMS, "report")
+REGION_OPTIONS = tuple(REGION_PARAMS)
 
 
 def wants_region(options: dict[str, Any]) -> bool:
@@ -74,6 +86,7 @@ class _Exporter:
     name: str
     suffix: str
     description: str
+    params = {**COLUMN_PARAMS, **REGION_PARAMS}
 
     def export_region(self, bed: Any, shapes: Any, path: str | Path, options: dict[str, Any]) -> dict[str, Any]:
         from packbed.cfd.writers import WRITERS
@@ -84,7 +97,7 @@ class _Exporter:
         return region_info(bed, surface, options.get("region") or "solid")
 
     def check(self, options: dict[str, Any]) -> None:
-        known = OPTIONS + REGION_OPTIONS
+        known = (*self.params, "report")
         unknown = sorted(set(options) - set(known))
         if unknown:
             raise PackbedError(f"export {self.name}: unknown option(s) {', '.join(unknown)}; known: {', '.join(known)}")
@@ -132,7 +145,8 @@ class VtuExporter(_Exporter):
 
     name = "vtu"
     suffix = ".vtu"
-    description = "VTK unstructured grid; cell data: element_id, kind, height, status, overlap (if analysed)"
+    description = ("VTK unstructured grid; cell data: element_id, kind, height, status and the per-element fields "
+                   "the run's analysers declare (overlap, coordination)")
 
     def __call__(self, bed: Any, shapes: Any, path: str | Path, **options: Any) -> dict[str, Any]:
         import meshio
@@ -157,8 +171,17 @@ class OpenFoamExporter:
     suffix = ""  # a directory: never chosen from --out's suffix
     default_name = "openfoam"
     description = "OpenFOAM v1912 case directory: fluid region STL, blockMesh/snappyHexMesh/simpleFoam dictionaries"
-    OPTIONS = ("treat", "region", "inlet_length", "outlet_length", "contact_tolerance", "cells_per_dp", "refinement",
-               "reynolds", "velocity", "iterations", "with_column", "report")
+    params = {
+        **REGION_PARAMS,
+        "cells_per_dp": Param(float, None, optional=True, help="background cells per Dp (default 8)"),
+        "refinement": Param(int, None, optional=True, help="snappyHexMesh refinement levels at the particles (default 1)"),
+        "reynolds": Param(float, None, optional=True,
+                          help="particle Reynolds number Re_p = u·Dp/nu that sets the inlet velocity (default 5)"),
+        "velocity": Param(float, None, optional=True, help="superficial velocity in m/s instead of reynolds"),
+        "iterations": Param(int, None, optional=True, help="simpleFoam iterations (default 2000)"),
+        "with_column": Param(bool, False, help="not for a case: its fluid region has the column as its wall"),
+    }
+    OPTIONS = (*params, "report")
 
     def __call__(self, bed: Any, shapes: Any, path: str | Path, **options: Any) -> dict[str, Any]:
         from packbed.cfd.openfoam import CaseSettings, write_case
