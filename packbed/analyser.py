@@ -310,6 +310,45 @@ def scalar_rows(outputs: Sequence[Output], result: Mapping[str, Any]) -> list[tu
     return rows
 
 
+def check_analyser(cls: type, result: Mapping[str, Any]) -> list[str]:
+    """What is wrong between an analyser's declaration and one of its results, one line each ([] when all is well).
+
+    The declaration must survive report.json (written and read back equal), name each output once, and
+    find in ``result`` every path it declares with the type it declares (a missing path is a failure here:
+    a result made for the test should hold everything). A plugin's tests call it on a real result.
+    """
+    import json
+
+    failures = []
+    outputs = tuple(getattr(cls, "outputs", ()))
+    try:
+        if from_json(json.loads(json.dumps(to_json(outputs)))) != outputs:
+            failures.append(f"{cls.__name__}: the declaration does not read back equal from JSON")
+    except (TypeError, ValueError) as exc:
+        failures.append(f"{cls.__name__}: the declaration is not JSON ({exc})")
+    names = [(type(o).__name__, o.name) for o in outputs]
+    for kind, name in sorted({n for n in names if names.count(n) > 1}):
+        failures.append(f"{cls.__name__}: {kind} '{name}' declared twice")
+    try:
+        json.dumps(result, allow_nan=True)
+    except (TypeError, ValueError) as exc:
+        failures.append(f"{cls.__name__}: the result is not JSON ({exc})")
+    for output in outputs:
+        paths = {"path": getattr(output, "path", None), "stderr": getattr(output, "stderr", None),
+                 "index": getattr(output, "index", None), "x_upper": getattr(output, "x_upper", None)}
+        if isinstance(output, Curve):
+            paths.update({f"column {c.name}": c.path for c in (output.x, output.y, *output.columns())})
+        if isinstance(output, Table):
+            paths.update({f"column {c.name}": c.path for c in output.columns})
+        for what, path in paths.items():
+            if path and path != INDEX and lookup(result, path) is None:
+                failures.append(f"{cls.__name__}: {type(output).__name__} '{output.name}': {what} '{path}' is not in the result")
+        problem = output_problem(result, output)
+        if problem:
+            failures.append(f"{cls.__name__}: {type(output).__name__} '{output.name}': {problem}")
+    return failures
+
+
 # ---- reading a report's results ------------------------------------------------
 
 

@@ -307,3 +307,7 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
 
     run("surface", surface)
     return failures
+
+
+# an analyser plugin's own check: its declared outputs against a result it made (packbed.analyser)
+from packbed.analyser import check_analyser  # noqa: E402,F401

@@ -307,7 +307,7 @@ def test_a_failing_exporter_leaves_no_file(mixed_run, tmp_path, monkeypatch):
     [
         (["{missing}", "--format", "stl"], "no such run directory"),
         (["{run}", "--format", "stp"], "--format: unknown export format 'stp'; known: obj, openfoam, ply, stl, vtu (did you mean 'stl'?)"),
-        (["{run}", "--out", "bed.xyz"], "--out: no export format writes '.xyz' files"),
+        (["{run}", "--out", "bed.xyzzy"], "--out: no export format writes '.xyzzy' files"),
         (["{run}"], "--format: give a format"),
         (["{empty}", "--format", "stl"], "no bed file here"),
         (["{file}", "--format", "stl"], "not a directory"),

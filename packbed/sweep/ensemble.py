@@ -18,6 +18,7 @@ seed scatter already contains them.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -148,7 +149,9 @@ def curve_stats(series: list[tuple[Sequence[float], Sequence[float]]]) -> dict[s
         return None
     ys = np.array([np.interp(grid, x, y) for x, y in series])  # equal grids: the values themselves
     n = np.sum(np.isfinite(ys), axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        # a point no member has a value at (a declared curve may hold nulls) is NaN, said once by the NaN itself
+        warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(np.where(np.isfinite(ys), ys, np.nan), axis=0) if ys.size else grid * np.nan
         sd = np.nanstd(ys, axis=0, ddof=1) if len(series) > 1 else np.full(len(grid), np.nan)
         factor = np.array([t_quantile(int(k)) for k in n])
@@ -186,10 +189,6 @@ def aggregate(sweep_dir: Path, plugins: Any = None) -> tuple[dict[str, Any], lis
     The scalars and curves are those the members' analysers declare (:mod:`packbed.analyser`), the same
     set for every group (a group without a value gets n = 0).
     """
-    if plugins is None:
-        from packbed.manager import get_plugins
-
-        plugins = get_plugins()
     description = load_description(sweep_dir)
     found = []
     for group in description["groups"]:
@@ -197,18 +196,31 @@ def aggregate(sweep_dir: Path, plugins: Any = None) -> tuple[dict[str, Any], lis
         reports, seeds, missing = [], [], []
         for member in members:
             try:
-                reports.append(resolve(load_report(Path(sweep_dir) / member["dir"]), plugins))
+                reports.append(load_report(Path(sweep_dir) / member["dir"]))
                 seeds.append(member["seed"])
             except Exception:  # unfinished or failed: counted, not averaged
                 missing.append(member["id"])
-        found.append((group, reports, seeds, missing))
-    scalars, curves = declared([r for _, reports, _, _ in found for r in reports])
+        found.append((group["dir"], group["values"], reports, seeds, missing))
+    return description, aggregate_groups(found, plugins)
+
+
+def aggregate_groups(found: Sequence[tuple[str, dict[str, Any], list[dict[str, Any]], list[int], list[str]]],
+                     plugins: Any = None) -> list[GroupResult]:
+    """Per group ``(dir, matrix values, finished reports, their seeds, unfinished member ids)``: its
+    statistics over the scalars and curves the reports' analysers declare (what :func:`aggregate` does
+    with a sweep directory's members; also for reports gathered any other way)."""
+    if plugins is None:
+        from packbed.manager import get_plugins
+
+        plugins = get_plugins()
+    found = [(d, values, [resolve(r, plugins) for r in reports], seeds, missing)
+             for d, values, reports, seeds, missing in found]
+    scalars, curves = declared([r for _, _, reports, _, _ in found for r in reports])
     groups = []
-    for group, reports, seeds, missing in found:
+    for group_dir, values, reports, seeds, missing in found:
         stats_of = {s.key: stats([s.read(r) for r in reports]) for s in scalars}
-        groups.append(GroupResult(group["dir"], _label(group["values"]), group["values"], seeds, missing, reports,
-                                  stats_of, scalars, curves))
-    return description, groups
+        groups.append(GroupResult(group_dir, _label(values), values, seeds, missing, reports, stats_of, scalars, curves))
+    return groups
 
 
 def tagged(groups: list[GroupResult], tag: str) -> list[Scalar]:
