@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import os
 
 import meshio
@@ -334,3 +335,53 @@ def test_unknown_exporter_option_is_refused(mixed_run, tmp_path):
     with pytest.raises(PackbedError, match="unknown option.*colour"):
         PLUGINS.exporters.get("stl")(bed, shapes, tmp_path / "x.stl", colour="red")
     assert not (tmp_path / "x.stl").exists()
+
+
+# ---- options from the command line ---------------------------------------------
+
+
+def test_exporter_options_reach_the_exporter_from_the_command_line(mixed_run, tmp_path):
+    """--option sets what had no flag (column_height, wall_thickness), typed as YAML, beside the flags."""
+    run_dir, bed, _ = mixed_run
+    out = tmp_path / "tall.stl"
+    result = export(run_dir, "--format", "stl", "--out", str(out), "--with-column",
+                    "--option", "column_height=7", "--option", "wall_thickness=0.25")
+    assert "+ column" in result.output
+    pieces = bodies(trimesh.load(out))
+    cup = max(pieces, key=lambda p: p.extents[0])
+    assert np.isclose(cup.bounds[0, 2], -0.25, atol=1e-6) and np.isclose(cup.bounds[1, 2], 7.0, atol=1e-6)
+    assert np.isclose(cup.extents[0], bed.column_diameter + 2 * 0.25, atol=1e-5)
+    # the flag's own option may come as --option too
+    out2 = tmp_path / "flagless.stl"
+    export(run_dir, "--format", "stl", "--out", str(out2), "--option", "with_column=true")
+    assert len(bodies(trimesh.load(out2))) == len(bed) + 1
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--format", "stl", "--option", "wall_thickness=-1"],
+     ["export stl: option 'wall_thickness'", "must be a finite number > 0, got -1"]),
+    (["--format", "stl", "--option", "refinement=2"],
+     ["export stl: option 'refinement': unknown; allowed: with_column, column_height, wall_thickness"]),
+    (["--format", "openfoam", "--option", "refinement=two"], ["export openfoam: option 'refinement'", "an integer"]),
+    (["--format", "stl", "--option", "column_height"], ["--option 'column_height': write KEY=VALUE"]),
+    (["--format", "stl", "--option", "wall_thickness=[1"], ["--option wall_thickness", "not a YAML value"]),
+    (["--format", "stl", "--with-column", "--option", "with_column=true"], ["--option with_column: given twice"]),
+])
+def test_a_bad_exporter_option_is_one_line_with_exit_code_2(mixed_run, tmp_path, args, words):
+    run_dir, _, _ = mixed_run
+    result = CliRunner().invoke(main, ["export", str(run_dir), "--out", str(tmp_path / "x"), *args])
+    assert result.exit_code == 2
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("packbed: error: "), result.stderr
+    for word in words:
+        assert word in result.stderr, (word, result.stderr)
+    assert not (tmp_path / "x").exists()
+
+
+def test_openfoam_takes_refinement_and_iterations_from_the_command_line(mixed_run, tmp_path):
+    """Two settings the case writer always had, unreachable before --option."""
+    run_dir, _, _ = mixed_run
+    out = tmp_path / "case"
+    export(run_dir, "--format", "openfoam", "--out", str(out), "--treat", "shrink:0.98", "--cells-per-dp", "3",
+           "--option", "refinement=2", "--option", "iterations=77")
+    assert re.search(r"endTime\s+77;", (out / "system" / "controlDict").read_text())
+    assert "particles { level (2 2);" in (out / "system" / "snappyHexMeshDict").read_text()

@@ -455,3 +455,22 @@ def test_third_party_contact_model_runs_its_own_compiled_function(installed):
     run = Run(runs["stiff"].pipeline, plugins)
     assert len(run.fill()) == 12
     assert max(stage["exact_contacts"] for record in run.state.records for stage in record["stages"]) > 0
+
+
+def test_cli_lists_each_exporters_options_and_each_analysers_declarations():
+    result = run_cli("plugins")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+
+    def block(title):
+        start = next(i for i, line in enumerate(lines) if line.startswith(title))
+        end = next((i for i in range(start + 1, len(lines)) if not lines[i].startswith("  ")), len(lines))
+        return lines[start + 1:end]
+
+    stl = [line.split()[1].rstrip(":") for line in block("export stl:")]
+    assert stl[:3] == ["with_column", "column_height", "wall_thickness"]
+    assert {"refinement", "iterations"} <= {line.split()[1].rstrip(":") for line in block("export openfoam:")}
+    assert any("option wall_thickness: a finite number > 0, default 0.1" in line for line in block("export stl:"))
+    overlap = block("analyser overlap")
+    assert "declares scalars: overlap_mean, overlap_max" in [line.strip() for line in overlap]
+    assert "declares element fields: overlap" in [line.strip() for line in overlap]

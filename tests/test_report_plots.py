@@ -145,3 +145,86 @@ def test_a_directory_that_is_no_run_fails_in_one_line_before_any_plot(run_dirs, 
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"packbed: error: {tmp_path}: no report.json; not a finished packbed run directory"
     assert not out.exists()
+
+
+def _copy_with_report(run_dir: Path, target: Path, change) -> Path:
+    import json
+
+    target.mkdir()
+    for name in ("bed.npz", "pipeline.yaml"):
+        if (run_dir / name).exists():
+            (target / name).write_bytes((run_dir / name).read_bytes())
+    (target / "report.json").write_text(json.dumps(change(report_json(run_dir))))
+    return target
+
+
+def test_a_report_from_before_declarations_reads_as_one_with_them(run_dirs, tmp_path):
+    """An old report.json (no 'declared' beside its results, no radial first minimum) gets the installed
+    analysers' declarations: the same plots and the same tables, value for value."""
+    def old(report):
+        for result in report["analysers"].values():
+            del result["declared"]
+            result.pop("first_minimum", None)
+        return report
+
+    copy = _copy_with_report(run_dirs[0], tmp_path / "old", old)
+    for run_dir, out in ((run_dirs[0], tmp_path / "new_plots"), (copy, tmp_path / "old_plots")):
+        result = CliRunner().invoke(main, ["report", str(run_dir), "--out", str(out)])
+        assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "old_plots").iterdir()) == sorted(
+        p.name for p in (tmp_path / "new_plots").iterdir())
+    for stem in STEMS:
+        assert read_csv(tmp_path / "old_plots" / f"{stem}.csv") == read_csv(tmp_path / "new_plots" / f"{stem}.csv")
+    # the derived value an old radial result lacks is derived as a new run writes it
+    from packbed.analyser import results
+
+    fresh = {r.key: r.data for r in results(report_json(run_dirs[0]))}
+    upgraded = {r.key: r.data for r in results(report_json(copy))}
+    assert upgraded["radial"]["first_minimum"] == fresh["radial"]["first_minimum"] is not None
+
+
+def test_an_analyser_not_installed_here_is_read_from_its_declaration(run_dirs, tmp_path):
+    """A report made with a plugin this machine lacks: its scalar in the table, its curve plotted and
+    tabulated by packbed, from the declaration written into report.json."""
+    from packbed.analyser import Column, Curve, Scalar, to_json
+
+    declared = to_json((Scalar("elsewhere_mean", "mean", "mean of elsewhere", "Dp", stderr="se"),
+                        Curve("elsewhere_curve", x=Column("z", "z", "height", "Dp"), y=Column("v", "v", "value"),
+                              stderr="e", title="A curve from elsewhere")))
+
+    def add(report):
+        report["analysers"]["elsewhere"] = {"analyser": "elsewhere", "params": {}, "mean": 0.125, "se": 0.5,
+                                            "z": [0.5, 1.5, 2.5], "v": [1.0, 2.0, None], "e": [0.1, 0.2, None],
+                                            "declared": declared}
+        return report
+
+    copy = _copy_with_report(run_dirs[0], tmp_path / "run", add)
+    result = CliRunner().invoke(main, ["report", str(copy)])
+    assert result.exit_code == 0, result.output
+    line = next(line for line in result.output.splitlines() if "mean of elsewhere / Dp" in line)
+    assert "0.1250" in line and "0.50000" in line
+    assert (copy / "elsewhere_curve.png").read_bytes()[:8] == PNG_MAGIC
+    rows = read_csv(copy / "elsewhere_curve.csv")
+    assert [(r["z"], r["v"], r["stderr"]) for r in rows] == [("0.5", "1.0", "0.1"), ("1.5", "2.0", "0.2"), ("2.5", "", "")]
+
+
+def test_a_malformed_declaration_is_one_line(run_dirs, tmp_path):
+    def damage(report):
+        report["analysers"]["geometric"]["declared"] = [{"kind": "curve", "name": "x"}]
+        return report
+
+    copy = _copy_with_report(run_dirs[0], tmp_path / "run", damage)
+    result = CliRunner().invoke(main, ["report", str(copy)])
+    assert result.exit_code == 2 and result.stderr.count("\n") == 1
+    assert "report.json: malformed report" in result.stderr and "declared" in result.stderr
+
+
+def test_every_builtin_analyser_declares_what_its_result_holds(run_dirs, plugins):
+    from packbed.testing import check_analyser
+
+    report = report_json(run_dirs[0])
+    assert len(report["analysers"]) == len(ANALYSERS)
+    for key, result in report["analysers"].items():
+        cls = plugins.analysers.get(result["analyser"])
+        assert cls.outputs, key
+        assert check_analyser(cls, result) == [], key
