@@ -490,8 +490,8 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
     placed and rotated. STL, OBJ and PLY hold one surface of all bodies (PLY
     adds per-face element_id and kind); VTU adds per-element cell data:
     element_id, kind (index into the bed's kind table), height (centre z),
-    status (0 rest, 1 step cap) and overlap when the run's report has an
-    overlap analyser's per-element result. --with-column adds the column as
+    status (0 rest, 1 step cap) and every per-element field the run's
+    analysers declare (overlap, coordination, a plugin analyser's own). --with-column adds the column as
     a closed thin-walled cup rather than open wall and base surfaces, so
     every body in the file is watertight and the file can go straight into a
     mesher or a boolean tool; its faces carry element_id -1 in VTU and PLY.
