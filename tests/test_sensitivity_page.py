@@ -98,8 +98,11 @@ def test_the_page_generator_ranks_the_knobs(swept, tmp_path):
     from packbed.sweep import sensitivity
     from packbed.sweep.ensemble import aggregate
 
-    found = [e for e in sensitivity.effects(aggregate(out)[1]) if e.quantity == "montecarlo"]
-    line = next(l for l in text.splitlines() if l.startswith("| interior porosity"))
+    groups = aggregate(out)[1]
+    found = [e for e in sensitivity.effects(groups) if e.quantity == "montecarlo"]
+    # the page labels a quantity as its analyser declares it
+    label = next(q[1] for q in sensitivity.quantities(groups) if q[0] == "montecarlo")
+    line = next(l for l in text.splitlines() if l.startswith(f"| {label} |"))
     in_line = sorted(("stiffness", "edge_check"), key=line.index)  # both are there, else index raises
     assert [sensitivity.knob_label(e.knob) for e in found] == in_line
     sizes = [e.size for e in found]
