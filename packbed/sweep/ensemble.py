@@ -228,12 +228,12 @@ def tagged(groups: list[GroupResult], tag: str) -> list[Scalar]:
     return [s for s in (groups[0].declared if groups else []) if s.declared is not None and tag in s.declared.tags]
 
 
-def windows(groups: list[GroupResult]) -> str:
-    """Where in the bed the table's scalars come from (their declared ``where``), for the table's heading."""
+def windows(groups: list[GroupResult], tag: str = "table") -> str:
+    """Where in the bed the scalars of a view come from (their declared ``where``), for its heading."""
     from packbed.analyser import described
 
     parts = []
-    for scalar in tagged(groups, "table"):
+    for scalar in tagged(groups, tag):
         if not scalar.declared.where:
             continue
         found = sorted({text for g in groups for r in g.reports
@@ -257,17 +257,18 @@ def format_table(description: dict[str, Any], groups: list[GroupResult]) -> str:
              f"  mean ± 95 % confidence half-width (Student t over seeds), sd in brackets; {windows(groups)}"]
     width = max([len(g.label) for g in groups] + [5])
     shown = tagged(groups, "table")
-    lines.append(f"  {'group':<{width}}  seeds   " + "  ".join(f"{s.declared.label[:28]:<28}" for s in shown))
+    widths = [max(28, len(s.declared.label)) for s in shown]  # a column is as wide as its declared label
+    lines.append((f"  {'group':<{width}}  seeds   " + "  ".join(f"{s.declared.label:<{w}}" for s, w in zip(shown, widths))).rstrip())
     for g in groups:
         cells = []
-        for scalar in shown:
+        for scalar, w in zip(shown, widths):
             s = g.scalars[scalar.key]
             if s["n"] == 0:
-                cells.append(f"{'–':<28}")
+                cells.append(f"{'–':<{w}}")
             elif s["n"] == 1:
-                cells.append(f"{s['mean']:.4f} (one seed)".ljust(28))
+                cells.append(f"{s['mean']:.4f} (one seed)".ljust(w))
             else:
-                cells.append(f"{s['mean']:.4f} ± {s['ci_hi'] - s['mean']:.4f} ({s['sd']:.4f})".ljust(28))
+                cells.append(f"{s['mean']:.4f} ± {s['ci_hi'] - s['mean']:.4f} ({s['sd']:.4f})".ljust(w))
         missing = f"  ({len(g.missing)} unfinished)" if g.missing else ""
         lines.append(f"  {g.label:<{width}}  {len(g.reports):>5}   {'  '.join(cells)}{missing}".rstrip())
     return "\n".join(lines)
@@ -320,7 +321,7 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
                   if len(groups) > 3 else "center", fontsize=8)
     ax.set_ylabel("porosity ε")
     ax.grid(alpha=0.3)
-    ax.set_title(f"Porosity per group, mean and 95 % confidence interval over seeds\n{windows(groups)}", fontsize=10)
+    ax.set_title(f"Porosity per group, mean and 95 % confidence interval over seeds\n{windows(groups, 'porosity')}", fontsize=10)
     if points:
         ax.legend(fontsize=8)
         written.append(save_figure(fig, out_dir / "porosity.png"))

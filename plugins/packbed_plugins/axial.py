@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from packbed.analyser import Analyser, AnalysisContext, Column, Curve
-from packbed.plots import joined, legend, title
+from packbed.plots import Series, joined, legend, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.montecarlo import cylinder_sampler

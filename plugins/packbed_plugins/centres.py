@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from packbed.analyser import Analyser, AnalysisContext, Column, Curve, Table
-from packbed.plots import joined, legend, mark_axis, title
+from packbed.plots import Series, joined, legend, mark_axis, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.radial import DECIMALS

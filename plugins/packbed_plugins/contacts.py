@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from packbed.analyser import INDEX, Analyser, AnalysisContext, Column, ElementField, Scalar, Table
-from packbed.plots import joined, legend, mark_axis, title
+from packbed.plots import Series, joined, legend, mark_axis, title
 from packbed.plugin import hookimpl
 from packbed.proximity import BASE, DEFAULT_POINTS, WALL, find_contacts
 from packbed.schema import Param

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from packbed.analyser import Analyser, AnalysisContext, Column, Curve, Scalar
-from packbed.plots import joined, legend, title
+from packbed.plots import Series, legend, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 

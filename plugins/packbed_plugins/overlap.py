@@ -32,7 +32,7 @@ from packbed.analyser import Analyser, AnalysisContext, Column, ElementField, Sc
 from packbed.kernels._jit import JIT_OPTIONS
 from packbed.kernels.points import element_depth
 from packbed.kernels.surface_overlap import PatchedGrid, deepest_surface_point
-from packbed.plots import joined, legend, title
+from packbed.plots import Series, joined, legend, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.radial import salt

@@ -17,7 +17,7 @@ import numpy as np
 
 from packbed.analyser import Analyser, AnalysisContext, Column, Curve, Scalar
 from packbed.kernels.points import depths
-from packbed.plots import joined, legend, mark_axis, title
+from packbed.plots import Series, joined, legend, mark_axis, title
 from packbed.plugin import hookimpl
 from packbed.schema import Param
 from packbed_plugins.montecarlo import CHUNK, cylinder_sampler
