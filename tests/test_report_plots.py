@@ -228,3 +228,32 @@ def test_every_builtin_analyser_declares_what_its_result_holds(run_dirs, plugins
         cls = plugins.analysers.get(result["analyser"])
         assert cls.outputs, key
         assert check_analyser(cls, result) == [], key
+
+
+def test_the_sweep_aggregate_of_reports_from_before_declarations_is_the_same(run_dirs, tmp_path):
+    """The members of a kept sweep (docs/sensitivity_runs) predate declarations: their scalars and curves
+    aggregate to what the same reports with declarations give, the radial first minimum included."""
+    import math
+
+    from packbed.sweep.ensemble import aggregate_groups, write_outputs
+
+    new = [report_json(d) for d in run_dirs]
+    old = copy.deepcopy(new)
+    for report in old:
+        for result in report["analysers"].values():
+            del result["declared"]
+            result.pop("first_minimum", None)
+    groups = {}
+    for name, reports in (("new", new), ("old", old)):
+        (group,) = aggregate_groups([("g", {}, reports, [1, 2], [])])
+        groups[name] = group
+        write_outputs({"name": "t", "keys": []}, [group], tmp_path / name)
+    assert list(groups["old"].scalars) == list(groups["new"].scalars)
+    assert {"plateau", "montecarlo", "radial_min", "overlap_mean", "coordination", "elements"} <= set(groups["new"].scalars)
+    for key, stats in groups["new"].scalars.items():
+        for part, value in stats.items():
+            other = groups["old"].scalars[key][part]
+            assert value == other or (math.isnan(value) and math.isnan(other)), (key, part)
+    assert groups["new"].scalars["radial_min"]["n"] == 2
+    for name in sorted(p.name for p in (tmp_path / "new").glob("*.csv")):
+        assert (tmp_path / "old" / name).read_text() == (tmp_path / "new" / name).read_text(), name
