@@ -307,7 +307,9 @@ def test_a_failing_exporter_leaves_no_file(mixed_run, tmp_path, monkeypatch):
     "args, message",
     [
         (["{missing}", "--format", "stl"], "no such run directory"),
-        (["{run}", "--format", "stp"], "--format: unknown export format 'stp'; known: obj, openfoam, ply, stl, vtu (did you mean 'stl'?)"),
+        # a plugin format installed beside (examples/packbed-xyz) is listed after these
+        (["{run}", "--format", "stp"], ["--format: unknown export format 'stp'; known: obj, openfoam, ply, stl, vtu",
+                                        "(did you mean 'stl'?)"]),
         (["{run}", "--out", "bed.xyzzy"], "--out: no export format writes '.xyzzy' files"),
         (["{run}"], "--format: give a format"),
         (["{empty}", "--format", "stl"], "no bed file here"),
@@ -326,7 +328,8 @@ def test_export_errors_are_one_line_with_exit_code_2(mixed_run, tmp_path, args, 
     result = CliRunner().invoke(main, ["export", *args])
     assert result.exit_code == 2
     assert result.stderr.count("\n") == 1 and result.stderr.startswith("packbed: error: ")
-    assert message in result.stderr
+    for part in message if isinstance(message, list) else [message]:
+        assert part in result.stderr
     assert "Traceback" not in result.output
 
 
