@@ -72,7 +72,7 @@ def _reader(analyser_key: str, declared: Any) -> Callable[[dict[str, Any]], floa
     from packbed.analyser import number
 
     def read(report: dict[str, Any]) -> float | None:
-        found = report.get("_results", {}).get(analyser_key)
+        found = resolved(report).get(analyser_key)
         return None if found is None else number(found.data, declared.path)
 
     return read
@@ -87,7 +87,7 @@ def declared(reports: Sequence[dict[str, Any]]) -> tuple[list[Scalar], list[Curv
     scalars: dict[str, Scalar] = {}
     curves: dict[str, Curve] = {}
     for report in reports:
-        for result in report.get("_results", {}).values():
+        for result in resolved(report).values():
             for output in result.outputs:
                 key = result.output_key(output.name)
                 if isinstance(output, DeclaredScalar) and key not in scalars:
@@ -99,17 +99,31 @@ def declared(reports: Sequence[dict[str, Any]]) -> tuple[list[Scalar], list[Curv
     return list(scalars.values()) + list(RUN_SCALARS), list(curves.values())
 
 
-def resolve(report: dict[str, Any], plugins: Any = None) -> dict[str, Any]:
-    """``report`` with its results and their declarations under ``_results`` (never written back)."""
+class ResolvedReport(dict):
+    """A member's report as it was read (a plain dict to every reader, JSON included), with its analyser
+    results and their declarations (:class:`packbed.analyser.Result`) beside it in ``results``."""
+
+    results: dict[str, Any]
+
+
+def resolve(report: dict[str, Any], plugins: Any = None) -> ResolvedReport:
+    """``report`` with its results and what they declare resolved once (:func:`packbed.analyser.results`)."""
     from packbed.analyser import results
 
-    return {**report, "_results": {r.key: r for r in results(report, plugins)}}
+    out = ResolvedReport(report)
+    out.results = {r.key: r for r in results(report, plugins)}
+    return out
+
+
+def resolved(report: dict[str, Any]) -> dict[str, Any]:
+    """The resolved results of a report from :func:`resolve`; none for a plain dict."""
+    return getattr(report, "results", None) or {}
 
 
 def curve_points(curve: Curve, report: dict[str, Any]) -> tuple[Sequence[float], Sequence[float]] | None:
     from packbed.plots import curve_points as points
 
-    for result in report.get("_results", {}).values():
+    for result in resolved(report).values():
         if result.output_key(curve.declared.name) == curve.stem and curve.declared in result.outputs:
             found = points(curve.declared, result.data)
             if found is not None:
@@ -237,14 +251,14 @@ def windows(groups: list[GroupResult], tag: str = "table") -> str:
         if not scalar.declared.where:
             continue
         found = sorted({text for g in groups for r in g.reports
-                        if (res := r.get("_results", {}).get(_analyser_key(r, scalar)))
+                        if (res := resolved(r).get(_analyser_key(r, scalar)))
                         and (text := described(scalar.declared.where, res.data))})
         parts.append(f"{scalar.declared.label}: {', '.join(found) or '–'}")
     return "; ".join(parts) or "no windows declared"
 
 
 def _analyser_key(report: dict[str, Any], scalar: Scalar) -> str | None:
-    for key, result in report.get("_results", {}).items():
+    for key, result in resolved(report).items():
         if scalar.declared in result.outputs and result.output_key(scalar.declared.name) == scalar.key:
             return key
     return None
