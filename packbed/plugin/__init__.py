@@ -13,7 +13,8 @@ the ``kernel`` decorator.
 from packbed.config.schema import Param, ParamError
 from packbed.kernels.api import (FIELD_FORCE_SIGNATURE, PENETRATION_SIGNATURE, STATE_FIELD_FORCE_SIGNATURE,
                                 SURFACE_SIGNATURE, kernel)
-from packbed.plugin.analyser import Analyser, AnalysisContext
+from packbed.plugin.analyser import (Analyser, AnalysisContext, Column, Curve, ElementField, Scalar, Table,
+                                     check_analyser)
 from packbed.plugin.contact_model import ContactModel
 from packbed.plugin.force import Force
 from packbed.plugin.hooks import ENTRY_POINT_GROUP, PROJECT, hookimpl, hookspec
@@ -29,6 +30,11 @@ __all__ = [
     "Force",
     "Analyser",
     "AnalysisContext",
+    "Scalar",
+    "Curve",
+    "Table",
+    "ElementField",
+    "Column",
     "ContactModel",
     "Param",
     "ParamError",
@@ -38,4 +44,5 @@ __all__ = [
     "SURFACE_SIGNATURE",
     "kernel",
     "check_shape",
+    "check_analyser",
 ]
