@@ -181,7 +181,7 @@ def analyse(filler: Filler, fill: Fill, analysers: list[Any], n: int | None = No
     pipeline = build({**fill.data, "analysers": analysers}, filler.plugins)
     n = fill.n if n is None else n
     context = AnalysisContext(bed=fill.bed(n), geometry=fill.geometry(n),
-                              fill_height=pipeline.stop["fill_height"] or 0.0, seed=pipeline.seed)
+                              fill_height=pipeline.stop.fill_height or 0.0, seed=pipeline.seed)
     results, seconds = run_analysers(pipeline.analysers, context)
     by_name = {}
     for key, result in results.items():

@@ -176,7 +176,7 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
     g = run.geometry
     n = len(bed.centres)
     problems: list[str] = []
-    wanted = pipeline.stop["max_elements"]
+    wanted = pipeline.stop.max_elements
     if n != wanted:
         problems.append(f"{n} elements in the bed, {wanted} asked for")
     finite = bool(np.isfinite(bed.centres).all() and np.isfinite(bed.quats).all())
@@ -189,8 +189,8 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
     bounds = [overlap_bound(pipeline, kind) for kind in range(len(pipeline.particles))]
 
     last = run.stages[-1]
-    rest_band_f = s["eps_translation"] / (s["mobility_translation"] * s["time_step"])
-    rest_band_m = s["eps_rotation"] / (s["mobility_rotation"] * s["time_step"])
+    rest_band_f = s.eps_translation / (s.mobility_translation * s.time_step)
+    rest_band_m = s.eps_rotation / (s.mobility_rotation * s.time_step)
     rotations = matrices(bed.quats) if n else np.empty((0, 3, 3))
     solids = [naive.solid_of(shape.describe()) for shape in run.shapes]
     clouds = [np.ascontiguousarray(shape.markers(dense)) for shape in run.shapes]
@@ -226,13 +226,13 @@ def audit(run: Run, bed: Any, dense: int = DENSE_POINTS) -> dict[str, Any]:
         before = [naive.Element(solids[int(bed.kinds[j])], bed.centres[j], bed.quats[j])
                   for j in range(i) if np.linalg.norm(bed.centres[j] - bed.centres[i]) < g.brad[j] + g.brad[i]]
         twin = naive.marker_forces(bed.centres[i], bed.quats[i], run.markers[kind], last.uniform,
-                                   s["stiffness"], pipeline.column_radius, before)
+                                   s.stiffness, pipeline.column_radius, before)
         force, moment = float(np.linalg.norm(twin["force"])), float(np.linalg.norm(twin["moment"]))
         worst_force = max(worst_force, force / rest_band_f)
         worst_residual = max(worst_residual, force / weight) if weight > 0.0 else worst_residual
         sliding += weight > 0.0 and force > REST_BAND_FRACTION * weight
         # the twin sums in another order: allow for rounding of forces of size k * depth
-        slack = 1e-9 * (1.0 + s["stiffness"] * twin["max_depth"] * twin["contacts"])
+        slack = 1e-9 * (1.0 + s.stiffness * twin["max_depth"] * twin["contacts"])
         moving += force > rest_band_f + slack or moment > rest_band_m + slack
         unsupported += twin["contacts"] == 0
     if over_bound:

@@ -94,8 +94,8 @@ class Progress:
     def __init__(self, pipeline, enabled: bool):
         from tqdm import tqdm
 
-        self.fill_height = pipeline.stop["fill_height"]
-        total = self.fill_height if self.fill_height else pipeline.stop["max_elements"]
+        self.fill_height = pipeline.stop.fill_height
+        total = self.fill_height if self.fill_height else pipeline.stop.max_elements
         desc = "bed height / Dp" if self.fill_height else "elements"
         self.bar = tqdm(total=total, desc=desc, disable=not enabled, file=sys.stderr,
                         bar_format="{desc} {n:.2f} of {total:.2f} {bar} [{elapsed}<{remaining}]{postfix}")
@@ -127,9 +127,12 @@ class Progress:
 @click.option("--force", is_flag=True, help="replace an existing run directory")
 @click.option("--resume", "resume_dir", type=click.Path(path_type=Path), default=None, metavar="RUN_DIR",
               help="continue an interrupted run from its checkpoint (its pipeline and seed come from RUN_DIR)")
+@click.option("--preset", type=click.Choice(list(PRESETS)), default=None,
+              help="run with this settle preset: it replaces the file's settle.preset and every key of the file "
+                   "that the preset sets (see README, 'Speed and accuracy presets')")
 @click.option("--quiet", is_flag=True, help="no progress bar")
 def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: bool, resume_dir: Path | None,
-        quiet: bool) -> None:
+        preset: str | None, quiet: bool) -> None:
     """Fill a column as PIPELINE_FILE describes and write a run directory.
 
     The run checkpoints into its directory every run.checkpoint_every
@@ -142,9 +145,10 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     from packbed.report import format_table
     from packbed.runner import AlreadyFinished, Interrupted, execute, load_resumable, locked_for_resume, resume
 
-    if resume_dir is not None and (pipeline_file is not None or seed is not None or out is not None or force):
-        fail("--resume RUN_DIR takes the pipeline, seed and directory from RUN_DIR; "
-             "give no PIPELINE_FILE, --seed, --out or --force with it")
+    if resume_dir is not None and (pipeline_file is not None or seed is not None or out is not None or force
+                                   or preset is not None):
+        fail("--resume RUN_DIR takes the pipeline, preset, seed and directory from RUN_DIR; "
+             "give no PIPELINE_FILE, --preset, --seed, --out or --force with it")
     if resume_dir is None and pipeline_file is None:
         fail("give a PIPELINE_FILE to run, or --resume RUN_DIR (see 'packbed run --help')")
     with interrupt.catching(), contextlib.ExitStack() as held:
@@ -166,9 +170,7 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
         else:
             from packbed.pipeline import load_pipeline
 
-            pipeline = load_pipeline(pipeline_file, plugins, seed=seed)
-            for warning in pipeline.warnings:
-                click.echo(f"packbed: warning: {terminal_safe(warning)}", err=True)
+            pipeline = load_pipeline(pipeline_file, plugins, seed=seed, preset=preset)
             out = out or Path("runs") / pipeline.name
             loaded = None
         progress = Progress(loaded[0] if loaded else pipeline, enabled=enabled)

@@ -112,7 +112,7 @@ def overlap_bound(pipeline: Any, kind: int = 0) -> float:
     particle = pipeline.particles[kind]
     s = marker_spacing(particle.shape, particle.markers)
     load = max(stage_loads(pipeline.stages))
-    k = float(pipeline.settle["stiffness"])
+    k = float(pipeline.settle.stiffness)
     return GAP * s + SINK * (load * s * s / k) ** SINK_POWER
 
 
@@ -135,7 +135,7 @@ def _need(value: float) -> str:
     return f"{value:.3g}" if math.isfinite(value) and value > 0.0 else "none"
 
 
-def check_limits(load: Any, particles: Any, stages: Any, settle: dict[str, Any], settle_raw: Any, *,
+def check_limits(load: Any, particles: Any, stages: Any, settle: Any, settle_raw: Any, *,
                  column_radius: float = 5.0, height: float = 20.0, max_markers: int = 200_000) -> None:
     """Refuse a pipeline the settle step cannot honour.
 
@@ -146,10 +146,10 @@ def check_limits(load: Any, particles: Any, stages: Any, settle: dict[str, Any],
     the most markers a particle kind may have.
     """
     given = settle_raw if isinstance(settle_raw, dict) else {}
-    dt, cf, cm = float(settle["time_step"]), float(settle["mobility_translation"]), float(settle["mobility_rotation"])
-    k = float(settle["stiffness"])
-    bands = {"eps_translation": _div(settle["eps_translation"], cf * dt) if math.isfinite(cf * dt) else 0.0,
-             "eps_rotation": _div(settle["eps_rotation"], cm * dt) if math.isfinite(cm * dt) else 0.0}
+    dt, cf, cm = float(settle.time_step), float(settle.mobility_translation), float(settle.mobility_rotation)
+    k = float(settle.stiffness)
+    bands = {"eps_translation": _div(settle.eps_translation, cf * dt) if math.isfinite(cf * dt) else 0.0,
+             "eps_rotation": _div(settle.eps_rotation, cm * dt) if math.isfinite(cm * dt) else 0.0}
     mobility = {"eps_translation": "mobility_translation", "eps_rotation": "mobility_rotation"}
 
     def named(*keys: str) -> str:
@@ -174,13 +174,13 @@ def check_limits(load: Any, particles: Any, stages: Any, settle: dict[str, Any],
                     f"({REST_BAND_FRACTION:g} of it underflows to 0); forces are in units of the element weight",
                 )
             if band > limit:
-                c = float(settle[mobility_key])
+                c = float(getattr(settle, mobility_key))
                 raise load.error(
                     named(eps_key, "time_step", mobility_key),
                     f"the rest band {eps_key}/({mobility_key}*time_step) = {band:.3g} must be <= {limit:.3g} "
                     f"({REST_BAND_FRACTION:g} of the uniform force {weight:g} of stage '{stage_name}'), else "
                     f"{passes}: need {eps_key} <= {_need(limit * c * dt)} or "
-                    f"time_step >= {_need(_div(settle[eps_key], limit * c))} (docs/stability.md)",
+                    f"time_step >= {_need(_div(getattr(settle, eps_key), limit * c))} (docs/stability.md)",
                 )
     loads = stage_loads(stages)
     heaviest = max(range(len(loads)), key=loads.__getitem__)
@@ -195,7 +195,7 @@ def check_limits(load: Any, particles: Any, stages: Any, settle: dict[str, Any],
                 named(mobility_key, "time_step", eps_key),
                 f"the rest band {eps_key}/({mobility_key}*time_step) = {bands[eps_key]:.3g} must be >= {floor:.3g}, "
                 f"the float64 resolution (2^-52) of a force of the largest stage load {load_max:g}: no element can come "
-                f"to rest below it: need {mobility_key}*time_step <= {_need(_div(settle[eps_key], floor))} "
+                f"to rest below it: need {mobility_key}*time_step <= {_need(_div(getattr(settle, eps_key), floor))} "
                 f"(docs/stability.md)",
             )
     # A marker's position is set no finer than the float64 spacing at the bed's coordinates,
@@ -210,7 +210,7 @@ def check_limits(load: Any, particles: Any, stages: Any, settle: dict[str, Any],
             f"{bands['eps_translation']:.3g}, else no element can come to rest (docs/stability.md)",
         )
     # The step solves (C^-1 + h K) dq = h F by Cholesky, which squares the matrix entries.
-    h_max = dt * (float(settle["max_step_factor"]) if settle.get("step") == "adaptive" else 1.0)
+    h_max = dt * (float(settle.max_step_factor) if settle.step == "adaptive" else 1.0)
     widest = max(p.markers for p in particles)
     entry = max(h_max * k * widest * max(1.0, lever * lever), 1.0 / cf, 1.0 / cm)
     if not entry < SOLVE_LIMIT:

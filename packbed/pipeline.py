@@ -14,10 +14,11 @@ from packbed.errors import PipelineError
 from packbed.kernels.rotation import matrices, random_quaternion
 from packbed.limits import check_limits
 from packbed.manager import Plugins, get_plugins
-from packbed.presets import PRESETS
+from packbed.presets import PRESETS, with_preset
 from packbed.registry import UnknownName
 from packbed.rundir import NAME_PATTERN, default_name
 from packbed.schema import Param, ParamError, check_params, shown
+from packbed.settings import MAX_SPAWN_TRIES, RUN, SCHEMA, STOP, RunOptions, Settle, Stop
 
 TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run")
 
@@ -29,42 +30,13 @@ PARTICLE_KEYS = {
     "rim_density": Param(float, 1.0, ge=1, le=16, help="marker density on sharp edges relative to the faces"),
 }
 
-SETTLE = {
-    "stiffness": Param(float, 100.0, gt=0, help="contact stiffness k"),
-    "time_step": Param(float, 1e-3, gt=0, help="nominal time step dt"),
-    "eps_translation": Param(float, 1e-5, gt=0, help="rest when C_F*dt*|F| is below this"),
-    "eps_rotation": Param(float, 1e-5, gt=0, help="rest when C_M*dt*|M| is below this"),
-    "mobility_translation": Param(float, 1.0, gt=0, help="C_F"),
-    "mobility_rotation": Param(float, 1.0, gt=0, help="C_M"),
-    "max_steps": Param(int, 200_000, ge=1, le=10**12, help="step cap per element and stage"),
-    "step": Param(str, "fixed", choices=("fixed", "adaptive"), help="fixed dt, or dt grown until a marker moves max_displacement"),
-    "scheme": Param(str, "semi_implicit", choices=("semi_implicit", "explicit"),
-                    help="semi-implicit step, or the published explicit one with its step cap h <= 0.5/(C_F k n)"),
-    "max_displacement": Param(float, 0.01, gt=0, le=0.5, help="adaptive step: largest marker travel per step, in Dp"),
-    "max_step_factor": Param(float, 1000.0, ge=1, help="adaptive step: largest step as a multiple of dt"),
-    "step_sizing": Param(str, "explicit", choices=("explicit", "solved"),
-                         help="adaptive step: sized by its explicit travel, or lengthened until the solved step travels max_displacement"),
-    "spawn_clearance": Param(float, 0.5, ge=0, le=100, help="gap between the bed top and a new element's lowest point"),
-    "skin": Param(float, 0.1, gt=0, le=10, help="neighbour-list margin"),
-    "free_fall": Param(bool, True, help="jump through free fall instead of stepping it"),
-    "edge_check": Param(bool, False, help="also test frozen neighbours' edge markers against the moving element"),
-    # default 1: sweeps and ensembles already run one member per core, and threads on top of them only contend
-    "threads": Param(int, 1, ge=1, le=256, help="elements settled at once on this many threads; the bed is the same for any number"),
-}
+#: The ``settle:`` keys a preset sets defaults for (packbed/settings.py declares every one, once).
+SETTLE = {name: param for name, param in SCHEMA.items() if name != "preset"}
+
 
 def _with_defaults(schema: dict[str, Param], defaults: dict[str, Any]) -> dict[str, Param]:
     return {name: replace(param, default=defaults.get(name, param.default)) for name, param in schema.items()}
 
-
-STOP = {
-    "fill_height": Param(float, 20.0, gt=0, optional=True, help="stop once a frozen centre reaches this height"),
-    "max_elements": Param(int, None, ge=1, optional=True, help="stop after this many elements"),
-}
-
-RUN = {
-    "checkpoint_every": Param(int, 100, ge=1, help="checkpoint after this many elements"),
-    "checkpoint_seconds": Param(float, 60.0, gt=0, help="and at least this often"),
-}
 
 DEFAULT_STAGES = [{"forces": ["gravity"]}]
 
@@ -73,7 +45,18 @@ MAX_GRID_CELLS = 50_000_000
 DEFAULT_ANALYSERS = ["geometric", "montecarlo"]
 
 
-@dataclass
+@dataclass(frozen=True)
+class Column:
+    """The checked ``column:`` section."""
+
+    diameter: float
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.diameter
+
+
+@dataclass(frozen=True)
 class Particle:
     shape: Any  # a packbed.shape.Shape; with distributions, the kind's nominal shape (medians, means)
     markers: int
@@ -82,7 +65,7 @@ class Particle:
     #: parameter name -> packbed.distributions.Distribution: drawn anew for every element
     distributions: dict[str, Any] = field(default_factory=dict)
     #: the shapes at every corner of the drawn values' box, all checked before the run
-    corner_shapes: list[Any] = field(default_factory=list)
+    corner_shapes: tuple[Any, ...] = ()
 
     def describe(self) -> dict[str, Any]:
         drawn = {name: d.describe() for name, d in self.distributions.items()}
@@ -95,34 +78,40 @@ class Particle:
         return max(float(s.bounding_radius()) for s in [self.shape, *self.corner_shapes])
 
 
-@dataclass
+@dataclass(frozen=True)
 class Stage:
     name: str
-    forces: list[Any]  # packbed.force.Force instances
+    forces: tuple[Any, ...]  # packbed.force.Force instances
 
 
-@dataclass
+@dataclass(frozen=True)
 class Pipeline:
+    """A checked pipeline: frozen, so what runs is what was checked (``dataclasses.replace`` makes a changed copy)."""
+
     file: str
     name: str
     seed: int
-    column_diameter: float
-    particles: list[Particle]
-    stages: list[Stage]
-    settle: dict[str, Any]
-    stop: dict[str, Any]
-    analysers: list[Any]
-    run: dict[str, Any]
+    column: Column
+    particles: tuple[Particle, ...]
+    stages: tuple[Stage, ...]
+    settle: Settle
+    stop: Stop
+    analysers: tuple[Any, ...]
+    run: RunOptions
     raw: dict[str, Any] = field(default_factory=dict)
     #: Keys of the file that override what its named ``settle.preset`` sets: dotted key -> the file's value.
     preset_overrides: dict[str, Any] = field(default_factory=dict)
-    #: One-line notes for the person running the pipeline (a preset overridden by the file's keys).
-    warnings: list[str] = field(default_factory=list)
+    #: ``packbed run --preset NAME``: the preset that replaced the file's own (its keys the file set included)
+    command_preset: str | None = None
     contact: Any = None  # a packbed.contact.ContactModel; None: the markers alone
 
     @property
+    def column_diameter(self) -> float:
+        return self.column.diameter
+
+    @property
     def column_radius(self) -> float:
-        return 0.5 * self.column_diameter
+        return self.column.radius
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -132,10 +121,11 @@ class Pipeline:
             "column": {"diameter": self.column_diameter},
             "particles": [p.describe() for p in self.particles],
             "stages": [{"name": s.name, "forces": [f.describe() for f in s.forces]} for s in self.stages],
-            "settle": {**self.settle, **({"preset_overrides": self.preset_overrides} if self.preset_overrides else {})},
-            "stop": self.stop,
+            "settle": {**self.settle.as_dict(),
+                       **({"preset_overrides": self.preset_overrides} if self.preset_overrides else {})},
+            "stop": self.stop.as_dict(),
             "analysers": [{"analyser": a.name, **a.values} for a in self.analysers],
-            "run": self.run,
+            "run": self.run.as_dict(),
         }
 
 
@@ -161,14 +151,12 @@ def distinct(a: float, b: float) -> tuple[str, str]:
 #: Random orientations the fit of a narrow column is judged on.
 FIT_SAMPLES = 20_000
 #: Expected spawn failures, as a power of e, an element may risk: the spawn draws orientations until one
-#: fits, at most engine.MAX_SPAWN_TRIES times, so a fraction f that fits fails with e^(-f * tries).
+#: fits, at most settings.MAX_SPAWN_TRIES times, so a fraction f that fits fails with e^(-f * tries).
 SPAWN_FAILURE_EXPONENT = 100.0
 
 
 def check_orientations_fit(load: "_Loader", particle: "Particle", diameter: float, key: str) -> None:
     """Refuse a column so narrow that the spawn's random orientations (almost) never fit in it."""
-    from packbed.engine import MAX_SPAWN_TRIES
-
     shape = particle.shape
     if float(shape.bounding_radius()) < 0.5 * diameter:
         return  # every orientation fits
@@ -341,7 +329,7 @@ class _Loader:
         results = [check(particle)]
         for corner, shape in zip(dist.corners(particle.distributions), particle.corner_shapes):
             try:
-                results.append(check(replace(particle, shape=shape, distributions={}, corner_shapes=[])))
+                results.append(check(replace(particle, shape=shape, distributions={}, corner_shapes=())))
             except PipelineError as exc:
                 raise PipelineError(f"{exc.reason} (at the drawn {dist.corner_text(corner)})", file=exc.file,
                                     line=exc.line, key=exc.key) from None
@@ -374,8 +362,12 @@ def grid_cells(column_radius: float, bounding_radius: float, height: float) -> f
     return n_xy * n_xy * n_z
 
 
-def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | None = None) -> Pipeline:
-    """Read and check a pipeline file; every fault raises :class:`PipelineError` before a run starts."""
+def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | None = None,
+                  preset: str | None = None) -> Pipeline:
+    """Read and check a pipeline file; every fault raises :class:`PipelineError` before a run starts.
+
+    ``preset``: run it with this named preset instead of its own (``packbed run --preset``): see
+    :func:`build_pipeline`."""
     from packbed.yamlio import load_yaml
 
     plugins = plugins or get_plugins()
@@ -383,18 +375,29 @@ def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | 
     data, locate = load_yaml(path)
     if data is None:  # an empty or comments-only file is more likely a mistake than a wish for every default
         raise PipelineError("empty: no pipeline in this file (write '{}' to run with every default)", file=file)
-    return build_pipeline(data, file, locate, plugins, seed)
+    return build_pipeline(data, file, locate, plugins, seed, preset=preset)
 
 
 def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | None = None,
-                   files_from: str | Path | None = None) -> Pipeline:
-    """``files_from``: the pipeline file that names the run's files (mesh files...), when ``file`` is a copy elsewhere."""
+                   files_from: str | Path | None = None, preset: str | None = None) -> Pipeline:
+    """``files_from``: the pipeline file that names the run's files (mesh files...), when ``file`` is a copy elsewhere.
+
+    ``preset`` (``packbed run --preset NAME``) replaces the file's ``settle.preset`` and every key of the file
+    that the preset sets (:func:`packbed.presets.with_preset`): the command line is the last word, so
+    ``packbed run --preset fast configs/paper/c1.yaml`` runs C1 with the fast preset although the file spells
+    out the published step. The checked pipeline's ``raw`` is then the data that runs.
+    """
     load = _Loader(file, locate, plugins)
     load.files_base = Path(files_from or file).parent
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise PipelineError(f"a pipeline must be a mapping of sections ({', '.join(TOP_LEVEL)})", file=file, line=1)
+    command_preset = None
+    if preset is not None:
+        if preset not in PRESETS:
+            raise PipelineError(f"--preset must be one of {', '.join(PRESETS)}, got {shown(preset)}", file=file)
+        data, command_preset = with_preset(data, preset), preset
     for key in data:
         if key not in TOP_LEVEL:
             import difflib
@@ -442,7 +445,8 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         shared = load.params(particle_keys, {k: v for k, v in given.items() if k in particle_keys}, key)
         shape, laws, corner_shapes = load.shape_with_distributions(
             cls, {k: v for k, v in given.items() if k not in PARTICLE_KEYS}, key)
-        particle = Particle(shape, shared["markers"], shared["fraction"], shared["rim_density"], laws, corner_shapes)
+        particle = Particle(shape, shared["markers"], shared["fraction"], shared["rim_density"], laws,
+                            tuple(corner_shapes))
         particles.append(particle)
         load.at_corners(particle, key, lambda p: load.check_shape(p, key))
 
@@ -485,20 +489,20 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         stage_name = entry.get("name", "+".join(f.name for f in forces))
         if not isinstance(stage_name, str):
             raise load.error(f"{key}.name", f"must be a string, got {shown(stage_name)}")
-        stages.append(Stage(stage_name, forces))
+        stages.append(Stage(stage_name, tuple(forces)))
 
-    settle_schema = {"preset": Param(str, "published", choices=tuple(PRESETS)), **_with_defaults(SETTLE, preset)}
+    settle_schema = {"preset": SCHEMA["preset"], **_with_defaults(SETTLE, preset)}
     contact_raw = settle_raw.get("contact", preset.get("contact", "markers")) if isinstance(settle_raw, dict) else "markers"
-    settle = load.params(settle_schema, settle_raw, "settle", reserved=("contact",))
+    settle_values = load.params(settle_schema, settle_raw, "settle", reserved=("contact",))
     cls, given = load.plugin_entry(contact_raw, "settle.contact", "model", plugins.contact_models)
     contact = load.instantiate(cls, given, "settle.contact")
-    settle["contact"] = contact.describe()
-    stop = load.params(STOP, data.get("stop"), "stop")
-    if stop["fill_height"] is None and stop["max_elements"] is None:
+    settle = Settle(**settle_values, contact=contact.describe())
+    stop = Stop(**load.params(STOP, data.get("stop"), "stop"))
+    if stop.fill_height is None and stop.max_elements is None:
         raise load.error("stop", "unreachable: give fill_height, max_elements or both")
-    run = load.params(RUN, data.get("run"), "run")
+    run = RunOptions(**load.params(RUN, data.get("run"), "run"))
     cell_radius = max(p.shape.bounding_radius() for p in particles)  # the kinds' own shapes size the cells
-    height = stop["fill_height"] or 20.0
+    height = stop.fill_height or 20.0
     cells = grid_cells(0.5 * column["diameter"], cell_radius, height)
     if not cells <= MAX_GRID_CELLS:
         too_wide = column["diameter"] / cell_radius > MAX_GRID_CELLS**0.25  # squared, it may overflow
@@ -522,16 +526,13 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             if type(particle.shape).surface_kernel is None:
                 raise load.error("settle.contact", f"{contact.name} needs a surface kernel, which particles[{index}] "
                                  f"({particle.shape.name}) lacks; use contact: markers")
+    # the file's own keys win over the preset it names (README, "Speed and accuracy presets"); report.json
+    # records which, and nothing is printed while the run goes on
     overrides = preset_overrides(settle_raw, particles_raw, preset_name)
-    warnings = []
-    if overrides:
-        written = ", ".join(f"{key}: {shown(value)} (line {locate(key) or '?'})" for key, value in overrides.items())
-        warnings.append(f"{file}: settle.preset '{preset_name}' is overridden by the file's {written}; "
-                        f"what runs is the file's value (remove those keys to get the preset)")
 
     def limits(kinds: list[Particle]) -> None:  # docs/stability.md
         check_limits(load, kinds, stages, settle, settle_raw, column_radius=0.5 * column["diameter"],
-                     height=stop["fill_height"] or 20.0, max_markers=int(PARTICLE_KEYS["markers"].le))
+                     height=stop.fill_height or 20.0, max_markers=int(PARTICLE_KEYS["markers"].le))
 
     limits(particles)
     for index, particle in enumerate(particles):  # drawn shapes keep to the limits at every corner too
@@ -542,17 +543,17 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         file=file,
         name=name,
         seed=seed_value,
-        column_diameter=column["diameter"],
-        particles=particles,
-        stages=stages,
+        column=Column(column["diameter"]),
+        particles=tuple(particles),
+        stages=tuple(stages),
         settle=settle,
         stop=stop,
-        analysers=analysers,
+        analysers=tuple(analysers),
         run=run,
         raw=data,
         contact=contact,
         preset_overrides=overrides,
-        warnings=warnings,
+        command_preset=command_preset,
     )
 
 

@@ -10,6 +10,7 @@ finished bed is the one an uninterrupted run with the same seed gives.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import os
@@ -33,6 +34,7 @@ from packbed.engine import Run
 from packbed import interrupt, rundir
 from packbed.errors import PackbedError, PluginError, RunFailed
 from packbed.pipeline import Pipeline, build_pipeline, one_line
+from packbed.presets import replaced_by, with_preset
 from packbed.provenance import source_revision
 from packbed.report import REPORT_NAME
 from packbed.rundir import PIPELINE_NAME
@@ -84,11 +86,19 @@ def pipeline_text(pipeline: Pipeline) -> str:
     """The text the pipeline was read from (checked unchanged since), or its data as YAML."""
     from packbed.yamlio import parse_yaml, read_text
 
+    preset = pipeline.command_preset
     if Path(pipeline.file).is_file():
         text = read_text(pipeline.file)
         data, _ = parse_yaml(text, pipeline.file)
-        if (data or {}) == pipeline.raw:
+        if preset is None and (data or {}) == pipeline.raw:
             return text
+        if preset is not None and with_preset(data or {}, preset) == pipeline.raw:
+            # what runs is the file with the preset's keys replaced: the run directory keeps that, so a resume
+            # runs it too, and says where it came from
+            replaced = ", ".join(f"{key}: {value!r}" for key, value in replaced_by(data or {}, preset).items())
+            return (f"# {Path(pipeline.file).name} run with 'packbed run --preset {preset}'"
+                    + (f", which replaced {replaced}" if replaced else "") + "\n"
+                    + yaml.safe_dump(pipeline.raw, sort_keys=False))
         raise PackbedError(f"{pipeline.file}: changed while the run was being set up; run it again")
     return yaml.safe_dump(pipeline.raw, sort_keys=False)
 
@@ -151,7 +161,7 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
     bed = run.bed()
     bed.save(out / BED_NAME)
     bed.write_csv(out / CSV_NAME)
-    context = AnalysisContext(bed=bed, geometry=run.geometry, fill_height=pipeline.stop["fill_height"] or 0.0, seed=pipeline.seed)
+    context = AnalysisContext(bed=bed, geometry=run.geometry, fill_height=pipeline.stop.fill_height or 0.0, seed=pipeline.seed)
     start = time.perf_counter()
     with interrupt.raising():  # minutes of analysis are cut short at once; they hold nothing to save
         results, analyser_seconds = run_analysers(pipeline.analysers, context)
@@ -261,8 +271,8 @@ def execute(
             "pipeline_file": pipeline.file,
             "pipeline_sha256": hashlib.sha256(text.encode()).hexdigest(),
         }
-        keeper = Checkpointer(run, out / CHECKPOINT_NAME, every=pipeline.run["checkpoint_every"],
-                              seconds=pipeline.run["checkpoint_seconds"], meta=meta)
+        keeper = Checkpointer(run, out / CHECKPOINT_NAME, every=pipeline.run.checkpoint_every,
+                              seconds=pipeline.run.checkpoint_seconds, meta=meta)
         keeper.write()  # the directory is resumable from the first element on
         return _complete(run, keeper, out, progress)
 
@@ -295,8 +305,8 @@ def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
     # files the pipeline names (a mesh) are relative to the file the run began from, not to this copy
     pipeline = build_pipeline(data, str(file), locate, plugins, seed=checkpoint.state["seed"],
                               files_from=checkpoint.state.get("pipeline_file"))
-    pipeline.file = checkpoint.state.get("pipeline_file", str(file))  # the report names the file the run began from
-    return pipeline, checkpoint
+    # the report names the file the run began from
+    return dataclasses.replace(pipeline, file=checkpoint.state.get("pipeline_file", str(file))), checkpoint
 
 
 def resume(run_dir: Path, plugins: Any, *, progress: Callable[[Run], None] | None = None,
@@ -333,8 +343,8 @@ def _resume(run_dir: Path, plugins: Any, progress: Callable[[Run], None] | None,
         raise PackbedError(f"{run_dir / CHECKPOINT_NAME}: does not fit the pipeline ({one_line(exc)})") from None
     remove_stale_temporaries(run_dir)
     meta = {key: checkpoint.state[key] for key in ("seed", "pipeline_file", "pipeline_sha256")}
-    keeper = Checkpointer(run, run_dir / CHECKPOINT_NAME, every=pipeline.run["checkpoint_every"],
-                          seconds=pipeline.run["checkpoint_seconds"], meta=meta,
+    keeper = Checkpointer(run, run_dir / CHECKPOINT_NAME, every=pipeline.run.checkpoint_every,
+                          seconds=pipeline.run.checkpoint_seconds, meta=meta,
                           fill_seconds=float(checkpoint.state.get("fill_seconds", 0.0)))
     keeper.written_elements = checkpoint.elements
     return _complete(run, keeper, run_dir, progress), checkpoint.elements

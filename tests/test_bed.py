@@ -38,7 +38,7 @@ def test_no_element_lost(filled):
 def test_every_element_inside_the_column(filled):
     run, bed = filled
     radius = run.pipeline.column_radius
-    k = run.pipeline.settle["stiffness"]
+    k = run.pipeline.settle.stiffness
     # a resting element carries its weight on its contacts, so a marker sinks about 1/k;
     # wedged between the wall and a neighbour the reactions can exceed the weight (1.4/k was
     # the deepest over 12 such beds), hence a bound of 3/k

@@ -49,8 +49,8 @@ def scene(plugins, stages, *, diameter=4.0, n=1, settle=None, seed=11, particles
 def rest_threshold(run: Run) -> tuple[float, float]:
     """|F| and |M| below which the rest test (C dt |F| < eps) holds."""
     s = run.pipeline.settle
-    return s["eps_translation"] / (s["mobility_translation"] * s["time_step"]), s["eps_rotation"] / (
-        s["mobility_rotation"] * s["time_step"]
+    return s.eps_translation / (s.mobility_translation * s.time_step), s.eps_rotation / (
+        s.mobility_rotation * s.time_step
     )
 
 
@@ -58,7 +58,7 @@ def gravity_residual(run: Run, kind: int, centre, quat, frozen=()) -> tuple[floa
     """|F|, |M| on an element at (centre, quat) under gravity alone and the contacts (the NumPy twin)."""
     result = naive.marker_forces(
         np.asarray(centre, float), np.asarray(quat, float), run.markers[kind], np.array([0.0, 0.0, -1.0]),
-        run.pipeline.settle["stiffness"], run.pipeline.column_radius, list(frozen),
+        run.pipeline.settle.stiffness, run.pipeline.column_radius, list(frozen),
     )
     return float(np.linalg.norm(result["force"])), float(np.linalg.norm(result["moment"]))
 
@@ -205,4 +205,4 @@ def test_gravity_only_run_does_not_need_the_centrifugal_plugin(plugins, c4_stage
     assert np.array_equal(with_plugin.centres, without.centres)
     assert np.array_equal(with_plugin.quats, without.quats)
     # the kernel was told of no field force in any element's settle
-    assert all(settings[0]["n_fields"] == 0 for settings in run._settings)
+    assert all(settings[0]["n_fields"] == 0 for element in run.kind_elements for settings in element.stage_settings)

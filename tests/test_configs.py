@@ -27,7 +27,7 @@ def test_config_loads(plugins, path: Path):
 
     pipeline = load_pipeline(path, plugins)
     assert pipeline.name and pipeline.particles and pipeline.stages
-    assert pipeline.stop["fill_height"] is not None or pipeline.stop["max_elements"] is not None
+    assert pipeline.stop.fill_height is not None or pipeline.stop.max_elements is not None
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=IDS)
@@ -65,8 +65,8 @@ def test_paper_configs_are_the_published_cases(plugins, case):
     assert [p.shape.describe() for p in pipeline.particles] == [{"shape": "cylinder", "diameter": 1.0, "height": 1.0}]
     assert pipeline.particles[0].markers == 750
     for key, value in PUBLISHED.items():
-        assert pipeline.settle[key] == value, key
-    assert pipeline.stop["fill_height"] == 20.0
+        assert getattr(pipeline.settle, key) == value, key
+    assert pipeline.stop.fill_height == 20.0
     forces = [[f.describe() for f in stage.forces] for stage in pipeline.stages]
     if f_cf == 0.0:  # loose: one gravity stage
         assert forces == [[{"force": "gravity", "magnitude": 1.0}]]

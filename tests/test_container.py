@@ -41,7 +41,7 @@ def placements(rng: np.random.Generator, column_radius: float, n: int):
 @pytest.mark.parametrize("particle", PARTICLES)
 def test_contact_forces_match_twin(small_run, particle):
     run = small_run(particles=[PARTICLES[particle]])
-    k, radius = run.pipeline.settle["stiffness"], run.pipeline.column_radius
+    k, radius = run.pipeline.settle.stiffness, run.pipeline.column_radius
     touching = 0
     for centre, quat in placements(np.random.default_rng(len(particle)), radius, 40):
         stats = step_forces(run, centre, quat)
@@ -86,7 +86,7 @@ PUSHED = {
 def test_element_is_pushed_back_inside(small_run, case, step):
     particle, centre, quat = PUSHED[case]
     run = small_run(particles=[PARTICLES[particle]], settle={"step": step})
-    k, radius = run.pipeline.settle["stiffness"], run.pipeline.column_radius
+    k, radius = run.pipeline.settle.stiffness, run.pipeline.column_radius
     centre, quat = np.array(centre), np.array(quat) / np.linalg.norm(quat)
     start = world_markers(run, centre, quat)
     start_depth = max(x for _, x, _ in naive.container_contacts(start, radius))

@@ -36,7 +36,7 @@ def test_recorded_crease_element_comes_to_rest(recorded):
     assert stage["step_reversals"] >= 1
     assert stage["steps"] < 2000
     s = run.pipeline.settle
-    assert s["mobility_translation"] * s["time_step"] * stage["force"] < s["eps_translation"]
+    assert s.mobility_translation * s.time_step * stage["force"] < s.eps_translation
     # it rests between the cycle's two poses, not somewhere else
     assert np.linalg.norm(centre - start) < 0.01
 

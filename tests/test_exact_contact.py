@@ -203,10 +203,10 @@ def test_exact_refuses_a_shape_without_a_surface_kernel(build, monkeypatch):
 
 def test_exact_preset_is_the_marker_run_plus_the_climb(build):
     pipeline = build(merged(SMALL, settle={"preset": "exact"}))
-    assert pipeline.settle["contact"] == {"model": "exact", "tolerance": 1e-4} and pipeline.settle["edge_check"]
+    assert pipeline.settle.contact == {"model": "exact", "tolerance": 1e-4} and pipeline.settle.edge_check
     assert type(pipeline.contact).contact_function is exact_contact
     np.testing.assert_array_equal(pipeline.contact.kernel_params(), [1e-4])
-    assert build(merged(SMALL, settle={"preset": "fast"})).settle["contact"] == {"model": "markers"}
+    assert build(merged(SMALL, settle={"preset": "fast"})).settle.contact == {"model": "markers"}
     custom = build(merged(SMALL, settle={"step": "adaptive", "contact": {"model": "exact", "tolerance": 1e-3}}))
     np.testing.assert_array_equal(custom.contact.kernel_params(), [1e-3])
 

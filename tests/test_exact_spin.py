@@ -31,4 +31,4 @@ def test_recorded_spinning_cylinder_comes_to_rest(recorded):
     assert record["status"] == 0, stage
     assert stage["steps"] < 5000, stage
     s = run.pipeline.settle
-    assert s["mobility_rotation"] * s["time_step"] * stage["moment"] < s["eps_rotation"]
+    assert s.mobility_rotation * s.time_step * stage["moment"] < s.eps_rotation

@@ -80,7 +80,7 @@ def test_exponent_numbers_run(plugins):
 
     data, locate = parse_yaml(BASE + "settle: {time_step: 1e-3, stiffness: 1e2, eps_translation: 1e-5}\n", "p.yaml")
     pipeline = build_pipeline(data, "p.yaml", locate, plugins)
-    assert pipeline.settle["time_step"] == 1e-3 and pipeline.settle["stiffness"] == 100.0
+    assert pipeline.settle.time_step == 1e-3 and pipeline.settle.stiffness == 100.0
 
 
 def test_particle_unknown_key_lists_every_allowed_key(tmp_path):

@@ -172,7 +172,7 @@ def test_there_are_ring_sphere_and_mixed_examples():
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_example_runs_quickly(path, plugins, tmp_path):
     pipeline = load_pipeline(path, plugins)
-    assert pipeline.settle["step"] == "adaptive"
+    assert pipeline.settle.step == "adaptive"
     start = time.perf_counter()
     report = execute(pipeline, plugins, tmp_path / "run")
     seconds = time.perf_counter() - start
@@ -180,4 +180,4 @@ def test_example_runs_quickly(path, plugins, tmp_path):
     assert seconds < 30.0, f"{path.name} took {seconds:.1f} s; examples must finish well under a minute"
     assert all(result.get("error") is None for result in report["analysers"].values())
     bed = Bed.load(tmp_path / "run" / "bed.npz")
-    assert bed.centres[:, 2].max() >= pipeline.stop["fill_height"]
+    assert bed.centres[:, 2].max() >= pipeline.stop.fill_height

@@ -22,7 +22,7 @@ TILTED = np.array([math.cos(0.2), math.sin(0.2), 0.0, 0.0])  # 0.4 rad off uprig
 
 def test_default_scheme_is_semi_implicit(small_run):
     run = small_run()
-    assert run.pipeline.settle["scheme"] == "semi_implicit"
+    assert run.pipeline.settle.scheme == "semi_implicit"
     assert not run.kind_elements[0].settings[0]["explicit"]
     assert small_run(settle={"scheme": "explicit"}).kind_elements[0].settings[0]["explicit"]
 

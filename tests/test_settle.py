@@ -43,19 +43,19 @@ def test_defaults_are_the_published_values(build):
     del data["settle"]
     pipeline = build(data)
     for key, value in PUBLISHED.items():
-        assert pipeline.settle[key] == value, key
-    assert pipeline.settle["step"] == "fixed"
-    assert pipeline.settle["max_steps"] == CAP
+        assert getattr(pipeline.settle, key) == value, key
+    assert pipeline.settle.step == "fixed"
+    assert pipeline.settle.max_steps == CAP
     assert pipeline.particles[0].markers == 750
 
 
 def rest_band(run, centre, quat, frozen=()) -> tuple[float, float, int]:
     """(height band, tilt band, contacts) of a rest state, from its contacts (see module doc)."""
     s = run.pipeline.settle
-    force_band = s["eps_translation"] / (s["mobility_translation"] * s["time_step"])
-    moment_band = s["eps_rotation"] / (s["mobility_rotation"] * s["time_step"])
+    force_band = s.eps_translation / (s.mobility_translation * s.time_step)
+    moment_band = s.eps_rotation / (s.mobility_rotation * s.time_step)
     arms, _, normals = naive.contacts(centre, quat, run.markers[0], run.pipeline.column_radius, frozen)
-    k = s["stiffness"]
+    k = s.stiffness
     lam = np.linalg.eigvalsh(naive.rotational_stiffness(arms, normals, k))
     # a flat face has no stiffness against a spin about its normal, and needs none (that
     # moment is zero); the band is set by the least stiff axis that has any stiffness

@@ -41,7 +41,7 @@ def test_recorded_cycling_cylinder_comes_to_rest(recorded):
     assert stage["steps"] < 5000, stage
     assert stage["step_reversals"] >= 1
     s = run.pipeline.settle
-    assert s["mobility_translation"] * s["time_step"] * stage["force"] < s["eps_translation"]
+    assert s.mobility_translation * s.time_step * stage["force"] < s.eps_translation
 
 
 def test_progress_measures_marker_travel():

@@ -72,7 +72,7 @@ def measure(ctx: Context) -> dict[str, Any]:
             beds[grid] = (run, bed)
             ctx.log(f"  {grid} grid (cell {run.geometry.cell:.3g} Dp), repeat {repeat + 1}: "
                     f"{1e3 * wall / len(bed):.2f} ms/element")
-    skin = pipeline.settle["skin"]
+    skin = pipeline.settle.skin
     for grid in GRIDS:
         run, bed = beds[grid]
         visited, kept = candidates(run.geometry, skin)

@@ -1,8 +1,9 @@
 """What the settle kernel reads and writes, by name: settings and statistics records, and the array groups.
 
 Settings and statistics are one-element numpy structured arrays (numba
-records): the kernel reads ``cfg.stiffness`` and writes ``out.steps``, and a
-new setting is one line in :data:`SETTINGS`. The arrays travel as typed
+records): the kernel reads ``cfg.stiffness`` and writes ``out.steps``; the
+settings record is built from the settings table (packbed/settings.py).
+The arrays travel as typed
 NamedTuples (:class:`Frozen`, :class:`Mover`, :class:`Stage`), so a kernel
 takes three or four named groups instead of two dozen positional arrays.
 Both are plain numba types: the compiled kernels cache on them (a new field
@@ -17,39 +18,9 @@ import numpy as np
 from numba import njit
 
 from packbed.kernels._jit import JIT_OPTIONS
-
-#: One element's settle settings (engine.Run fills them per kind and stage).
-SETTINGS = np.dtype(
-    [
-        ("stiffness", np.float64),  # contact stiffness k
-        ("dt", np.float64),  # nominal time step
-        ("eps_s", np.float64),  # rest test, translation
-        ("eps_phi", np.float64),  # rest test, rotation
-        ("cf", np.float64),  # translational mobility C_F
-        ("cm", np.float64),  # rotational mobility C_M
-        ("max_steps", np.int64),  # step cap
-        ("adaptive", np.bool_),  # adaptive step size (the fast presets)
-        ("max_disp", np.float64),  # adaptive step: the marker travel a step aims at
-        ("column_radius", np.float64),
-        ("skin", np.float64),  # Verlet skin of the neighbour list
-        ("freefall", np.bool_),  # jump over contact-free stretches of a fall
-        ("max_step_factor", np.float64),  # adaptive step: at most this many nominal steps
-        ("bounding_radius", np.float64),  # of the moving element
-        ("field_scale", np.float64),  # a field force's share per marker (1 / markers)
-        ("n_fields", np.int64),  # field forces of the stage
-        ("lookahead", np.float64),  # longest free-fall jump tested at once
-        ("edge_check", np.bool_),  # also test frozen neighbours' edge markers against the mover
-        ("max_travel", np.float64),  # hard cap on a marker's travel in one step (no tunnelling through thin walls)
-        ("load_travel", np.float64),  # stage load / k: the depth at which a new contact carries the whole load
-        ("contact_function", np.bool_),  # the contact model has a contact function to call at every step
-        ("track_seeds", np.bool_),  # the contact model wants each pair's deepest marker and edge marker (PairSeeds)
-        ("seed_band", np.float64),  # a seed no further than this outside counts (4 travel caps, about a marker spacing)
-        ("contact_memory", np.int64),  # points per body the contact model may keep in one settle call
-        ("explicit", np.bool_),  # the published explicit step (capped by contact count) instead of the semi-implicit one
-        ("solved_sizing", np.bool_),  # adaptive step: lengthened until the solved step travels max_disp (step.stretched_step)
-    ],
-    align=True,
-)
+# One element's settle settings record (SETTINGS): its fields, their order and types are built once, with the
+# settings they come from, in packbed/settings.py (a leaf module); the kernels read it from here as before.
+from packbed.settings import SETTINGS  # noqa: F401
 
 #: What one settle call reports.
 STATS = np.dtype(

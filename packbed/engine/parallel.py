@@ -32,14 +32,17 @@ import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from packbed.engine import Drawn, Run
+from packbed.engine.spawner import Drawn
 from packbed.kernels.grid import gather_box
 from packbed.kernels.layout import new_stats
 from packbed.kernels.neighbours import INITIAL_SIZE
+
+if TYPE_CHECKING:  # the run drives this module (loop.fill calls fill_parallel): no import back at run time
+    from packbed.engine.run import Run
 
 NO_SLOTS = np.empty(0, dtype=np.int64)  # gather_box counts without keeping
 
@@ -110,8 +113,9 @@ def _settle(run: Run, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float)
     quat = drawn.quat.copy()
     envelope = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
     timings = {"settle": 0.0}
-    record = run.settle(drawn.kind, centre, quat, drawn.element, settings=drawn.element.settings.copy(),
-                        stats=new_stats(), timings=timings, bed=bed, envelope=envelope)
+    # the element's settings records (one per stage) are read, never written: threads share them
+    record = run.settle(drawn.kind, centre, quat, drawn.element, stats=new_stats(), timings=timings, bed=bed,
+                        envelope=envelope)
     return Settled(n_frozen, bed_top, centre, quat, record, envelope, timings, time.perf_counter() - t0)
 
 
@@ -179,7 +183,7 @@ def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None
                 return  # the generators stand after the last frozen element's draws
             if queue:
                 _set_generators(run, queue[-1])
-            limit = run.pipeline.stop["max_elements"]
+            limit = run.pipeline.stop.max_elements
             room = ahead if limit is None else min(ahead, limit - g.n)
             while len(queue) < room:
                 queue.append(_draw(run))
