@@ -32,7 +32,7 @@ import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -41,9 +41,8 @@ from packbed.kernels.grid import gather_box
 from packbed.kernels.layout import new_stats
 from packbed.kernels.neighbours import INITIAL_SIZE
 
-if TYPE_CHECKING:  # the run drives this module (loop.fill calls fill_parallel): no import back at run time
-    from packbed.engine.run import Run
-
+# ``run`` below is the packbed.engine.run.Run that calls fill_parallel (engine/loop.py); annotated Any, so that
+# nothing here imports the run back (no import cycle)
 NO_SLOTS = np.empty(0, dtype=np.int64)  # gather_box counts without keeping
 
 #: Elements drawn ahead per thread. More keeps the threads busy past a slow settle; fewer makes fewer
@@ -75,7 +74,7 @@ class Waiting:
     running: bool = False  # a thread is settling it
 
 
-def still_valid(run: Run, settled: Settled) -> bool:
+def still_valid(run: Any, settled: Settled) -> bool:
     """True if the settle is what the sequential run computes for this element on today's bed.
 
     An element frozen since the settle began changes it only (1) if its centre lies in the box of the
@@ -105,7 +104,7 @@ def still_valid(run: Run, settled: Settled) -> bool:
     return count <= INITIAL_SIZE
 
 
-def _settle(run: Run, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float) -> Settled:
+def _settle(run: Any, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float) -> Settled:
     """One element's settle on a worker thread: everything it writes is its own."""
     t0 = time.perf_counter()
     drawn = waiting.drawn
@@ -119,21 +118,21 @@ def _settle(run: Run, waiting: Waiting, bed: Any, n_frozen: int, bed_top: float)
     return Settled(n_frozen, bed_top, centre, quat, record, envelope, timings, time.perf_counter() - t0)
 
 
-def _draw(run: Run) -> Waiting:
+def _draw(run: Any) -> Waiting:
     t0 = time.perf_counter()
     drawn = run.draw_element()
     draw_rng = run.state.draw_rng.bit_generator.state if run.state.draw_rng is not None else None
     return Waiting(drawn, run.state.rng.bit_generator.state, draw_rng, time.perf_counter() - t0)
 
 
-def _set_generators(run: Run, waiting: Waiting) -> None:
+def _set_generators(run: Any, waiting: Waiting) -> None:
     run.state.rng.bit_generator.state = waiting.rng_after
     if waiting.draw_rng_after is not None:
         run.state.draw_rng.bit_generator.state = waiting.draw_rng_after
 
 
-def fill_parallel(run: Run, threads: int, progress: Callable[[Run], None] | None,
-                  checkpoint: Callable[[Run], None] | None) -> None:
+def fill_parallel(run: Any, threads: int, progress: Callable[[Any], None] | None,
+                  checkpoint: Callable[[Any], None] | None) -> None:
     """:meth:`Run.fill`'s loop on ``threads`` threads; ends with ``run.state.finished`` set."""
     hook = run.plugins.hook
     g = run.geometry

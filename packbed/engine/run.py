@@ -14,8 +14,8 @@ import numpy as np
 
 from packbed import distributions as dist
 from packbed.bed import Bed
-from packbed.engine import loop
-from packbed.engine import snapshot as snapshots
+import packbed.engine.loop as loop
+import packbed.engine.snapshot as snapshots
 from packbed.engine.scene import CompiledStage, ElementShape, Scene
 from packbed.engine.snapshot import RunState
 from packbed.engine.spawner import Drawn, Spawner
