@@ -13,6 +13,8 @@ type its annotation). From it come
 
 A new setting that the kernel reads is one :func:`setting` line here with a
 ``field=``, its name in :data:`RECORD_ORDER`, and the kernel's read of it.
+The ``stop:`` and ``run:`` sections are declared the same way (:class:`Stop`,
+:class:`RunOptions`, whose fields give :data:`STOP` and :data:`RUN`).
 
 This module is a leaf (numpy, packbed.schema, packbed.presets): the pipeline
 loader, the engine and the kernels' layout all import it, and it imports none
@@ -112,11 +114,20 @@ class Settle:
         return out
 
 
+def _schema(section: type) -> dict[str, Param]:
+    """The ``Param`` of every :func:`setting` field of a section's dataclass."""
+    return {f.name: Param(_runtime_type(f.type), f.default, help=f.metadata["help"], **f.metadata["bounds"])
+            for f in dataclasses.fields(section) if "bounds" in f.metadata}
+
+
+def _runtime_type(annotation: Any) -> type:
+    """``Optional[float]`` -> float: the type a value is checked as (``optional=True`` allows null)."""
+    args = [arg for arg in getattr(annotation, "__args__", ()) if arg is not type(None)]
+    return args[0] if args else annotation
+
+
 #: ``settle:`` keys checked against a schema (``contact`` is a plugin entry, checked as a contact model).
-SCHEMA: dict[str, Param] = {
-    f.name: Param(f.type, f.default, help=f.metadata["help"], **f.metadata["bounds"])
-    for f in dataclasses.fields(Settle) if not f.metadata.get("plugin")
-}
+SCHEMA: dict[str, Param] = _schema(Settle)
 # the loader lists preset first: it decides the defaults of every other key
 SCHEMA = {"preset": SCHEMA.pop("preset"), **SCHEMA}
 
@@ -182,8 +193,8 @@ def new_record(settle: Settle, **derived: Any) -> np.ndarray:
 class Stop:
     """The checked ``stop:`` section: the run stops at whichever rule comes first (None: that rule is off)."""
 
-    fill_height: Optional[float] = 20.0
-    max_elements: Optional[int] = None
+    fill_height: Optional[float] = setting(20.0, gt=0, optional=True, help="stop once a frozen centre reaches this height")
+    max_elements: Optional[int] = setting(None, ge=1, optional=True, help="stop after this many elements")
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -193,19 +204,13 @@ class Stop:
 class RunOptions:
     """The checked ``run:`` section (checkpoints)."""
 
-    checkpoint_every: int = 100
-    checkpoint_seconds: float = 60.0
+    checkpoint_every: int = setting(100, ge=1, help="checkpoint after this many elements")
+    checkpoint_seconds: float = setting(60.0, gt=0, help="and at least this often")
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-STOP: dict[str, Param] = {
-    "fill_height": Param(float, 20.0, gt=0, optional=True, help="stop once a frozen centre reaches this height"),
-    "max_elements": Param(int, None, ge=1, optional=True, help="stop after this many elements"),
-}
-
-RUN: dict[str, Param] = {
-    "checkpoint_every": Param(int, RunOptions.checkpoint_every, ge=1, help="checkpoint after this many elements"),
-    "checkpoint_seconds": Param(float, RunOptions.checkpoint_seconds, gt=0, help="and at least this often"),
-}
+#: The ``stop:`` and ``run:`` schemas, from their dataclasses as ``settle:``'s from :class:`Settle`.
+STOP: dict[str, Param] = _schema(Stop)
+RUN: dict[str, Param] = _schema(RunOptions)

@@ -28,9 +28,9 @@ def _run_case(config: str, out: str, preset: str | None) -> str:
 
     plugins = get_plugins()
     data, locate = load_yaml(config)
-    if preset:
-        apply_preset(data, preset)
-    pipeline = build_pipeline(data, config, locate, plugins)
+    # as 'packbed run --preset': the run directory keeps the pipeline that ran (the case file with the preset's
+    # keys replaced), where comparing it with the case file refused every preset
+    pipeline = build_pipeline(data, config, locate, plugins, preset=preset)
     execute(pipeline, plugins, Path(out), force=True)
     return out
 
