@@ -62,8 +62,8 @@ class Run:
     shapes = property(lambda self: self.scene.shapes)
     patches = property(lambda self: self.scene.patches)
     markers = property(lambda self: self.scene.markers)
-    stages: list[CompiledStage] = property(lambda self: self.scene.stages)  # type: ignore[assignment]
-    kind_elements: list[ElementShape] = property(lambda self: self.scene.kind_elements)  # type: ignore[assignment]
+    stages = property(lambda self: self.scene.stages)  # CompiledStage, one per pipeline stage
+    kind_elements = property(lambda self: self.scene.kind_elements)  # ElementShape, one per particle kind
     contact = property(lambda self: self.scene.contact)
     contact_model = property(lambda self: self.scene.contact_model)
     #: each kind's settings record, its per-stage fields zero (ElementShape.stage_settings has them set)
