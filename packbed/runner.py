@@ -38,6 +38,7 @@ from packbed.presets import replaced_by, with_preset
 from packbed.provenance import source_revision
 from packbed.report import REPORT_NAME
 from packbed.rundir import PIPELINE_NAME
+from packbed.schema import shown
 
 BED_NAME = "bed.npz"
 CSV_NAME = "bed.csv"
@@ -95,8 +96,10 @@ def pipeline_text(pipeline: Pipeline) -> str:
         if preset is not None and with_preset(data or {}, preset) == pipeline.raw:
             # what runs is the file with the preset's keys replaced: the run directory keeps that, so a resume
             # runs it too, and says where it came from
-            replaced = ", ".join(f"{key}: {value!r}" for key, value in replaced_by(data or {}, preset).items())
-            return (f"# {Path(pipeline.file).name} run with 'packbed run --preset {preset}'"
+            # one comment line whatever the file's name and values (a newline in either would end it)
+            replaced = ", ".join(f"{key}: {shown(value)}" for key, value in replaced_by(data or {}, preset).items())
+            name = " ".join(Path(pipeline.file).name.split())
+            return (f"# {name} run with 'packbed run --preset {preset}'"
                     + (f", which replaced {replaced}" if replaced else "") + "\n"
                     + yaml.safe_dump(pipeline.raw, sort_keys=False))
         raise PackbedError(f"{pipeline.file}: changed while the run was being set up; run it again")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from click.testing import CliRunner
 
 from conftest import REPO, SMALL, merged, write_yaml
@@ -104,3 +105,34 @@ def test_cli_preset_with_resume_is_refused(tmp_path):
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "--preset" in lines[0]
+
+
+def test_a_preset_run_resumes_to_the_bed_it_would_have_given(tmp_path, plugins):
+    """The run directory keeps the pipeline ``--preset`` made, so the resume runs the preset too."""
+    import signal
+
+    import numpy as np
+
+    from packbed import runner
+    from packbed.bed import Bed
+    from packbed.pipeline import load_pipeline
+
+    data = merged(SMALL, settle={"step": "fixed", "time_step": 0.05}, stop={"max_elements": 10, "fill_height": None},
+                  run={"checkpoint_every": 2, "checkpoint_seconds": 600.0})
+    file = write_yaml(tmp_path / "p.yaml", data)
+    runner.execute(load_pipeline(file, plugins, preset="fast"), plugins, tmp_path / "whole")
+
+    def stop_after_five(run):
+        if run.geometry.n == 5:
+            raise runner._Signal(signal.SIGINT)  # what the SIGINT handler raises
+
+    with pytest.raises(runner.Interrupted):
+        runner.execute(load_pipeline(file, plugins, preset="fast"), plugins, tmp_path / "cut", progress=stop_after_five)
+    report, restored = runner.resume(tmp_path / "cut", plugins)
+    assert restored == 4 and report["pipeline"]["settle"]["step"] == "adaptive"
+    assert report["pipeline"]["settle"]["time_step"] == 0.05  # a key the preset leaves alone stays the file's
+    whole, cut = Bed.load(tmp_path / "whole" / "bed.npz"), Bed.load(tmp_path / "cut" / "bed.npz")
+    assert np.array_equal(whole.centres, cut.centres) and np.array_equal(whole.quats, cut.quats)
+    fixed = runner.execute(load_pipeline(file, plugins), plugins, tmp_path / "fixed")  # without the preset: another bed
+    assert fixed["pipeline"]["settle"]["step"] == "fixed"
+    assert not np.array_equal(Bed.load(tmp_path / "fixed" / "bed.npz").centres, whole.centres)
