@@ -26,8 +26,8 @@ def load_case(case: str) -> dict[str, Any]:
 
 def packbed_presets() -> dict[str, dict[str, Any]]:
     try:
-        from packbed.presets import PRESETS as known
-    except ImportError:  # the layout before packbed/presets.py
+        from packbed.config.presets import PRESETS as known
+    except ImportError:  # the layout before packbed/config/presets.py
         from packbed.pipeline import PRESETS as known
     return known
 
@@ -181,7 +181,7 @@ def analyse(filler: Filler, fill: Fill, analysers: list[Any], n: int | None = No
     pipeline = build({**fill.data, "analysers": analysers}, filler.plugins)
     n = fill.n if n is None else n
     context = AnalysisContext(bed=fill.bed(n), geometry=fill.geometry(n),
-                              fill_height=pipeline.stop["fill_height"] or 0.0, seed=pipeline.seed)
+                              fill_height=pipeline.stop.fill_height or 0.0, seed=pipeline.seed)
     results, seconds = run_analysers(pipeline.analysers, context)
     by_name = {}
     for key, result in results.items():

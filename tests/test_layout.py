@@ -20,11 +20,12 @@ PACKAGE = Path(__file__).resolve().parents[1] / "packbed"
 #: packbed must fall under one (a new top-level module or subpackage is placed here on purpose).
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("packbed", "packbed.errors"),  # the package root holds only __version__
+    ("packbed.config",),  # what a pipeline may say: schema, YAML, settings (the declared-once table), presets
     ("packbed.kernels", "packbed.toolkit"),  # compiled code and the shape authors' helpers
-    ("packbed.config", "packbed.settings"),  # what a pipeline may say (settings: the declared-once table)
     ("packbed.plugin",),  # plugin contracts and the plugin manager
     ("packbed.solids",),  # the bed and its compiled geometry
-    ("packbed.engine", "packbed.parallel", "packbed.pipeline", "packbed.presets"),
+    ("packbed.pipeline",),  # a pipeline file checked against the plugins: frozen typed objects
+    ("packbed.engine",),  # the element loop: scene, spawner, loop, snapshot, parallel settle
     ("packbed.runs",),  # one run around the engine
     ("packbed.output",),  # what a run is turned into
     ("packbed.study", "packbed.sweep"),  # many runs
@@ -34,9 +35,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 #: Imports that break the rules today, each fixed on its own branch of issue 27; an entry that is no
 #: longer in the code fails the test, so the list only shrinks.
 KNOWN: dict[tuple[str, str], str] = {
-    ("packbed.pipeline", "packbed.engine"): "MAX_SPAWN_TRIES moves to a leaf (settings branch)",
-    ("packbed.parallel", "packbed.engine"): "parallel imports engine's submodules, no cycle (settings branch)",
-    ("packbed.pipeline", "packbed.runs.rundir"): "run-name rules belong below the engine (settings branch)",
     ("packbed.runs.report", "packbed.output.plots"): "QUANTITIES gives way to analysers' declared outputs (plugins branch)",
     ("packbed.sweep.forkserver", "packbed.cli"): "the fork server goes (sweep branch)",
     ("packbed.sweep.member_child", "packbed.cli"): "member_child goes (sweep branch)",

@@ -21,7 +21,6 @@ import errno
 import fcntl
 import json
 import os
-import re
 import shutil
 from pathlib import Path
 from typing import Any, Iterator
@@ -33,8 +32,6 @@ CHECKPOINT_NAME = "checkpoint.pbk"
 MANIFEST_NAME = ".packbed-run.json"
 LOCK_NAME = ".packbed.lock"
 FAILED_NAME = "failed.json"
-#: A pipeline name becomes a directory name (``runs/<name>``): no separators, no leading dot.
-NAME_PATTERN = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
 #: Most names a refusal lists before it says how many more there are.
 SHOWN_NAMES = 5
 
@@ -237,12 +234,6 @@ def failure(run_dir: Path) -> str | None:
     except (OSError, ValueError):
         reason = None
     return str(reason) if reason else "see failed.json"
-
-
-def default_name(file: str) -> str:
-    """The file's stem made safe as a directory name."""
-    stem = re.sub(r"[^A-Za-z0-9._+-]", "_", Path(file).stem).lstrip(".")[:100]
-    return stem or "pipeline"
 
 
 def is_run_dir(path: Path) -> bool:

@@ -223,7 +223,7 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
     checks the members' pipelines (:mod:`packbed.sweep.check`), without
     importing the engine and the plugins itself.
     """
-    from packbed.runs.rundir import NAME_PATTERN, default_name
+    from packbed.config.names import NAME_PATTERN, default_name
     from packbed.config.yamlio import load_yaml
 
     file = Path(path)
