@@ -259,78 +259,56 @@ def missing_plots(runs) -> str:
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="a running Dask scheduler (tcp://host:8786, started by 'dask scheduler'); default: a local cluster")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="workers of the local cluster, each running one member at a time (default: one per core); not with --scheduler")
+              help="worker processes of the local cluster, each running one member at a time (default: one per "
+                   "core); not with --scheduler")
+@click.option("--dashboard", is_flag=True, help="start the local cluster's Dask dashboard and print its address")
 @click.option("--check", is_flag=True, help="check every member's pipeline and list the groups; run nothing")
-def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: int | None, check: bool) -> None:
+def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: int | None, dashboard: bool,
+          check: bool) -> None:
     """Run an ensemble: every member of SWEEP_FILE's matrix and seeds, as ordinary run directories, on Dask.
 
-    Every member's pipeline is checked before anything runs. Rerunning the
-    same command skips finished members and resumes interrupted ones from
-    their checkpoints. 'packbed report OUT' then gives each group's porosity
-    with its confidence interval over the seeds. Exit codes: 0 every member
-    done, 2 bad input, 3 some members failed (each is listed with its
-    reason), 130 interrupted.
+    Every member's pipeline is checked before anything runs. Members run in
+    Dask worker processes. Ctrl-C (or SIGTERM) makes every running member
+    checkpoint at its next element; rerunning the same command skips
+    finished members and resumes the others from their checkpoints.
+    'packbed report OUT' then gives each group's porosity with its
+    confidence interval over the seeds. Exit codes: 0 every member done, 2
+    bad input, 3 some members failed (each is listed with its reason), 130
+    (143) stopped by Ctrl-C (SIGTERM).
     """
-    if scheduler and workers:
-        fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
-    if not check:
-        # The members' pipelines are checked by a child process, started before anything else here so that its
-        # start overlaps this process's imports and the cluster's start too (packbed/sweep/check.py). For a local
-        # cluster that process stays, and the members are forked from it (packbed/sweep/forkserver.py).
-        if scheduler:
-            from packbed.sweep.check import PipelineCheck
-
-            pipelines = PipelineCheck(sweep_file)
-        else:
-            from packbed.sweep.forkserver import ForkServer
-            from packbed.sweep.member import host_cores, threads_per_worker
-
-            # what member_threads gives each member of this local cluster, whose workers all share this host
-            pipelines = ForkServer(sweep_file, numba_threads=threads_per_worker(workers or host_cores()))
-        try:
-            run_checked_sweep(sweep_file, pipelines, out, scheduler, workers)
-        finally:
-            pipelines.stop()
-        return
     from packbed.manager import get_plugins
     from packbed.sweep.spec import load_sweep
 
-    loaded = load_sweep(sweep_file, get_plugins())
-    click.echo(f"sweep '{loaded.name}': {len(loaded.groups)} groups x seeds = {len(loaded.members)} members, "
-               f"every pipeline checked")
-    for group in loaded.groups:
-        values = ", ".join(f"{k} = {v}" for k, v in group.values.items()) or "the base pipeline"
-        seeds = [m.seed for m in loaded.members if m.group is group]
-        base = "" if "pipeline" in group.values else f"{group.base.name}, "
-        click.echo(f"  {group.dir}: {base}{values}; seeds {', '.join(map(str, seeds))}")
-
-
-def run_checked_sweep(sweep_file: Path, pipelines, out: Path | None, scheduler: str | None,
-                      workers: int | None) -> None:
-    """The sweep file read here and its members run, while ``pipelines`` (a child process) checks their pipelines."""
-    from packbed.sweep.check import CheckFailed
-    from packbed.sweep.run import run_sweep
-    from packbed.sweep.spec import load_sweep
-
-    loaded = load_sweep(sweep_file, None)
+    if scheduler and workers:
+        fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
+    loaded = load_sweep(sweep_file, get_plugins())  # every member checked, before a cluster or a file
+    if check:
+        click.echo(f"sweep '{loaded.name}': {len(loaded.groups)} groups x seeds = {len(loaded.members)} members, "
+                   f"every pipeline checked")
+        for group in loaded.groups:
+            values = ", ".join(f"{k} = {v}" for k, v in group.values.items()) or "the base pipeline"
+            seeds = [m.seed for m in loaded.members if m.group is group]
+            base = "" if "pipeline" in group.values else f"{group.base.name}, "
+            click.echo(f"  {group.dir}: {base}{values}; seeds {', '.join(map(str, seeds))}")
+        return
     out = out or Path("runs") / loaded.name
-
-    def checked() -> None:
-        for line in pipelines.wait().splitlines():  # the check's warnings, as when it ran in this process
-            click.echo(line, err=True)
-
-    try:
-        outcome = run_sweep(loaded, out, scheduler=scheduler, workers=workers, checked=checked,
-                            forks=None if scheduler else pipelines,
-                            echo=lambda line: click.echo(terminal_safe(line), err=True))
-    except CheckFailed as exc:
-        click.echo(exc.text, err=True)
-        sys.exit(exc.code)
-    except KeyboardInterrupt:
-        sys.exit(130)
+    outcome = run_checked_sweep(loaded, out, scheduler, workers, dashboard)
     click.echo(f"  sweep directory: {out}; its table and plots: packbed report {shlex.quote(str(out))}")
     if outcome.failed:
         sys.exit(3)
+
+
+def run_checked_sweep(loaded, out: Path, scheduler: str | None, workers: int | None, dashboard: bool):
+    """A checked sweep's members run; a stop by Ctrl-C or SIGTERM exits 130 or 143 (after the checkpoints)."""
+    from packbed.sweep.run import SweepStopped, run_sweep
+
+    try:
+        return run_sweep(loaded, out, scheduler=scheduler, workers=workers, dashboard=dashboard,
+                         echo=lambda line: click.echo(terminal_safe(line), err=True))
+    except SweepStopped as stop:
+        sys.exit(stop.exit_code)
+    except KeyboardInterrupt:
+        sys.exit(130)
 
 
 def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:

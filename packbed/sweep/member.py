@@ -1,66 +1,61 @@
-"""One sweep member on a Dask worker: claim its run directory, then ``packbed run`` it in a child process.
+"""One sweep member as an ordinary Dask task: claim its run directory, then run it in the worker process.
 
-The member runs the very command line a user would type, ``packbed run
-PIPELINE --out DIR`` (or ``run --resume DIR``), in a process of its own, so a
-member's bed is bit for bit the bed of a plain ``packbed run``, its
-checkpoints and signal handling are the runner's own, and a crash in a member
-cannot take the worker down. A local sweep's workers fork it from the sweep's
-fork server, which has checked the pipelines and so has packbed loaded
-(packbed/sweep/forkserver.py); other workers start it as ``python -P -m
-packbed.sweep.member_child ...``. The child dies with the worker (Linux: the
-parent-death signal is SIGTERM, on which the runner writes a last
-checkpoint).
+:func:`run_member` is a plain function of one picklable dict, so any Dask
+cluster runs it: the sweep's LocalCluster (worker processes, one thread
+each), a ``dask scheduler`` with its ``dask worker`` processes, or a
+dask-jobqueue cluster (docs/ensembles.md). The member is
+:func:`packbed.runner.execute` (or :func:`~packbed.runner.resume`) of the
+member pipeline file the sweep wrote, the very function ``packbed run``
+calls, so its bed is bit for bit a plain run's and its checkpoints are the
+runner's own. What a worker needs for it (packbed imported, the plugins
+loaded, the kernels loaded from numba's cache, its signals) is done once per
+worker by :class:`MemberSetup`, a ``distributed.WorkerPlugin``.
 
 No two workers ever write one run directory: the task holds an exclusive
-``flock`` on ``.<seed-dir>.lock`` beside the run directory, and hands the
-locked file to the child, so the lock lasts while either lives and goes
-with the last of them, even when both are killed outright. A task that finds
-the lock taken (the scheduler gave the member to a second worker while the
-first is still running it) waits for it, then finds the member finished or
+``flock`` on ``.<seed-dir>.lock`` beside the run directory while the member
+runs; the lock goes with the worker process however it ends. A task that
+finds the lock taken (the scheduler gave the member to a second worker while
+the first still runs it) waits for it, then finds the member finished or
 resumes it from its checkpoint.
+
+Stopping is cooperative: :func:`stop_members` (sent to every worker by the
+sweep on Ctrl-C or SIGTERM, through ``Client.run``) makes each running member
+stop at its next element, after its last checkpoint, exactly as a signal
+stops ``packbed run``; a member not yet started returns at once.
 """
 
 from __future__ import annotations
 
-import contextlib
+import asyncio
 import fcntl
 import json
 import os
-import re
 import signal
 import socket
-import subprocess
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
-from packbed import interrupt
 from packbed.report import REPORT_NAME
 from packbed.rundir import CHECKPOINT_NAME, is_run_dir
-from packbed.sweep import interpreter
 
-#: Exit statuses of a run stopped by a signal (after its last checkpoint) or killed outright.
-INTERRUPTED = {130, 143, -signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, 128 + signal.SIGKILL}
-
-
-#: The member runs this process has started and not yet seen end, so that a sweep whose workers are its own
-#: threads can stop them (they checkpoint on SIGTERM) when it is interrupted.
-_children: set[subprocess.Popen] = set()
-_children_lock = threading.Lock()
-#: Set by :func:`stop_children` until the next sweep starts: a worker thread that was about to start a member
-#: when the stop came does not start it, or stops it at once.
-_stopping = threading.Event()
-#: How long a worker whose member was stopped by a signal waits to learn whether the sweep's process got it
-#: too (Ctrl-C reaches the whole process group at once, and the member may end before the sweep has looked).
-STOP_GRACE = 1.0
-#: The local sweep's fork server (packbed/sweep/forkserver.py) while its members run: workers that are this
-#: process's threads fork their members from it. None elsewhere (a scheduler's workers start processes).
-_forkserver = None
+#: Set while this process's members are to stop at their next element; cleared when a sweep's set-up reaches
+#: the worker (:meth:`MemberSetup.setup`), so a worker that outlives one stopped sweep serves the next.
+_stop = threading.Event()
+#: The signal the stop stands for, and whether the sweep asked for it (its members then return "stopped"; a
+#: stop from the worker's own SIGTERM raises instead, so that the scheduler retries the member elsewhere).
+_stop_signal = signal.SIGTERM
+_stop_by_sweep = False
+#: The sweep's process, where this worker is one of its LocalCluster's processes (set by MemberSetup).
+_local_sweep_pid: int | None = None
+#: Members this process is running now (the stop waits for them to checkpoint).
+_running = 0
+_running_lock = threading.Lock()
 
 
 class MemberInterrupted(RuntimeError):
-    """The member's run was stopped by a signal; Dask retries it, and the retry resumes the checkpoint."""
+    """The member's run was stopped by its worker's signal; Dask retries it, and the retry resumes the checkpoint."""
 
 
 def lock_path(run_dir: Path) -> Path:
@@ -94,13 +89,18 @@ def host_cores() -> int:
         return os.cpu_count() or 1
 
 
+def threads_per_worker(workers_on_host: int) -> int:
+    """This host's cores shared among ``workers_on_host`` workers, at least one each."""
+    return max(1, host_cores() // workers_on_host)
+
+
 def member_threads(workers_by_host: dict[str, int]) -> int | None:
     """Threads for a member's compiled kernels: this host's cores shared among the sweep's workers on it.
 
     A member's multi-threaded analysers (Monte Carlo, overlap) would otherwise
     start one thread per core in every worker, so two workers on two cores run
     four threads and both slow down; one worker alone still gets every core.
-    None where this worker's host is not known (then numba's own default).
+    None where this is not a worker or its host is not known (then numba's own default).
     """
     try:
         from distributed import get_worker
@@ -112,16 +112,14 @@ def member_threads(workers_by_host: dict[str, int]) -> int | None:
     return threads_per_worker(count) if count else None
 
 
-def threads_per_worker(workers_on_host: int) -> int:
-    """This host's cores shared among ``workers_on_host`` workers, at least one each."""
-    return max(1, host_cores() // workers_on_host)
+def _use_threads(threads: int | None) -> None:
+    """This task thread's numba threads (numba's count is per thread); a user's NUMBA_NUM_THREADS wins, as does
+    the one the local cluster set through Dask's ``distributed.nanny.pre-spawn-environ``."""
+    if not threads or "NUMBA_NUM_THREADS" in os.environ:
+        return
+    import numba
 
-
-def with_numba_threads(env: dict[str, str], threads: int | None) -> dict[str, str]:
-    """``env`` with ``NUMBA_NUM_THREADS`` set to ``threads``, unless it is set already: a user's own setting wins."""
-    if threads and "NUMBA_NUM_THREADS" not in env:
-        env["NUMBA_NUM_THREADS"] = str(threads)
-    return env
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
 def _claim(path: Path) -> tuple[int, float]:
@@ -129,138 +127,190 @@ def _claim(path: Path) -> tuple[int, float]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     start = time.monotonic()
-    fcntl.flock(fd, fcntl.LOCK_EX)  # blocks while another worker's task or its child holds it
+    fcntl.flock(fd, fcntl.LOCK_EX)  # blocks while another worker's task holds it
     owner = {"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}
     os.ftruncate(fd, 0)
     os.pwrite(fd, json.dumps(owner).encode(), 0)
     return fd, time.monotonic() - start
 
 
-def _reason(stderr: str, code: int) -> str:
-    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
-    errors = [line for line in lines if line.startswith("packbed: ")]
-    text = (errors or lines or [f"exit status {code}"])[-1]
-    return text.removeprefix("packbed: error: ").removeprefix("packbed: ")
+# ---- the stop ------------------------------------------------------------------------------------------------
 
 
-@contextlib.contextmanager
-def forked_from(server) -> Iterator[None]:
-    """Members started by this process's workers are forked from ``server`` (None: as processes) meanwhile."""
-    global _forkserver
-    _forkserver = server
-    try:
-        yield
-    finally:
-        _forkserver = None
+def accept() -> None:
+    """Members may run in this process again (a new sweep's set-up)."""
+    global _stop_by_sweep
+    _stop_by_sweep = False
+    _stop.clear()
 
 
-def accept_children() -> None:
-    """A sweep starts in this process: its workers may start member runs again."""
-    with _children_lock:
-        _stopping.clear()
+def request_stop(signum: int, by_sweep: bool = True) -> None:
+    """Every member of this process stops at its next element (after its checkpoint); none starts."""
+    global _stop_signal, _stop_by_sweep
+    _stop_signal = signal.Signals(signum)
+    _stop_by_sweep = _stop_by_sweep or by_sweep
+    _stop.set()
 
 
-def stop_children(timeout: float = 60.0) -> None:
-    """SIGTERM every member run this process started that is still going, and wait for each to checkpoint."""
-    with _children_lock:
-        _stopping.set()
-        running = list(_children)
-    for child in running:
-        if child.poll() is None:
-            child.terminate()
-    deadline = time.monotonic() + timeout
-    for child in running:
-        try:
-            child.wait(max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            child.kill()
+def running() -> int:
+    with _running_lock:
+        return _running
 
 
-def _stopped_result(base: dict[str, Any], reason: str) -> dict[str, Any]:
-    """A member left at its checkpoint because the sweep is stopping: returned, not raised.
+async def stop_members(signum: int, timeout: float) -> int:
+    """For ``Client.run``: stop this worker's members and wait (up to ``timeout`` s) for them to checkpoint.
 
-    The sweep has cancelled its tasks by then, and nobody reads this. Raised, it would be a failed task, which
-    Dask logs with its traceback and retries if the error comes before the cancel has reached the worker.
+    A coroutine, so it waits on the worker's event loop without blocking it. Returns the members still running.
     """
+    request_stop(signum)
+    deadline = time.monotonic() + timeout
+    while running() and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+    return running()
+
+
+def _progress(run: Any) -> None:
+    """Called by the run after each element: a requested stop is raised as a signal would be (runner.py)."""
+    if _stop.is_set():
+        from packbed import interrupt
+
+        raise interrupt.Stop(_stop_signal)
+
+
+def _worker_sigterm(signum: int, frame: object) -> None:
+    """SIGTERM to a worker process (its batch system, its nanny, a signal to the sweep's process group): its
+    members checkpoint first, then the worker ends as SIGTERM ends it.
+
+    A worker of the sweep's own LocalCluster (its parent is the sweep, whose nanny SIGTERMs it only on close,
+    and whose process group a ``kill -TERM -PGID`` reaches too) leaves its members stopped for the sweep to
+    count; any other worker's members raise, for the scheduler to retry them on another worker.
+    """
+    if _stop.is_set() and not running():  # the second call, from end() below: the members have checkpointed
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+    request_stop(signum, by_sweep=_local_sweep_pid is not None and os.getppid() == _local_sweep_pid)
+
+    def end() -> None:
+        deadline = time.monotonic() + 120.0
+        while running() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        import _thread
+
+        _thread.interrupt_main(signal.SIGTERM)  # this handler again, in the main thread: only it may reset it
+
+    threading.Thread(target=end, name="packbed-stop", daemon=True).start()
+
+
+class _Counted:
+    def __enter__(self) -> None:
+        global _running
+        with _running_lock:
+            _running += 1
+
+    def __exit__(self, *exc: object) -> None:
+        global _running
+        with _running_lock:
+            _running -= 1
+
+
+def _stopped(base: dict[str, Any], reason: str) -> dict[str, Any]:
+    """A member left at its checkpoint because the sweep is stopping: returned, not raised (a raised error
+    would be a failed task, logged with its traceback and retried)."""
     return {**base, "status": "stopped", "seconds": 0.0, "reason": reason}
 
 
-def _the_sweep_is_stopping() -> bool:
-    """Whether the signal that stopped a member also stopped this sweep (Ctrl-C to the process group).
+# ---- the worker's set-up and the task --------------------------------------------------------------------------
 
-    Only a sweep's own process notes signals (packbed.interrupt) and has workers as threads; a scheduler's
-    worker is neither, and a member stopped there is retried. Here the member may end before the sweep's
-    main thread has noted the signal and stopped: wait a moment for each.
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin
+except ImportError:  # pragma: no cover  (Dask is a dependency; this keeps the module importable without it)
+    WorkerPlugin = object  # type: ignore[misc,assignment]
+
+
+class MemberSetup(WorkerPlugin):
+    """What a worker does once, before its first member: packbed and its plugins loaded, kernels warmed.
+
+    ``warm`` is a member pipeline file: a ``Run`` of it is built (not filled), which loads its stages' kernels
+    from numba's cache, so the first member does not pay that. ``sweep_pid`` is the sweep's process: a worker
+    that is a process of its own (not a thread of the sweep's) takes over its signals here: it ignores SIGINT
+    (Ctrl-C reaches the whole foreground group; the sweep stops the members itself) and turns SIGTERM into a
+    checkpointed stop.
     """
-    if _stopping.is_set():
-        return True
-    if not interrupt.installed():
-        return False
-    deadline = time.monotonic() + STOP_GRACE
-    while interrupt.received() is None:
-        if _stopping.wait(0.02):
-            return True
-        if time.monotonic() > deadline:
-            return False  # the member alone was stopped: a retry resumes it
-    return _stopping.wait(60.0)
+
+    name = "packbed-members"
+
+    def __init__(self, warm: str | None = None, sweep_pid: int | None = None):
+        self.warm = warm
+        self.sweep_pid = sweep_pid
+
+    def setup(self, worker: Any) -> None:
+        global _local_sweep_pid
+        accept()
+        if os.getpid() != self.sweep_pid and threading.current_thread() is threading.main_thread():
+            _local_sweep_pid = self.sweep_pid if os.getppid() == self.sweep_pid else None
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, _worker_sigterm)
+        from packbed.manager import get_plugins
+
+        plugins = get_plugins()
+        if self.warm:
+            try:
+                from packbed.engine import Run
+                from packbed.pipeline import load_pipeline
+
+                Run(load_pipeline(self.warm, plugins), plugins)
+            except Exception:  # noqa: BLE001  (only a head start: the member itself reports any fault)
+                pass
 
 
 def run_member(job: dict[str, Any]) -> dict[str, Any]:
     """Run (or resume, or skip) one member; a dict says how it went. Raises only :class:`MemberInterrupted`."""
+    from packbed.errors import PackbedError
+    from packbed.manager import get_plugins
+    from packbed.runner import Interrupted, execute, resume
+
+    base = {"id": job["id"], "host": socket.gethostname(), "worker_pid": os.getpid()}
+    if _stop.is_set() and _stop_by_sweep:
+        return _stopped(base, "the sweep is stopping")
     run_dir = Path(job["dir"])
     start = time.perf_counter()
     fd, waited = _claim(lock_path(run_dir))
+    base["waited"] = waited
     try:
         found = state(run_dir)
-        base = {"id": job["id"], "host": socket.gethostname(), "worker_pid": os.getpid(), "waited": waited}
         if found == "done":
             return {**base, "status": "done", "action": "skipped", "seconds": time.perf_counter() - start}
         if found == "foreign":
             return {**base, "status": "failed", "seconds": 0.0,
                     "reason": f"{run_dir}: exists and is not a packbed run directory; remove it"}
-        args = ["run", "--quiet"]
-        args += ["--resume", str(run_dir)] if found == "resume" else [job["pipeline"], "--out", str(run_dir)]
-        args += ["--force"] if found == "restart" else []  # only pipeline.yaml there: nothing to lose
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        env.pop("PACKBED_PROGRESS", None)
-        with_numba_threads(env, member_threads(job.get("workers_by_host", {})))
-        if _stopping.is_set():
-            return _stopped_result(base, "the sweep is stopping")
-        server = _forkserver
-        child = server.start(args, env, job.get("cwd"), fd) if server is not None else None
-        started = "forked" if child is not None else "process"
-        if child is None:
-            child = subprocess.Popen(
-                interpreter.command("packbed.sweep.member_child", str(os.getpid()), *args),
-                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                pass_fds=(fd,), env=interpreter.environment(env), cwd=job.get("cwd") or None,
-            )
-        with _children_lock:
-            _children.add(child)
-            if _stopping.is_set():  # the stop came while this run was starting
-                child.terminate()
-        try:
-            stdout, stderr = child.communicate()
-        except BaseException:  # the task itself is being torn down: the child checkpoints on SIGTERM
-            child.terminate()
-            child.wait()
-            raise
-        finally:
-            with _children_lock:
-                _children.discard(child)
-        seconds = time.perf_counter() - start
-        base["started"] = started
-        if child.returncode in INTERRUPTED:
-            if _the_sweep_is_stopping():
-                return _stopped_result(base, _reason(stderr, child.returncode))
-            raise MemberInterrupted(f"{job['id']}: {_reason(stderr, child.returncode)}")
-        if child.returncode != 0:
-            return {**base, "status": "failed", "seconds": seconds, "exit_code": child.returncode,
-                    "reason": _reason(stderr, child.returncode)}
-        result = {**base, "status": "done", "action": "ran", "seconds": seconds, "stdout": stdout[-4000:]}
-        restored = re.search(r"^packbed: resumed .* from (\d+) elements$", stderr, re.MULTILINE)
-        if found == "resume":
-            result.update(action="resumed", resumed_from=int(restored.group(1)) if restored else None)
+        _use_threads(member_threads(job.get("workers_by_host", {})))
+        plugins = get_plugins()
+        result = {**base, "status": "done", "action": "ran"}
+        with _Counted():
+            if _stop.is_set():  # the stop came while this task waited for the lock
+                return _stopped(base, "the sweep is stopping")
+            try:
+                if found == "resume":
+                    _, restored = resume(run_dir, plugins, progress=_progress)
+                    result.update(action="resumed", resumed_from=restored)
+                else:
+                    from packbed.pipeline import load_pipeline
+
+                    pipeline = load_pipeline(job["pipeline"], plugins)
+                    # "restart": only pipeline.yaml there (stopped before its first checkpoint): nothing to lose
+                    execute(pipeline, plugins, run_dir, force=found == "restart", progress=_progress)
+            except Interrupted as stop:
+                if _stop_by_sweep:
+                    return _stopped(base, str(stop))
+                raise MemberInterrupted(f"{job['id']}: {stop}") from None
+            except PackbedError as exc:
+                return {**base, "status": "failed", "seconds": time.perf_counter() - start, "reason": str(exc)}
+            except Exception as exc:  # noqa: BLE001  (a member's fault is its result, never the worker's)
+                reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+                return {**base, "status": "failed", "seconds": time.perf_counter() - start, "reason": reason}
+        result["seconds"] = time.perf_counter() - start
         return result
     finally:
         os.close(fd)

@@ -1,19 +1,34 @@
-"""Run a sweep's members on Dask: a LocalCluster by default, or a scheduler by address.
+"""Run a sweep's members on Dask: a LocalCluster of worker processes by default, or any other Dask cluster.
 
 Before anything is submitted, every member's pipeline file is written (or
 checked unchanged) and every member's run directory is checked against it;
 finished members are skipped without a task. Each remaining member is one
-Dask task (:func:`packbed.sweep.member.run_member`), submitted with retries, so a
-member whose run was stopped by a signal is run again and resumes its
+Dask task (:func:`packbed.sweep.member.run_member`), submitted with retries,
+so a member stopped by its worker's SIGTERM is run again and resumes its
 checkpoint; a worker that dies mid-member makes the scheduler give the task
 to another worker (up to ``distributed.scheduler.allowed-failures`` times),
 whose task resumes the member from its last checkpoint.
+
+The cluster is the sweep's own ``LocalCluster(processes=True)`` (one
+single-threaded worker process per core, or ``--workers``), a scheduler by
+address (``--scheduler``), or, from Python, any ``distributed`` cluster object
+or ``Client`` given as ``scheduler`` (a dask-jobqueue ``SLURMCluster``...):
+the members are ordinary tasks, and nothing here assumes the workers share
+this host, only the file system. Each worker is set up once by
+:class:`packbed.sweep.member.MemberSetup`.
+
+Ctrl-C or SIGTERM to the sweep's process: every worker is told to stop its
+members (:func:`packbed.sweep.member.stop_members`); each checkpoints at its
+next element, and the sweep waits for them, closes its cluster and raises
+:class:`SweepStopped`. Rerunning the sweep resumes every unfinished member.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import os
+import signal
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -23,28 +38,37 @@ from typing import Any, Callable
 from packbed import interrupt
 from packbed.bed import atomic_write_text
 from packbed.errors import PackbedError
-from packbed.sweep.member import (MemberInterrupted, accept_children, forked_from, host_cores, lock_path, run_member,
-                                  state, stop_children)
 from packbed.rundir import PIPELINE_NAME
+from packbed.sweep.member import (MemberInterrupted, MemberSetup, host_cores, lock_path, run_member, state,
+                                  stop_members, threads_per_worker)
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
 STATUS_NAME = "sweep_status.json"
-#: Retries of a member whose run a signal stopped (each resumes the checkpoint).
+#: Retries of a member whose run its worker's SIGTERM stopped (each resumes the checkpoint).
 SIGNAL_RETRIES = 3
 #: Seconds between progress lines while no member finishes.
 PROGRESS_EVERY = 30.0
-#: Dask settings for the local cluster, whose scheduler and workers share this process and so its cores with
-#: the members' runs. The workers' statistical profiler (every 10 ms), the event loop's 20 ms tick and work
-#: stealing cost an idle cluster of two workers about 10 % of a core (docs/ensembles.md); they serve tasks that
-#: compute in the worker, and a member computes in a child process. One task per worker at a time: none waits
-#: queued behind another while a worker idles.
+#: Longest wait, once stopped, for the running members to write their last checkpoint (one element's time
+#: and a checkpoint's write; a hang guard, not a pace).
+STOP_TIMEOUT = 120.0
+#: Dask settings for the local cluster. One task per worker at a time and no work stealing: a member is one
+#: long task, none should wait queued behind another while a worker idles, nor be moved once started.
+#: The workers' statistical profiler samples every thread every 10 ms for tasks it cannot see into (compiled
+#: kernels): off.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
-    "distributed.admin.tick.interval": "1s",
-    "distributed.admin.system-monitor.interval": "2s",
     "distributed.scheduler.work-stealing": False,
     "distributed.scheduler.worker-saturation": 1.0,
 }
+
+
+class SweepStopped(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM stopped the sweep after its running members checkpointed; exit ``128 + signum``."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
 
 
 @dataclass
@@ -90,47 +114,62 @@ def prepare(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
     return jobs
 
 
-class Cluster:
-    """A ``distributed.Client`` on a fresh LocalCluster or on the scheduler at ``address``; closes both."""
+def local_environment(workers: int) -> dict[str, str]:
+    """What the local cluster's worker processes get in their environment before they start (Dask's
+    ``distributed.nanny.pre-spawn-environ``, whose own entries stay): numba's thread pool sized to this host's
+    cores shared among the workers, so two members on two cores do not run four threads; a user's own
+    ``NUMBA_NUM_THREADS`` wins (the workers inherit this process's environment)."""
+    import dask
 
-    def __init__(self, address: str | None, workers: int | None):
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
+    if "NUMBA_NUM_THREADS" not in os.environ:
+        env["NUMBA_NUM_THREADS"] = str(threads_per_worker(workers))
+    return env
+
+
+class Cluster:
+    """A ``distributed.Client`` on a fresh LocalCluster, or on ``scheduler`` (an address, a cluster object or a
+    Client); closes what it started."""
+
+    def __init__(self, scheduler: Any, workers: int | None, *, dashboard: bool = False):
         import logging
 
         import dask
         from distributed import Client, LocalCluster
-        from distributed.utils import silence_logging_cmgr
-
-        from packbed.sweep import dashboard
 
         self.cluster = None
         self.scope = None
+        self.own_client = True
+        self.dashboard_on = dashboard or scheduler is not None  # a scheduler's dashboard is its own business
         try:
-            if address:
-                self.client = Client(address, timeout="20s")
+            if isinstance(scheduler, Client):
+                self.client, self.own_client = scheduler, False
+            elif scheduler is not None:
+                self.client = Client(scheduler, timeout="20s")  # an address, or a cluster object (dask-jobqueue)
             else:
-                # One single-threaded worker per core, as threads of this process: a member runs in a child
-                # process of its own (member.py), so a worker only waits on it, and worker processes would add
-                # seconds of start-up (each imports Dask) to every sweep for nothing.
-                # For the cluster's life, put back on close: its settings, and its logs held at errors until it
-                # has closed (LocalCluster's own silence_logs ends before the last comms close, whose INFO
-                # lines came with a traceback at the end of a sweep that had finished well).
+                count = workers or host_cores()
+                # for the cluster's life, put back on close: a worker the nanny restarts gets the same
                 self.scope = contextlib.ExitStack()
-                self.scope.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
-                self.scope.enter_context(silence_logging_cmgr(logging.ERROR))
-                self.cluster = LocalCluster(n_workers=workers or host_cores(), threads_per_worker=1,
-                                            processes=False, protocol="tcp://", host="127.0.0.1",
-                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                                            memory_limit=0,  # a member's memory is its child's, not this process's
-                                            scheduler_kwargs={"dashboard": False})
-                dashboard.install(self.cluster.scheduler)  # bokeh's dashboard, on its first request
+                self.scope.enter_context(dask.config.set({**LOCAL_CLUSTER_CONFIG,
+                                                          "distributed.nanny.pre-spawn-environ":
+                                                              local_environment(count)}))
+                self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                                            protocol="tcp://", host="127.0.0.1",
+                                            dashboard_address="127.0.0.1:0" if dashboard else None,
+                                            silence_logs=logging.ERROR,
+                                            # a member's memory is what its bed needs; Dask's per-worker share
+                                            # of the host would pause or restart a worker for it
+                                            memory_limit=0)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
-            raise PackbedError(f"--scheduler {address}: cannot connect ({exc})" if address else
+            raise PackbedError(f"--scheduler {scheduler}: cannot connect ({exc})" if scheduler is not None else
                                f"cannot start a local Dask cluster ({exc})") from None
 
     @property
     def dashboard(self) -> str:
+        if not self.dashboard_on:
+            return "off (--dashboard starts it)"
         try:
             return self.client.dashboard_link or "none"
         except Exception:  # no bokeh, or the scheduler has no dashboard
@@ -147,6 +186,17 @@ class Cluster:
             counts[host] = counts.get(host, 0) + 1
         return counts
 
+    def set_up(self, warm: str | None) -> None:
+        """Every worker, present and future, set up once for members (:class:`MemberSetup`)."""
+        self.client.register_plugin(MemberSetup(warm, os.getpid()), name=MemberSetup.name)
+
+    def stop_members(self, signum: int) -> None:
+        """Every worker's members stop at their next element; returns once they have checkpointed."""
+        try:
+            self.client.run(stop_members, int(signum), STOP_TIMEOUT)
+        except Exception:  # a worker or the scheduler connection already gone: its members stopped with it
+            pass
+
     def running(self, keys: set[str]) -> int:
         """Members being run now: those the scheduler has handed to workers, at most one per worker thread
         (a worker may hold a queued task besides the one it runs)."""
@@ -159,7 +209,8 @@ class Cluster:
             return 0
 
     def close(self) -> None:
-        for thing in (getattr(self, "client", None), self.cluster):
+        things = ([getattr(self, "client", None)] if self.own_client else []) + [self.cluster]
+        for thing in things:
             if thing is not None:
                 try:
                     thing.close()
@@ -170,36 +221,25 @@ class Cluster:
             self.scope = None
 
 
-def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers: int | None = None,
+def run_sweep(sweep: Sweep, out: Path, *, scheduler: Any = None, workers: int | None = None,
               echo: Callable[[str], None] = print, progress_every: float = PROGRESS_EVERY,
-              checked: Callable[[], object] | None = None, forks: Any = None) -> Outcome:
+              dashboard: bool = False) -> Outcome:
     """Run every unfinished member of ``sweep`` into ``out``; returns what happened to each.
 
-    ``checked``, where given, waits for the check of the members' pipelines that runs elsewhere (a child
-    process: :mod:`packbed.sweep.check`) and raises if it failed. The cluster starts while that check runs;
-    nothing is written or submitted before it has returned, and a fault it finds is raised before one of the
-    cluster's own, as when the check ran first. ``forks``, where given, is the fork server
-    (:class:`packbed.sweep.forkserver.ForkServer`) that the local cluster's workers fork their members from.
+    ``scheduler``: None for a fresh LocalCluster of ``workers`` worker processes; else a scheduler address, a
+    ``distributed`` cluster object (dask-jobqueue's included) or a ``Client``. Raises :class:`SweepStopped`
+    on Ctrl-C or SIGTERM, once the running members have checkpointed.
     """
     cluster = None
     try:
-        if any(state(out / member.id) != "done" for member in sweep.members):
-            try:
-                cluster = Cluster(scheduler, workers)
-            except PackbedError:
-                if checked is not None:
-                    checked()
-                raise
-        if checked is not None:
-            checked()
         jobs = prepare(sweep, out)
         outcome = Outcome(skipped=len(sweep.members) - len(jobs))
         total = len(sweep.members)
         echo(f"sweep '{sweep.name}': {len(sweep.groups)} group{'s' * (len(sweep.groups) != 1)}, {total} members; "
              f"{outcome.skipped} finished already, {len(jobs)} to run, in {out}")
         if jobs:
-            cluster = cluster or Cluster(scheduler, workers)  # a member's report went missing since the look above
-            with forked_from(forks if scheduler is None else None):
+            with interrupt.catching():  # a signal from here on is noted, and acted on between polls
+                cluster = Cluster(scheduler, workers, dashboard=dashboard)
                 _submit_and_wait(jobs, cluster, outcome, total, echo, progress_every, scheduler)
     finally:
         if cluster is not None:
@@ -214,38 +254,45 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: str | None = None, workers:
 
 
 def _submit_and_wait(jobs, cluster: Cluster, outcome: Outcome, total: int, echo, progress_every: float,
-                     scheduler: str | None) -> None:
-    accept_children()
+                     scheduler: Any) -> None:
     futures = {}
+    if interrupt.received() is not None:  # stopped while the cluster started: nothing ran
+        raise SweepStopped(interrupt.received())
+    where = "a local cluster" if scheduler is None else (f"scheduler {scheduler}" if isinstance(scheduler, str)
+                                                        else f"cluster {type(scheduler).__name__}")
+    cluster.set_up(jobs[0]["pipeline"])
+    echo(f"  Dask: {where} with {cluster.workers()} workers; dashboard: {cluster.dashboard}")
+    token = uuid.uuid4().hex[:8]
+    by_host = cluster.workers_by_host()
+    for job in jobs:
+        job = {**job, "workers_by_host": by_host}
+        key = f"packbed-member-{token}-{job['id']}"
+        futures[key] = (job, cluster.client.submit(run_member, job, key=key, pure=False, retries=SIGNAL_RETRIES))
     try:
-        where = f"scheduler {scheduler}" if scheduler else "a local cluster"
-        echo(f"  Dask: {where} with {cluster.workers()} workers; dashboard: {cluster.dashboard}")
-        token = uuid.uuid4().hex[:8]
-        by_host = cluster.workers_by_host()
-        for job in jobs:
-            job = {**job, "workers_by_host": by_host}
-            key = f"packbed-member-{token}-{job['id']}"
-            futures[key] = (job, cluster.client.submit(run_member, job, key=key, pure=False, retries=SIGNAL_RETRIES))
-        with interrupt.catching():
-            _wait(futures, cluster, outcome, total, echo, progress_every)
+        _wait(futures, cluster, outcome, total, echo, progress_every)
     except KeyboardInterrupt:
-        echo("  interrupted: stopping the workers; rerun the same command to resume every unfinished member")
-        # No retry may start a member again: then the local workers (this process's threads) stop their
-        # members' runs, which checkpoint on SIGTERM; a scheduler's workers live elsewhere and hold none here.
+        signum = interrupt.received() or signal.SIGINT
+        name = signal.Signals(signum).name
+        echo(f"  {name}: every running member checkpoints at its next element; "
+             "rerun the same command to resume every unfinished member")
+        cluster.stop_members(signum)
+        # the members return "stopped" (the queued ones at once); a hang guard only, then they are cancelled
+        deadline = time.monotonic() + STOP_TIMEOUT
+        while any(not future.done() for _, future in futures.values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
         try:
             cluster.client.cancel([future for _, future in futures.values()])
-        except Exception:  # a scheduler connection already gone cancels nothing; the members still stop below
+        except Exception:  # a scheduler connection already gone cancels nothing
             pass
-        stop_children()
-        raise
+        raise SweepStopped(signum) from None
 
 
 def _wait(futures, cluster, outcome: Outcome, total: int, echo, progress_every: float) -> None:
     """Collect the members as they finish, with a progress line at least every ``progress_every`` seconds.
 
-    Ctrl-C (or SIGTERM) is noted (packbed.interrupt) and turned into KeyboardInterrupt here, between two
-    polls, whatever handler the process started with: a sweep started in the background by a shell without
-    job control inherits an ignored SIGINT, and kept it, so a signal sent to it on purpose was lost (a run
+    Ctrl-C (or SIGTERM) is noted (packbed.interrupt, installed by :func:`run_sweep`) and turned into
+    KeyboardInterrupt here, between two polls, whatever handler the process started with: a sweep started in
+    the background by a shell without job control inherits an ignored SIGINT, and kept it, so a signal sent to it on purpose was lost (a run
     always took it); and Python's own handler raises wherever the main thread happens to be, where code that
     swallows every exception (a finaliser) can drop it.
     """
