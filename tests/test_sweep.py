@@ -14,7 +14,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -135,168 +134,6 @@ def test_shipped_sweep_files_check(plugins, path):
     assert loaded.members and len({m.id for m in loaded.members}) == len(loaded.members)
 
 
-def test_the_sweeps_own_process_lays_out_its_members_without_the_engine(tmp_path, plugins):
-    """A sweep's process reads its file and runs its members without numba, the plugins or trimesh: those are
-    the check's, in a child process beside the cluster's start (packbed/sweep/check.py)."""
-    file = make_sweep(tmp_path)
-    code = ("import sys; from packbed.sweep.spec import load_sweep; import packbed.sweep.run, packbed.sweep.check; "
-            "sweep = load_sweep(sys.argv[1], None); "
-            "print(*[m.id for m in sweep.members]); print(*[m for m in ('numba', 'trimesh', 'packbed_shapes') "
-            "if m in sys.modules] or ['none'])")
-    done = subprocess.run([sys.executable, "-c", code, str(file)], capture_output=True, text=True, timeout=TIMEOUT)
-    assert done.returncode == 0, done.stderr
-    ids, imported = done.stdout.splitlines()
-    assert ids.split() == [m.id for m in load_sweep(file, plugins).members]
-    assert imported == "none"
-
-
-@pytest.mark.parametrize("kind", ["PipelineCheck", "ForkServer"])
-def test_a_check_that_dies_stops_the_sweep_with_its_status(tmp_path, kind):
-    """A check process killed before its verdict is a failed check, not a passed one."""
-    from packbed.sweep.check import CheckFailed, PipelineCheck
-    from packbed.sweep.forkserver import ForkServer
-
-    file = make_sweep(tmp_path)
-    check = PipelineCheck(file) if kind == "PipelineCheck" else ForkServer(file, numba_threads=1)
-    check.process.kill()
-    with pytest.raises(CheckFailed) as failed:
-        check.wait()
-    assert failed.value.code == 128 + signal.SIGKILL
-    assert failed.value.text == ("packbed: error: the check of the sweep's pipelines was stopped by signal "
-                                 f"{signal.SIGKILL.value}, before its verdict")
-    check.stop()  # after the verdict: nothing left to end, and no error
-
-
-def fork_servers_of(sweep_file: Path) -> list[int]:
-    """Pids of fork servers still alive for ``sweep_file`` (Linux: read from /proc)."""
-    found = []
-    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
-        try:
-            words = cmdline.read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if b"packbed.sweep.forkserver" in words and str(sweep_file).encode() in words:
-            found.append(int(cmdline.parent.name))
-    return found
-
-
-def test_a_member_runs_as_a_process_when_its_fork_server_is_gone(tmp_path, plugins):
-    """The fork server only saves each member its start: a member the server cannot fork still runs."""
-    from packbed.sweep import member
-    from packbed.sweep.forkserver import ForkServer
-
-    file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}))
-    out = tmp_path / "out"
-    write_members(file, out, plugins)
-    server = ForkServer(file, numba_threads=1)
-    try:
-        assert server.wait() == ""
-        server.process.kill()
-        server.process.wait()
-        job = {"id": "markers-200/seed-8", "pipeline": str(out / "markers-200" / "seed-8.yaml"),
-               "dir": str(out / "markers-200" / "seed-8"), "cwd": str(out)}
-        with member.forked_from(server):
-            result = member.run_member(job)
-    finally:
-        server.stop()
-    assert result["status"] == "done" and result["started"] == "process", result
-    assert json.loads((out / "markers-200" / "seed-8" / "report.json").read_text())["complete"]
-
-
-def test_a_fork_server_stopped_before_its_verdict_ends_at_once(tmp_path):
-    """A sweep ending without the check's verdict (Ctrl-C during the check) does not wait for the check."""
-    from packbed.sweep.forkserver import ForkServer
-
-    server = ForkServer(make_sweep(tmp_path), numba_threads=1)
-    began = time.monotonic()
-    server.stop()
-    assert server.process.returncode == -signal.SIGKILL  # killed, not left to finish its check
-    assert time.monotonic() - began < 1.0
-
-
-def test_a_forked_member_is_signalled_through_its_pidfd(tmp_path, plugins):
-    """terminate() reaches the member it forked (which checkpoints), and the pidfd goes with the member's end."""
-    from packbed.rundir import CHECKPOINT_NAME
-    from packbed.sweep.forkserver import ForkServer
-
-    long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})  # runs until it is stopped
-    file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}), long_base)
-    out = tmp_path / "out"
-    write_members(file, out, plugins)
-    run_dir = out / "markers-200" / "seed-8"
-    server = ForkServer(file, numba_threads=1)
-    try:
-        assert server.wait() == ""
-        with open(tmp_path / "lock", "w") as lock:
-            child = server.start(["run", "--quiet", str(out / "markers-200" / "seed-8.yaml"), "--out", str(run_dir)],
-                                 {**os.environ, "NUMBA_NUM_THREADS": "1"}, str(out), lock.fileno())
-        assert child is not None
-        if hasattr(os, "pidfd_open"):
-            assert child._pidfd is not None
-        deadline = time.monotonic() + TIMEOUT
-        while not (run_dir / CHECKPOINT_NAME).exists() and time.monotonic() < deadline:
-            time.sleep(0.05)  # filling, with its SIGTERM handler in place
-        child.terminate()
-        child.communicate()
-    finally:
-        server.stop()
-    assert child.returncode == 128 + signal.SIGTERM, child.returncode  # the member's own checkpointed exit
-    assert child._pidfd is None
-    assert not (run_dir / "report.json").exists()
-
-
-@pytest.mark.skipif(not hasattr(os, "pidfd_open"), reason="no pidfd_open on this platform (Linux >= 5.3 has it)")
-def test_an_ended_forked_members_pid_number_is_left_alone():
-    """The kernel reaps a forked member at once and may hand its pid number on: a late terminate() must not
-    reach whoever has it now."""
-    from packbed.sweep.forkserver import ForkedMember
-
-    ended = subprocess.Popen([sys.executable, "-c", "pass"])
-    pidfd = os.pidfd_open(ended.pid)
-    ended.wait()
-    bystander = subprocess.Popen(["sleep", "30"])
-    status, writer = os.pipe()
-    try:
-        member = ForkedMember(bystander.pid, {"status": status}, pidfd)  # its pid number, now the bystander's
-        member.terminate()
-        member.kill()
-        time.sleep(0.2)
-        assert bystander.poll() is None
-    finally:
-        bystander.kill()
-        bystander.wait()
-        for fd in (status, writer, pidfd):
-            os.close(fd)
-
-
-def test_a_sweeps_child_processes_import_its_packbed_not_the_working_directorys(tmp_path, plugins, monkeypatch):
-    """``python -m`` puts the working directory first on the path: a sweep run from a checkout of packbed, with
-    packbed installed from it, had its check, fork server and members import the checkout's packbed, not the
-    installed one the sweep runs (other code; and numba's cache, keyed on the kernel files, compiled again)."""
-    from packbed.sweep import member
-    from packbed.sweep.check import PipelineCheck
-    from packbed.sweep.forkserver import ForkServer
-
-    elsewhere = tmp_path / "elsewhere"
-    (elsewhere / "packbed").mkdir(parents=True)
-    (elsewhere / "packbed" / "__init__.py").write_text("raise ImportError('not the packbed the sweep runs')\n")
-    file = make_sweep(tmp_path / "sweep", dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}))
-    out = tmp_path / "out"
-    write_members(file, out, plugins)
-    monkeypatch.chdir(elsewhere)
-    check = PipelineCheck(file)
-    assert "Error" not in check.wait()
-    server = ForkServer(file, numba_threads=1)
-    try:
-        assert server.wait() == ""
-    finally:
-        server.stop()
-    job = {"id": "markers-200/seed-8", "pipeline": str(out / "markers-200" / "seed-8.yaml"),
-           "dir": str(out / "markers-200" / "seed-8"), "cwd": str(elsewhere)}
-    result = member.run_member(job)  # no fork server here: started as a process, in that directory
-    assert result["status"] == "done" and result["started"] == "process", result
-
-
 def test_sweep_file_faults_name_the_key(tmp_path):
     cases = [({"pipeline": "missing.yaml"}, "pipeline: no pipeline file 'missing.yaml'"),
              ({"pipeline": "base.yaml", "seeds": [1, 1]}, "seeds: lists a seed twice"),
@@ -374,7 +211,7 @@ def swept(tmp_path_factory):
 def test_sweep_runs_every_member_on_a_local_cluster(swept):
     folder, file, out, (result, saved) = swept
     assert result.returncode == 0, result.stderr
-    assert "Dask: a local cluster with 2 workers; dashboard: http://127.0.0.1:" in result.stderr
+    assert "Dask: a local cluster with 2 workers; dashboard: off (--dashboard starts it)" in result.stderr
     assert "4 of 4 members done" in result.stderr and "0 failed" in result.stderr
     assert f"markers-300/seed-3 resumed from its checkpoint at {saved} elements" in result.stderr
     members = sorted(p for p in out.glob("*/seed-*") if p.is_dir())
@@ -389,8 +226,7 @@ def test_sweep_runs_every_member_on_a_local_cluster(swept):
         # two workers on one host share its cores: no member oversubscribes them with its own threads
         assert report["threads"] == max(1, len(os.sched_getaffinity(0)) // 2) or "NUMBA_NUM_THREADS" in os.environ
     status = json.loads((out / "sweep_status.json").read_text())
-    assert {member["started"] for member in status.values()} == {"forked"}  # from the fork server, resume included
-    assert not fork_servers_of(file)  # it ended with its sweep
+    assert len({member["worker_pid"] for member in status.values()}) == 2  # two worker processes, none of them this
 
 
 def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
@@ -405,18 +241,51 @@ def test_a_member_is_the_bed_of_a_plain_run_and_a_rerun_skips_it(swept):
     assert "4 finished already, 0 to run" in again.stderr and "Dask:" not in again.stderr
 
 
-def test_member_threads_share_a_hosts_cores_among_its_workers():
-    from distributed import Client, LocalCluster
+@pytest.fixture(scope="module")
+def cluster():
+    """The sweep's own local cluster (two worker processes), shared by this module's tests that need workers."""
+    from packbed.sweep.run import Cluster
 
+    started = Cluster(None, 2)
+    try:
+        yield started
+    finally:
+        started.close()
+
+
+def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life():
+    """The local cluster's settings (sweep/run.py) hold while it lives and are put back after; its workers are
+    processes of their own, whose numba pool Dask's pre-spawn environment sized to their share of the cores."""
+    import dask
+    import distributed  # noqa: F401  (its settings join dask.config on import)
+
+    from packbed.sweep.run import LOCAL_CLUSTER_CONFIG, Cluster
+
+    before = {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
+    assert before != LOCAL_CLUSTER_CONFIG  # Dask's defaults differ, or this test shows nothing
+    started = Cluster(None, 2)
+    try:
+        assert started.workers() == 2
+        assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == LOCAL_CLUSTER_CONFIG
+        pids = set(started.client.run(os.getpid).values())
+        assert len(pids) == 2 and os.getpid() not in pids
+        threads = set(started.client.run(os.environ.get, "NUMBA_NUM_THREADS").values())
+        assert threads == {os.environ.get("NUMBA_NUM_THREADS", str(max(1, len(os.sched_getaffinity(0)) // 2)))}
+        assert started.dashboard == "off (--dashboard starts it)"
+    finally:
+        started.close()
+    assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == before
+
+
+def test_member_threads_share_a_hosts_cores_among_its_workers(cluster):
     from packbed.sweep.member import member_threads
 
     assert member_threads({"127.0.0.1": 2}) is None  # not on a worker: numba's own default
     cores = len(os.sched_getaffinity(0))
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        assert client.submit(member_threads, {"127.0.0.1": 1}).result() == cores
-        assert client.submit(member_threads, {"127.0.0.1": 2 * cores}, pure=False).result() == 1
-        assert client.submit(member_threads, {"10.9.9.9": 1}, pure=False).result() is None
+    client = cluster.client
+    assert client.submit(member_threads, {"127.0.0.1": 1}, pure=False).result() == cores
+    assert client.submit(member_threads, {"127.0.0.1": 2 * cores}, pure=False).result() == 1
+    assert client.submit(member_threads, {"10.9.9.9": 1}, pure=False).result() is None
 
 
 def test_changed_parameters_are_refused_not_mixed_into_old_members(swept, tmp_path):
@@ -454,7 +323,10 @@ def test_the_ensemble_report_gives_mean_sd_and_t_interval_per_group(swept):
     assert all(row["n"] == "2" for row in curve)
 
 
-def test_a_failing_member_is_reported_and_the_others_finish(tmp_path, plugins):
+def test_a_failing_member_is_reported_and_the_others_finish(tmp_path, plugins, cluster):
+    """run_sweep on a cluster it is given (as a dask-jobqueue cluster would be): one member fails, one runs."""
+    from packbed.sweep.run import run_sweep
+
     file = make_sweep(tmp_path, dict(SWEEP, seeds=[5, 6], matrix={"particles[0].markers": [200]}))
     out = tmp_path / "out"
     write_members(file, out, plugins)
@@ -462,137 +334,63 @@ def test_a_failing_member_is_reported_and_the_others_finish(tmp_path, plugins):
     broken.mkdir()
     (broken / "pipeline.yaml").write_text((out / "markers-200" / "seed-5.yaml").read_text())
     (broken / "checkpoint.pbk").write_bytes(b"PBK truncated")  # a checkpoint cut short: refused, never used
-    result = run_cli("sweep", str(file), "--out", str(out), "--workers", "1", timeout=TIMEOUT)
-    assert result.returncode == 3, result.stderr
-    assert "1 of 2 members done" in result.stderr and "1 failed" in result.stderr
-    failed = [line for line in result.stderr.splitlines() if line.startswith("failed: ")]
-    assert len(failed) == 1 and "markers-200/seed-5: " in failed[0] and "checkpoint" in failed[0]
+    lines: list[str] = []
+    outcome = run_sweep(load_sweep(file, plugins), out, scheduler=cluster.client, echo=lines.append)
+    assert outcome.done == 1 and [member for member, _ in outcome.failed] == ["markers-200/seed-5"], lines
+    assert "checkpoint" in outcome.failed[0][1]
+    assert "1 of 2 members done" in lines[-2] and "1 failed" in lines[-2]
+    assert lines[-1].startswith("  failed: markers-200/seed-5: ")
+    assert any(line.startswith("  Dask: cluster Client with 2 workers") for line in lines), lines
     assert (out / "markers-200" / "seed-6" / "report.json").is_file()
     status = json.loads((out / "sweep_status.json").read_text())
     assert status["markers-200/seed-5"]["status"] == "failed"
-
-
-def test_a_signal_to_the_sweep_alone_stops_its_members_at_a_checkpoint(tmp_path):
-    """The local workers are threads of the sweep process: SIGINT sent to it alone (not to its process group,
-    as a terminal's Ctrl-C is) must still stop the members' runs, each at a last checkpoint, and free their locks."""
-    import fcntl
-
-    from packbed.sweep.member import lock_path
-
-    long_member = {**BASE, "stop": {"fill_height": None, "max_elements": 5000}}
-    file = make_sweep(tmp_path, dict(SWEEP, seeds=[7], matrix={"particles[0].markers": [200]}), long_member)
-    out = tmp_path / "out"
-    member = out / "markers-200" / "seed-7"
-    sweep = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", str(file), "--out", str(out),
-                              "--workers", "1"], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + TIMEOUT
-        while not (member / "checkpoint.pbk").is_file():
-            assert sweep.poll() is None and time.monotonic() < deadline, sweep.communicate()
-            time.sleep(0.1)
-        sweep.send_signal(signal.SIGINT)
-        _, stderr = sweep.communicate(timeout=60)
-    finally:
-        sweep.kill()
-    assert sweep.returncode == 130, stderr
-    assert "rerun the same command to resume" in stderr
-    assert (member / "checkpoint.pbk").is_file() and not (member / "report.json").exists()
-    fd = os.open(lock_path(member), os.O_RDWR)
-    try:  # no member run outlived the sweep: nothing holds the member's lock
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    finally:
-        os.close(fd)
-    assert not fork_servers_of(file)
-
-
-def test_the_local_clusters_dask_settings_last_as_long_as_it():
-    """The quiet settings of the in-process cluster (sweep/run.py) hold while it lives and are put back after."""
-    import dask
-    import distributed  # noqa: F401  (its settings join dask.config on import)
-
-    from packbed.sweep.run import LOCAL_CLUSTER_CONFIG, Cluster
-
-    before = {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
-    assert before != LOCAL_CLUSTER_CONFIG  # Dask's defaults differ, or this test shows nothing
-    cluster = Cluster(None, 2)
-    try:
-        assert cluster.workers() == 2
-        assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == LOCAL_CLUSTER_CONFIG
-        assert set(cluster.client.run(os.getpid).values()) == {os.getpid()}  # the workers are this process's threads
-    finally:
-        cluster.close()
-    assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == before
-
-
-DASHBOARD_ON_FIRST_REQUEST = """
-import sys, urllib.error, urllib.request
-from packbed.sweep.run import Cluster
-
-cluster = Cluster(None, 1)
-try:
-    link = cluster.dashboard
-    assert link.endswith("/status"), link
-    assert "bokeh" not in sys.modules  # the cluster started without it
-    base = link.rsplit("/", 1)[0]
-    assert urllib.request.urlopen(base + "/health").read() == b"ok"  # the scheduler's own pages, from the start
-    for url in (base + "/", link):  # the first request starts the dashboard; both reach its status page
-        page = urllib.request.urlopen(url, timeout=60)
-        assert page.status == 200 and page.url == link, (url, page.status, page.url)
-        assert "bokeh" in page.read().decode().lower()
-    assert "bokeh" in sys.modules
-    try:
-        urllib.request.urlopen(base + "/no-such-page")
-        raise AssertionError("an unknown page was served")
-    except urllib.error.HTTPError as exc:
-        assert exc.code == 404, exc.code
-finally:
-    cluster.close()
-print("ok")
-"""
-
-
-def test_the_local_dashboard_starts_on_its_first_request():
-    """Bokeh's import (a second of the sweep's start) is paid only by a sweep whose dashboard is opened."""
-    done = subprocess.run([sys.executable, "-c", DASHBOARD_ON_FIRST_REQUEST], capture_output=True, text=True,
-                          timeout=TIMEOUT)
-    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+    assert cluster.workers() == 2  # the given cluster is left running for its owner
 
 
 def test_no_member_run_starts_once_the_sweep_is_stopping(tmp_path):
-    """A worker thread that takes a member just after the stop must not start its run (nothing would stop it)."""
+    """A worker that takes a member after the stop returns it untouched (its queued tasks end at once)."""
     from packbed.sweep import member
 
-    member.stop_children()
+    member.request_stop(signal.SIGINT)
     try:
         result = member.run_member({"id": "base/seed-1", "pipeline": str(tmp_path / "seed-1.yaml"),
                                     "dir": str(tmp_path / "base" / "seed-1")})
         assert result["status"] == "stopped" and result["reason"] == "the sweep is stopping", result
-        assert not (tmp_path / "base" / "seed-1").exists()
+        assert not (tmp_path / "base").exists()  # not even its lock file
     finally:
-        member.accept_children()
+        member.accept()
 
 
-@pytest.mark.parametrize("signalled", ["the whole group", "the member alone"])
-def test_a_member_stopped_with_its_sweep_is_not_a_failed_task(tmp_path, plugins, monkeypatch, signalled):
-    """Ctrl-C reaches the members and the sweep at once, and a member may end before the sweep has stopped its
-    tasks: that member is returned as stopped, not raised (Dask would log the error with a traceback and retry
-    it). A member stopped alone is still raised, for a retry that resumes it."""
+@pytest.mark.parametrize("by_sweep", [True, False], ids=["the sweep's stop", "the worker's own SIGTERM"])
+def test_a_stopped_member_checkpoints_at_its_next_element_and_resumes_to_a_plain_runs_bed(tmp_path, plugins,
+                                                                                         by_sweep):
+    """The cooperative stop, in this process: the member's run stops between two elements with its checkpoint
+    written; stopped by the sweep it is returned as stopped (the sweep is ending; a raised error would be
+    logged and retried), stopped by its worker alone it is raised for Dask to retry. The resumed member's bed
+    is the bed of one uninterrupted run."""
     import threading
 
-    from packbed import interrupt
+    from packbed.checkpoint import read
+    from packbed.pipeline import load_pipeline
     from packbed.rundir import CHECKPOINT_NAME
+    from packbed.runner import execute
     from packbed.sweep import member
 
-    long_base = dict(BASE, stop={"fill_height": None, "max_elements": 100000})
+    long_base = dict(BASE, stop={"fill_height": None, "max_elements": 60}, analysers=["geometric"])
     file = make_sweep(tmp_path, dict(SWEEP, seeds=[8], matrix={"particles[0].markers": [200]}), long_base)
     out = tmp_path / "out"
     write_members(file, out, plugins)
     job = {"id": "markers-200/seed-8", "pipeline": str(out / "markers-200" / "seed-8.yaml"),
-           "dir": str(out / "markers-200" / "seed-8"), "cwd": str(out)}
-    monkeypatch.setattr(interrupt, "installed", lambda: True)  # as in a sweep's own process
-    monkeypatch.setattr(interrupt, "received", lambda: signal.SIGINT if signalled == "the whole group" else None)
+           "dir": str(out / "markers-200" / "seed-8")}
+    run_dir = Path(job["dir"])
     outcome = {}
+    reached = threading.Event()
+
+    def stop_at_ten(run):  # the member's own progress hook, with the stop requested at element 10
+        if run.geometry.n == 10:
+            member.request_stop(signal.SIGTERM, by_sweep=by_sweep)
+            reached.set()
+        original(run)
 
     def work():
         try:
@@ -600,27 +398,30 @@ def test_a_member_stopped_with_its_sweep_is_not_a_failed_task(tmp_path, plugins,
         except member.MemberInterrupted as exc:
             outcome["raised"] = exc
 
-    member.accept_children()
-    worker = threading.Thread(target=work)
-    worker.start()
+    member.accept()
+    original = member._progress
+    member._progress = stop_at_ten
     try:
-        deadline = time.monotonic() + TIMEOUT
-        while not (Path(job["dir"]) / CHECKPOINT_NAME).exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        with member._children_lock:
-            (child,) = member._children
-        child.terminate()  # the member's own signal, before the sweep has stopped anything
-        time.sleep(0.3)
-        if signalled == "the whole group":
-            member.stop_children()  # the sweep's main thread, a moment later
+        worker = threading.Thread(target=work)
+        worker.start()
         worker.join(TIMEOUT)
     finally:
-        member.accept_children()
-    if signalled == "the whole group":
+        member._progress = original
+        member.accept()
+    assert reached.is_set() and not worker.is_alive(), outcome
+    if by_sweep:
         assert outcome["result"]["status"] == "stopped", outcome
     else:
-        assert "interrupted after" in str(outcome["raised"]), outcome
-    assert (Path(job["dir"]) / CHECKPOINT_NAME).exists() and not (Path(job["dir"]) / "report.json").exists()
+        assert "interrupted after 9 elements" in str(outcome["raised"]), outcome
+    # the stop is raised from the progress hook, before element 10's checkpoint mark: the checkpoint holds the
+    # state after element 9, and the resume places element 10 again (the bed is the same either way)
+    assert read(run_dir / CHECKPOINT_NAME).elements == 9 and not (run_dir / "report.json").exists()
+    assert member.running() == 0
+    resumed = member.run_member(job)
+    assert resumed["status"] == "done" and resumed["action"] == "resumed" and resumed["resumed_from"] == 9
+    reference = tmp_path / "reference"
+    execute(load_pipeline(job["pipeline"], plugins), plugins, reference)
+    assert same_bed(run_dir, reference)
 
 
 def test_a_directory_in_the_way_is_refused_before_anything_runs(tmp_path):
@@ -654,30 +455,50 @@ def test_ensemble_statistics_use_student_t_and_the_common_range_of_the_curves():
 
 def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep():
     """Python's handler raises KeyboardInterrupt wherever the main thread is; code that swallows every exception
-    there (a finaliser does) used to leave the sweep running. The signal is noted and acted on between polls."""
+    there (a finaliser does) used to leave the sweep running. The signal is noted and acted on between polls:
+    the workers are told to stop their members, and the sweep ends with SweepStopped once they have."""
+    from packbed import interrupt
     from packbed.sweep import run as sweep_run
 
-    class Never:
+    class Pending:
         status = "pending"
 
+        def __init__(self):
+            self.stopped = False
+
         def done(self):
-            return False
+            return self.stopped
 
     class Client:
+        def __init__(self):
+            self.futures = []
+
         def submit(self, *args, **kwargs):
-            return Never()
+            self.futures.append(Pending())
+            return self.futures[-1]
+
+        def cancel(self, futures):
+            pass
 
     class Swallowing:
         """A cluster whose progress query swallows every exception, and sees Ctrl-C arrive inside it."""
 
-        def __init__(self, scheduler, workers):
-            self.client, self.dashboard, self.polls = Client(), "none", 0
+        def __init__(self):
+            self.client, self.dashboard, self.polls, self.told = Client(), "none", 0, []
+
+        def set_up(self, warm):
+            pass
 
         def workers(self):
             return 1
 
         def workers_by_host(self):
             return {"127.0.0.1": 1}
+
+        def stop_members(self, signum):
+            self.told.append(signum)
+            for future in self.client.futures:  # the members return "stopped"
+                future.stopped = True
 
         def running(self, keys):
             self.polls += 1
@@ -690,13 +511,13 @@ def test_ctrl_c_swallowed_where_it_lands_still_stops_the_sweep():
                 raise AssertionError("the sweep went on after Ctrl-C")
             return 1
 
-        def close(self):
-            pass
-
     before = signal.getsignal(signal.SIGINT)  # ignored, where the test run was started in the background
     lines = []
-    with pytest.raises(KeyboardInterrupt):
-        sweep_run._submit_and_wait([{"id": "base/seed-1"}], Swallowing(None, 1), sweep_run.Outcome(), 1,
-                                   lines.append, 0.0, None)
+    cluster = Swallowing()
+    with pytest.raises(sweep_run.SweepStopped) as stopped:
+        with interrupt.catching():
+            sweep_run._submit_and_wait([{"id": "base/seed-1", "pipeline": "p.yaml"}], cluster, sweep_run.Outcome(),
+                                       1, lines.append, 0.0, None)
+    assert stopped.value.exit_code == 130 and cluster.told == [signal.SIGINT]
     assert "rerun the same command to resume" in lines[-1]
     assert signal.getsignal(signal.SIGINT) is before  # the handler is put back

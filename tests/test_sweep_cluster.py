@@ -1,9 +1,10 @@
-"""A sweep against a real Dask cluster started by Dask's own commands, with a worker killed mid-member.
+"""A sweep against a real Dask cluster started by Dask's own commands, with a worker killed mid-member; a local
+sweep stopped by every signal in turn.
 
 ``dask scheduler`` and two ``dask worker`` processes listen on 127.0.0.1 only,
 on free ports. While a member is running, its worker (the process holding
-the member's lock, with its nanny and the member's ``packbed run`` child: the
-whole process group, as a machine that dies) is killed with SIGKILL. The
+the member's lock, with its nanny: the whole process group, as a machine
+that dies) is killed with SIGKILL. The
 scheduler gives the member to the other worker, whose task resumes it from
 its checkpoint; the finished bed must equal, array for array, the bed of an
 uninterrupted ``packbed run`` of the same member pipeline.
@@ -131,7 +132,7 @@ def test_a_worker_killed_mid_member_costs_only_its_last_checkpoint_interval(tmp_
         assert resumed, text
         assert int(resumed.group(1)) >= saved >= 10  # no more lost than what came after the last checkpoint
         status = json.loads((out / "sweep_status.json").read_text())
-        assert {m["started"] for m in status.values()} == {"process"}  # a scheduler's workers fork from no server
+        assert owner not in {m["worker_pid"] for m in status.values()}  # the killed worker finished none
     finally:
         for process in reversed(started):
             kill_group(process)
@@ -147,38 +148,66 @@ def _ignoring_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-@pytest.mark.parametrize("started", ["foreground", "background"])
-def test_ctrl_c_stops_the_sweep_with_every_running_member_checkpointed(tmp_path, started):
-    """SIGINT to the whole foreground group, as Ctrl-C in a terminal: exit 130, no worker traceback, and the
-    running member leaves a checkpoint for the rerun (no member process outlives the sweep).
+def group_members(pgid: int) -> list[int]:
+    """Pids of the processes still in process group ``pgid`` (Linux: read from /proc), zombies left out."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
 
-    ``background``: started as a shell without job control starts ``cmd &``, with SIGINT ignored; a signal
-    sent to it on purpose still stops it, as it stops ``packbed run``. (The sweep used to put the ignored
-    handler back and run on; this test failed so whenever the test run itself had been started that way.)"""
-    write_yaml(tmp_path / "base.yaml", dict(BASE, stop={"fill_height": None, "max_elements": 400}))
-    sweep_file = write_yaml(tmp_path / "sweep.yaml", dict(SWEEP, seeds=[31]))
-    member = tmp_path / "out" / "base" / "seed-31"
-    sweep = subprocess.Popen([sys.executable, "-m", "packbed.cli", "sweep", str(sweep_file), "--out",
-                              str(tmp_path / "out"), "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             stdin=subprocess.DEVNULL, text=True, start_new_session=True,
-                             preexec_fn=_ignoring_sigint if started == "background" else None)
-    try:
-        wait_for(lambda: elements_saved(member) >= 5, "the member's first checkpoints")
-        os.killpg(sweep.pid, signal.SIGINT)
-        _, err = sweep.communicate(timeout=120)
-    finally:
-        kill_group(sweep)
-    assert sweep.returncode == 130, err
-    assert "Traceback" not in err and "rerun the same command to resume" in err
-    assert elements_saved(member) >= 5 and not (member / "report.json").exists()
-    import fcntl
 
-    def lock_free() -> bool:  # no member process left holding it (one may take a moment to write its checkpoint)
-        with open(member.parent / f".{member.name}.lock") as handle:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                return True
-            except BlockingIOError:
-                return False
+#: Each stop of the one sweep: (what is signalled, the signal, how the sweep starts, its exit status).
+STOPS = [("the group", signal.SIGINT, "foreground", 130),   # Ctrl-C in a terminal
+         ("the group", signal.SIGINT, "background", 130),   # 'cmd &' in a shell without job control: SIGINT ignored
+         ("the sweep", signal.SIGTERM, "foreground", 143),  # kill PID
+         ("the group", signal.SIGTERM, "foreground", 143),  # kill -TERM -PGID, a batch system's stop
+         ("the sweep", signal.SIGKILL, "foreground", -signal.SIGKILL)]
 
-    wait_for(lock_free, "the member's lock to be released", timeout=60)
+
+def test_every_signal_leaves_no_process_and_the_rerun_finishes_the_beds_of_an_uninterrupted_run(tmp_path):
+    """One sweep of two members on two local workers, stopped again and again: each time while both members
+    run (each past its last stop's checkpoint), then the same command again. Every stop exits with its status
+    and leaves no process of the sweep's group behind (its Dask workers included, even after SIGKILL of the
+    sweep); a cooperative stop (SIGINT, SIGTERM) leaves each member a checkpoint at least as far as the one it
+    had; the last rerun finishes both members with the beds of uninterrupted plain runs."""
+    write_yaml(tmp_path / "base.yaml", dict(BASE, stop={"fill_height": None, "max_elements": 120}))
+    sweep_file = write_yaml(tmp_path / "sweep.yaml", dict(SWEEP, seeds=[31, 32]))
+    out = tmp_path / "out"
+    members = [out / "base" / f"seed-{seed}" for seed in (31, 32)]
+    command = [sys.executable, "-m", "packbed.cli", "sweep", str(sweep_file), "--out", str(out), "--workers", "2"]
+    saved = {member: 0 for member in members}
+    for target, signum, started, code in STOPS:
+        sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                                 text=True, start_new_session=True,
+                                 preexec_fn=_ignoring_sigint if started == "background" else None)
+        try:
+            # both members past their last checkpoint by a few elements: each stop lands mid-member
+            wait_for(lambda: all(elements_saved(m) >= saved[m] + 6 for m in members), "both members to move on")
+            assert not any((m / "report.json").exists() for m in members), "a member finished before its stop"
+            (os.killpg if target == "the group" else os.kill)(sweep.pid, signum)
+            _, err = sweep.communicate(timeout=120)
+        finally:
+            kill_group(sweep)
+        case = f"{signum.name} to {target} ({started})"
+        assert sweep.returncode == code, (case, err)
+        if signum != signal.SIGKILL:
+            assert "Traceback" not in err and "rerun the same command to resume" in err, (case, err)
+        wait_for(lambda: not group_members(sweep.pid), f"no process left of the sweep's group after {case}",
+                 timeout=60)
+        for member in members:
+            assert not (member / "report.json").exists(), case
+            assert elements_saved(member) >= saved[member], case  # nothing a checkpoint held is lost
+            saved[member] = elements_saved(member)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr
+    assert "2 of 2 members done" in done.stderr and done.stderr.count("resumed from its checkpoint at") == 2
+    for member in members:
+        reference = tmp_path / "reference" / member.name
+        result = run_cli("run", str(out / "base" / f"{member.name}.yaml"), "--out", str(reference), timeout=TIMEOUT)
+        assert result.returncode == 0, result.stderr
+        assert same_bed(member, reference)

@@ -178,18 +178,21 @@ def _progress(run: Any) -> None:
 
 
 def _worker_sigterm(signum: int, frame: object) -> None:
-    """SIGTERM to a worker process (its batch system, its nanny, a signal to the sweep's process group): its
-    members checkpoint first, then the worker ends as SIGTERM ends it.
+    """SIGTERM to a worker process: its members checkpoint at their next element.
 
-    A worker of the sweep's own LocalCluster (its parent is the sweep, whose nanny SIGTERMs it only on close,
-    and whose process group a ``kill -TERM -PGID`` reaches too) leaves its members stopped for the sweep to
-    count; any other worker's members raise, for the scheduler to retry them on another worker.
+    A worker of the sweep's own LocalCluster (its parent is the sweep; a ``kill -TERM -PGID`` reaches both)
+    leaves its members stopped for the sweep, which closes it (and whose end closes the worker's parent-alive
+    pipe, on which Dask's worker process exits). Any other worker (its batch system's stop) raises its members
+    for the scheduler to retry elsewhere, and then ends as SIGTERM ends it.
     """
-    if _stop.is_set() and not running():  # the second call, from end() below: the members have checkpointed
+    local = _local_sweep_pid is not None and os.getppid() == _local_sweep_pid
+    if not local and _stop.is_set() and not running():  # the second call, from end() below
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         os.kill(os.getpid(), signal.SIGTERM)
         return
-    request_stop(signum, by_sweep=_local_sweep_pid is not None and os.getppid() == _local_sweep_pid)
+    request_stop(signum, by_sweep=local)
+    if local:
+        return
 
     def end() -> None:
         deadline = time.monotonic() + 120.0

@@ -275,11 +275,8 @@ def _submit_and_wait(jobs, cluster: Cluster, outcome: Outcome, total: int, echo,
         name = signal.Signals(signum).name
         echo(f"  {name}: every running member checkpoints at its next element; "
              "rerun the same command to resume every unfinished member")
-        cluster.stop_members(signum)
-        # the members return "stopped" (the queued ones at once); a hang guard only, then they are cancelled
-        deadline = time.monotonic() + STOP_TIMEOUT
-        while any(not future.done() for _, future in futures.values()) and time.monotonic() < deadline:
-            time.sleep(0.05)
+        cluster.stop_members(signum)  # returns once every worker's members have checkpointed
+        # nothing may run a member again: not a retry, nor a worker that Dask restarts meanwhile
         try:
             cluster.client.cancel([future for _, future in futures.values()])
         except Exception:  # a scheduler connection already gone cancels nothing
