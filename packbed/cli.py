@@ -490,22 +490,33 @@ def describe_region(path: Path, info: dict) -> str:
 
 
 @main.command()
-@click.option("--configs", type=click.Path(file_okay=False, path_type=Path), default=Path("configs/paper"),
-              show_default=True, help="folder holding c1.yaml ... c6.yaml (not read with --report-only)")
+@click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="the study's sweep file (default: configs/sweeps/validation.yaml, the published cases C1-C6)")
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/study"), show_default=True,
-              help="where the run directories go (overwritten)")
+              help="the study's sweep directory; rerun with the same one to resume")
 @click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/study"), show_default=True,
               help="where validation.md and its figures go (the shipped docs/validation.md is made from the "
                    "validation sweep over seeds: scripts/validation_page.py)")
 @click.option("--preset", type=click.Choice(list(PRESETS)), default=None,
-              help="override every case's settle preset (default: as the pipelines say: published, fixed step)")
+              help="every case's settle preset (its keys dropped from the case files; default: as the pipelines "
+                   "say: published, fixed step)")
 @click.option("--cases", default=",".join(("c1", "c2", "c3", "c4", "c5", "c6")), show_default=True,
               help="comma-separated cases to run")
-@click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True, help="cases run at once")
+@click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True,
+              help="the first this many of the sweep file's seeds, per case (the page shows the first)")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="worker processes of the local cluster (default: one per core); not with --scheduler")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="a running Dask scheduler (as for 'packbed sweep')")
 @click.option("--report-only", is_flag=True, help="run nothing: rewrite validation.md from the runs already in --runs")
-def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str, jobs: int, report_only: bool) -> None:
-    """Run the published study (C1-C6), one seed per case, and write a validation page from it."""
-    from packbed.study import main_command, rewrite_validation, run_study
+def study(sweep_file: Path | None, runs: Path, docs: Path, preset: str | None, cases: str, seeds: int,
+          workers: int | None, scheduler: str | None, report_only: bool) -> None:
+    """Run the published study (C1-C6) as a sweep, one seed per case, and write a validation page from it.
+
+    Exit codes as 'packbed sweep': 0 done (the page written), 2 bad input, 3 a
+    member failed (no page), 130 (143) stopped by Ctrl-C (SIGTERM), resumed
+    by the same command.
+    """
+    from packbed.study import STUDY_SWEEP, main_command, rewrite_validation, run_study
 
     names = tuple(dict.fromkeys(name.strip() for name in cases.split(",") if name.strip()))  # in order, once each
     if not names:
@@ -513,16 +524,25 @@ def study(configs: Path, runs: Path, docs: Path, preset: str | None, cases: str,
     bad = [name for name in names if not re.fullmatch(r"[A-Za-z0-9_.+-]+", name) or name.startswith(".")]
     if bad:
         fail(f"--cases: {bad[0]!r} is not a case name (a pipeline file's stem, such as c1)")
+    if scheduler and workers:
+        fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     if report_only:
         note = f"(This page was rewritten from those runs by `{main_command(sys.argv[1:])}`.)"
         click.echo(f"wrote {rewrite_validation(runs, docs, cases=names, note=note)}")
         return
-    if not configs.is_dir():
-        fail(f"{configs}: no such folder of case pipelines (--configs)")
-    missing = [name for name in names if not (configs / f"{name}.yaml").is_file()]
-    if missing:
-        fail(f"{configs}: no pipeline for case(s) {', '.join(missing)}")
-    path = run_study(configs, runs, docs, cases=names, preset=preset, jobs=jobs, command=main_command(sys.argv[1:]))
+    sweep_file = sweep_file or STUDY_SWEEP
+    if not sweep_file.is_file():
+        fail(f"{sweep_file}: no such sweep file (--sweep; run from the checkout for the shipped one)")
+    from packbed.sweep.run import SweepStopped
+
+    try:
+        path, outcome = run_study(sweep_file, runs, docs, cases=names, seeds=seeds, preset=preset,
+                                  scheduler=scheduler, workers=workers, command=main_command(sys.argv[1:]),
+                                  echo=lambda line: click.echo(terminal_safe(line), err=True))
+    except SweepStopped as stop:
+        sys.exit(stop.exit_code)
+    if path is None:
+        fail(f"{len(outcome.failed)} member(s) failed (listed above); no validation page written", 3)
     click.echo(f"wrote {path}")
 
 

@@ -1,4 +1,12 @@
-"""The published study in one command: run C1-C6 and write docs/validation.md from those runs."""
+"""The published study in one command: the shipped sweep of C1-C6, run, and a validation page from its members.
+
+``packbed study`` is ``packbed sweep configs/sweeps/validation.yaml`` narrowed
+to the cases and the first seeds asked for (one seed per case by default),
+with a settle preset applied to every member where one is given, followed by
+the validation page written from the finished members' reports. The runs
+are an ordinary sweep directory, so an interrupted study resumes where it
+stopped, and ``packbed report RUNS`` gives its ensemble table.
+"""
 
 from __future__ import annotations
 
@@ -7,32 +15,17 @@ import math
 import shlex
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 from packbed import __version__
+from packbed.errors import PackbedError
 from packbed.report import load_report
 
 CASES = ("c1", "c2", "c3", "c4", "c5", "c6")
 LOOSE_DENSE = (("c1", "c4"), ("c2", "c5"), ("c3", "c6"))  # same Dc, loose then dense
-
-
-def _run_case(config: str, out: str, preset: str | None) -> str:
-    """One case in its own process (the kernels release nothing to share)."""
-    from packbed.manager import get_plugins
-    from packbed.pipeline import build_pipeline
-    from packbed.runner import execute
-    from packbed.yamlio import load_yaml
-
-    plugins = get_plugins()
-    data, locate = load_yaml(config)
-    if preset:
-        apply_preset(data, preset)
-    pipeline = build_pipeline(data, config, locate, plugins)
-    execute(pipeline, plugins, Path(out), force=True)
-    return out
+#: The study's sweep file, relative to the checkout (``--sweep`` names another).
+STUDY_SWEEP = Path("configs") / "sweeps" / "validation.yaml"
 
 
 def apply_preset(data: dict[str, Any], preset: str) -> None:
@@ -49,28 +42,72 @@ def apply_preset(data: dict[str, Any], preset: str) -> None:
     data["settle"] = settle
 
 
-def run_study(
-    configs: Path, runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES, preset: str | None = None,
-    jobs: int = 2, command: str = "",
-) -> Path:
-    """Run ``cases`` (from ``configs/<case>.yaml``) into ``runs/<case>``, then write ``docs/validation.md``."""
+def case_of(base: str | Path) -> str:
+    """The case a group of the study's sweep runs: its base pipeline's stem (``c1``)."""
+    return Path(base).stem
+
+
+def load_study(sweep_file: Path, plugins: Any, *, cases: tuple[str, ...], seeds: int,
+               preset: str | None = None):
+    """The study's sweep, its members checked: the groups of ``cases``, each with its first ``seeds`` seeds."""
+    from packbed.sweep.spec import Sweep, load_sweep
+
+    every = [case_of(g.base) for g in load_sweep(sweep_file, None).groups]  # the file alone: no member built
+    missing = [case for case in cases if case not in every]
+    if missing:
+        raise PackbedError(f"--cases: {', '.join(missing)} not in {sweep_file} (its cases: {', '.join(every)})")
+    sweep = load_sweep(sweep_file, plugins, only=lambda group: case_of(group.base) in cases,
+                       adjust=(lambda data: apply_preset(data, preset)) if preset else None)
+    order = {case: index for index, case in enumerate(cases)}
+    groups = sorted(sweep.groups, key=lambda g: order[case_of(g.base)])
+    members = []
+    for group in groups:
+        members += [m for m in sweep.members if m.group is group][:seeds]
+    return Sweep(sweep.file, sweep.name, sweep.keys, groups, members)
+
+
+def run_study(sweep_file: Path, runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES, seeds: int = 1,
+              preset: str | None = None, scheduler: Any = None, workers: int | None = None, command: str = "",
+              echo=print) -> tuple[Path | None, Any]:
+    """Run the study's sweep into ``runs``, then write ``docs/validation.md``; returns the page and the outcome.
+
+    No page is written while a member failed (the outcome lists them). Raises
+    :class:`packbed.sweep.run.SweepStopped` on Ctrl-C or SIGTERM, with every running member checkpointed.
+    """
+    from packbed.bed import atomic_write_text
+    from packbed.manager import get_plugins
+    from packbed.sweep.run import run_sweep
+
+    sweep = load_study(sweep_file, get_plugins(), cases=cases, seeds=seeds, preset=preset)
     start = time.perf_counter()
-    todo = [(str(configs / f"{case}.yaml"), str(runs / case), preset) for case in cases]
-    # slowest first: the dense, wide columns dominate the wall time
-    todo.sort(key=lambda item: -(CASES.index(Path(item[0]).stem) if Path(item[0]).stem in CASES else 0))
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        for future in [pool.submit(_run_case, *item) for item in todo]:
-            future.result()
-    wall = time.perf_counter() - start
-    record = {"command": command, "wall_seconds": wall, "preset": preset, "revision": revision()}
-    (runs / "study.json").write_text(json.dumps(record, indent=1))
-    return rewrite_validation(runs, docs, cases=cases)
+    outcome = run_sweep(sweep, runs, scheduler=scheduler, workers=workers, echo=echo)
+    if outcome.failed:
+        return None, outcome
+    record = {"command": command, "wall_seconds": time.perf_counter() - start, "preset": preset,
+              "revision": revision()}
+    atomic_write_text(runs / "study.json", json.dumps(record, indent=1))
+    return rewrite_validation(runs, docs, cases=cases), outcome
+
+
+def study_reports(runs: Path, cases: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """Each case's report: its first finished member in the study's sweep directory ``runs``."""
+    from packbed.sweep.member import finished
+    from packbed.sweep.spec import load_description
+
+    description = load_description(runs)
+    groups = {case_of(group["base"]): group["dir"] for group in description.get("groups", [])}
+    reports = {}
+    for case in cases:
+        members = [m for m in description.get("members", []) if m.get("group") == groups.get(case)]
+        done = [runs / m["dir"] for m in members if finished(runs / m["dir"])]
+        if not done:
+            raise PackbedError(f"{runs}: no finished member of case {case}; run 'packbed study' first")
+        reports[case] = load_report(done[0])
+    return reports
 
 
 def rewrite_validation(runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES, note: str = "") -> Path:
-    """Write ``docs/validation.md`` from finished study runs (what ``packbed study --report-only`` does)."""
-    from packbed.errors import PackbedError
-
+    """Write ``docs/validation.md`` from a finished study (what ``packbed study --report-only`` does)."""
     try:
         study = json.loads((runs / "study.json").read_text())
     except (OSError, ValueError):
@@ -78,9 +115,9 @@ def rewrite_validation(runs: Path, docs: Path, *, cases: tuple[str, ...] = CASES
     if not isinstance(study, dict) or not isinstance(study.get("command"), str) \
             or not isinstance(study.get("wall_seconds"), (int, float)):
         raise PackbedError(f"{runs / 'study.json'}: malformed (needs command and wall_seconds); run 'packbed study' again")
-    reports = {case: load_report(runs / case) for case in cases}
+    reports = study_reports(runs, cases)
     return write_validation(reports, runs, docs, command=study["command"], wall=study["wall_seconds"],
-                            preset=study["preset"], revision=study.get("revision", ""), note=note)
+                            preset=study.get("preset"), revision=study.get("revision", ""), note=note)
 
 
 def revision(checkout: Path | None = None) -> str:
@@ -134,7 +171,7 @@ def write_validation(
     lines = [
         "# Validation: the published study, C1–C6",
         "",
-        "Made by one command, from a fresh clone, on this machine (2 cores):",
+        f"Made by one command, from a fresh clone, on this machine ({_cores()} cores):",
         "",
         f"    {command}",
         "",
@@ -142,7 +179,7 @@ def write_validation(
         *([note, ""] if note else []),
         f"packbed {__version__}{revision}. "
         f"Settle preset: **{preset or 'as in each pipeline (published values, fixed step)'}**. "
-        f"Study wall time {wall / 60:.1f} min. Every number and figure below comes from these runs "
+        f"Study wall time {wall / 60:.1f} min (the sweep's last session). Every number and figure below comes from these runs "
         f"(run directories under `{portable_path(runs)}`); packbed's values are not tuned to any published figure.",
         "",
         "## Global porosity",
@@ -230,8 +267,14 @@ def write_validation(
     return path
 
 
+def _cores() -> int:
+    from packbed.sweep.member import host_cores
+
+    return host_cores()
+
+
 #: What a path outside the checkout is shown as: the page must not name a path of the machine it ran on.
-PLACEHOLDERS = {"--runs": "RUNS_DIR", "--docs": "DOCS_DIR", "--configs": "CONFIGS_DIR"}
+PLACEHOLDERS = {"--runs": "RUNS_DIR", "--docs": "DOCS_DIR", "--sweep": "SWEEP_FILE"}
 
 
 def portable_path(path: str | Path, option: str = "--runs") -> str:

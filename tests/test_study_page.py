@@ -1,9 +1,9 @@
-"""`packbed study` and docs/validation.md (issue 13): images are images, no path of the machine, options checked."""
+"""`packbed study` and docs/validation.md (issue 13): images are images, no path of the machine, options checked;
+the study is a sweep (issue 27): stopped by SIGTERM it leaves no process behind, and a preset runs."""
 
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 from click.testing import CliRunner
 
@@ -33,7 +33,7 @@ def test_the_generator_writes_png_links_and_no_machine_path(plugins, tmp_path):
     pipeline = build_pipeline(merged(SMALL, name="c1", stop={"max_elements": 5, "fill_height": None},
                                      analysers=["geometric", "centres"]), "c1.yaml", lambda key: None, plugins)
     report = execute(pipeline, plugins, runs / "c1")
-    command = main_command(["study", "--runs", str(runs), "--docs", str(tmp_path / "docs"), "--jobs", "2"])
+    command = main_command(["study", "--runs", str(runs), "--docs", str(tmp_path / "docs"), "--workers", "2"])
     path = write_validation({"c1": report}, runs, tmp_path / "docs", command=command, wall=60.0, preset=None)
     page = path.read_text()
     links = IMAGE.findall(page)
@@ -41,13 +41,14 @@ def test_the_generator_writes_png_links_and_no_machine_path(plugins, tmp_path):
     for link in links:
         assert link.endswith(".png") and (path.parent / link).is_file(), link
     assert str(tmp_path) not in page and not MACHINE_PATH.search(page)
-    assert "packbed study --runs RUNS_DIR --docs DOCS_DIR --jobs 2" in page
+    assert "packbed study --runs RUNS_DIR --docs DOCS_DIR --workers 2" in page
     assert "RUNS_DIR" in page.split("## Global porosity")[0]  # the placeholder is explained
 
 
 def test_an_older_study_command_loses_its_machine_path(plugins, tmp_path):
     """study.json of an earlier run still holds the absolute path: the page must not repeat it."""
-    assert main_command(["study", "--runs", "/srv/cluster/study_runs", "--jobs", "2"]) == "packbed study --runs RUNS_DIR --jobs 2"
+    assert main_command(["study", "--runs", "/srv/cluster/study_runs", "--workers", "2"]) == \
+        "packbed study --runs RUNS_DIR --workers 2"
     assert main_command(["study", "--runs=runs/x"]) == "packbed study --runs=runs/x"
 
 
@@ -69,7 +70,66 @@ def test_report_only_needs_no_configs_folder(tmp_path, monkeypatch):
     assert result.exit_code == 2 and "malformed" in result.stderr, result.stderr
 
 
-def test_study_runs_need_their_configs(tmp_path):
-    result = CliRunner().invoke(main, ["study", "--configs", str(tmp_path / "nowhere"), "--cases", "c1"])
-    assert result.exit_code == 2 and "nowhere" in result.stderr, result.stderr
-    assert Path(tmp_path / "nowhere").exists() is False
+def test_study_runs_need_their_sweep_file_and_cases(tmp_path):
+    result = CliRunner().invoke(main, ["study", "--sweep", str(tmp_path / "nowhere.yaml"), "--cases", "c1"])
+    assert result.exit_code == 2 and "nowhere.yaml" in result.stderr, result.stderr
+    assert len(result.stderr.splitlines()) == 1 and not (tmp_path / "nowhere.yaml").exists()
+    result = CliRunner().invoke(main, ["study", "--cases", "c1,c9", "--runs", str(tmp_path / "runs"),
+                                       "--sweep", str(REPO / "configs" / "sweeps" / "validation.yaml")])
+    assert result.exit_code == 2 and len(result.stderr.splitlines()) == 1, result.stderr
+    assert "--cases: c9 not in" in result.stderr and "c1, c2, c3, c4, c5, c6" in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_the_study_is_a_sweep_that_a_preset_runs_and_sigterm_stops_without_a_process_left(tmp_path):
+    """``packbed study --preset fast`` (which failed for every preset: the preset was applied to data read from
+    the case file, and the runner found the file changed): the members' pipeline files name the preset and
+    lose the case files' keys it sets. SIGTERM while the members run: exit 143, the members checkpointed, and
+    nothing left of the study's process group, so its stdout closes (``packbed study | tail`` ends). The same
+    command resumes the members and writes the page."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    import yaml
+
+    from conftest import write_yaml
+    from packbed.checkpoint import CHECKPOINT_NAME
+    from test_sweep_cluster import elements_saved, group_members, kill_group, wait_for
+
+    case = merged(SMALL, particles=[{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
+                  settle={"step": "fixed"}, stop={"fill_height": None, "max_elements": 1500},
+                  analysers=["geometric", "centres"], run={"checkpoint_every": 5})
+    for name in ("c1", "c4"):
+        write_yaml(tmp_path / f"{name}.yaml", merged(case, name=name))
+    sweep = write_yaml(tmp_path / "study.yaml", {"name": "tinystudy", "seeds": {"start": 5, "count": 3},
+                                                 "matrix": {"pipeline": ["c1.yaml", "c4.yaml"]}})
+    runs, docs = tmp_path / "runs", tmp_path / "docs"
+    command = [sys.executable, "-m", "packbed.cli", "study", "--sweep", str(sweep), "--cases", "c4,c1", "--preset",
+               "fast", "--runs", str(runs), "--docs", str(docs), "--workers", "2"]
+    members = [runs / "c1" / "seed-5", runs / "c4" / "seed-5"]
+    study = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                             text=True, start_new_session=True)
+    try:
+        wait_for(lambda: all(elements_saved(m) >= 10 for m in members), "both members' checkpoints")
+        os.kill(study.pid, signal.SIGTERM)
+        out, err = study.communicate(timeout=120)  # returns once every writer of its stdout has gone
+    finally:
+        kill_group(study)
+    assert study.returncode == 143, err
+    assert "rerun the same command to resume" in err and "Traceback" not in err
+    wait_for(lambda: not group_members(study.pid), "no process left of the study's group", timeout=60)
+    assert all((m / CHECKPOINT_NAME).is_file() and not (m / "report.json").exists() for m in members)
+    for member in members:
+        data = yaml.safe_load((runs / f"{member.parent.name}" / f"{member.name}.yaml").read_text())
+        assert data["settle"] == {"preset": "fast"}  # the case file's fixed step dropped: the preset decides
+    assert sorted(p.name for p in runs.iterdir() if p.is_dir()) == ["c1", "c4"]
+    assert not (runs / "c1" / "seed-6.yaml").exists()  # one seed per case by default
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("resumed from its checkpoint") == 2, done.stderr
+    page = (docs / "validation.md").read_text()
+    assert "Settle preset: **fast**" in page and "| C4 |" in page and "| C1 |" in page
+    assert page.index("| C4 |") < page.index("| C1 |")  # in the order of --cases
+    assert not MACHINE_PATH.search(page)

@@ -22,7 +22,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 
 from conftest import run_cli, write_yaml
 from packbed.checkpoint import CHECKPOINT_NAME, read

@@ -215,13 +215,15 @@ class _Reader:
         return out
 
 
-def load_sweep(path: str | Path, plugins: Any) -> Sweep:
+def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] | None = None,
+               adjust: Callable[[dict[str, Any]], None] | None = None) -> Sweep:
     """Read a sweep file and check every member's pipeline; the first fault raises a one-line error.
 
     With ``plugins`` None, only the sweep file itself is checked and its
-    members laid out: what a sweep's own process needs while a child process
-    checks the members' pipelines (:mod:`packbed.sweep.check`), without
-    importing the engine and the plugins itself.
+    members laid out. ``only`` keeps the groups it accepts (``packbed study
+    --cases``); ``adjust`` edits each group's pipeline data after the sweep
+    file's own edits and before the check (``packbed study --preset``), so
+    the member pipeline files written are what runs.
     """
     from packbed.rundir import NAME_PATTERN, default_name
     from packbed.yamlio import load_yaml
@@ -274,7 +276,9 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
             while unique in taken:
                 count += 1
                 unique = f"{slug}-{count}"
-            groups.append(Group(len(groups), unique, base, chosen, {k: f"{where}.{k}" for k in chosen}))
+            group = Group(len(groups), unique, base, chosen, {k: f"{where}.{k}" for k in chosen})
+            if only is None or only(group):
+                groups.append(group)
     seeds_raw = data.get("seeds")
     if len(groups) * (len(seeds_raw) if isinstance(seeds_raw, list) else 1) > MAX_MEMBERS:
         raise read.error("matrix", f"expands to more than {MAX_MEMBERS} members")
@@ -300,6 +304,8 @@ def load_sweep(path: str | Path, plugins: Any) -> Sweep:
                 set_path(template, key, value)
             except ValueError as exc:
                 raise read.error(where, f"{exc} ({group.base.name}, group {group.dir})") from None
+        if adjust is not None:
+            adjust(template)
         template["name"] = f"{name}.{group.dir}"[:100]
         if plugins is not None:
             _check_member(template, group, seeds[0], edits, read, base_locate, plugins)
