@@ -11,8 +11,10 @@ local cluster, its start included), in the order 1, 2, 2, 1, repeated (three
 times at the full scale). Throughput
 ratio: the 1-worker sweeps' wall time over the 2-worker sweeps'. Scheduling
 overhead per member: the mean 1-worker sweep's wall time minus the plain
-runs' total, over the members (negative where a sweep's members, forked from
-its fork server, skip the start each plain run pays).
+runs' total, over the members (negative where a sweep's members, run in
+worker processes that loaded packbed once, skip the start each plain run
+pays). benchmarks/sweep_throughput.py measures the same ratio on C1 fast and
+C1 published members.
 """
 
 from __future__ import annotations
@@ -82,8 +84,8 @@ def _timed(args: list[str], env: dict[str, str] | None = None) -> float:
 
 def _timed_sweep(args: list[str], env: dict[str, str] | None = None, cwd: Path | None = None) -> dict[str, float]:
     """Wall seconds of one ``packbed sweep``, split by its progress lines (read as they come) into its start
-    (launch to the cluster's line: the members' check in a child process, beside the sweep's own imports and its
-    cluster), its members (to the last member's line) and its end (to the process's exit)."""
+    (launch to the cluster's line: the sweep's imports, the members' check, its cluster's start and the
+    workers' set-up), its members (to the last member's line) and its end (to the process's exit)."""
     start = time.perf_counter()
     cluster = last = None
     child = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -212,7 +214,7 @@ def page(res: dict[str, Any], scale: Scale) -> str:
            "in it)" if "plain_ratio" in sw else "") + ". Scheduling "
         f"overhead per member against a plain run: {fmt(sw['overhead_per_member'])} s (the mean 1-worker sweep's "
         "wall time minus the plain runs', over the members: the cluster's start, task hand-off and lock, less the "
-        "start a member forked from the sweep's fork server does not pay, which a plain run does). "
+        "start a member in a set-up worker process does not pay, which a plain run does). "
         + (_phases_text(sw) if "sweep_phases" in sw else "")
         + f"This machine has {sw['cores']} cores; load average (1/5/15 min) {' / '.join(map(str, load['before']))} "
         f"before and {' / '.join(map(str, load['after']))} after. Where other work holds the cores, "
@@ -223,8 +225,8 @@ def page(res: dict[str, Any], scale: Scale) -> str:
 def _phases_text(sw: dict[str, Any]) -> str:
     ph = sw["sweep_phases"]
     return (f"Where a sweep's time goes (means; from its progress lines as they came): its start, launch to the "
-            f"cluster's line (the check of every member's pipeline, in the child process the members are then "
-            f"forked from, beside the sweep's own imports and its cluster), "
+            f"cluster's line (the sweep's imports, the check of every member's pipeline, the cluster's worker "
+            f"processes started and set up), "
             f"{fmt(ph['1']['start'])} s on 1 worker and {fmt(ph['2']['start'])} s on 2; its members, to the last "
             f"member's line, {fmt(ph['1']['members'])} s and {fmt(ph['2']['members'])} s, a ratio of "
             f"{sw['members_ratio']:.2f}× beside the {sw['plain_ratio']:.2f}× of plain runs two at a time; its end, "

@@ -4,6 +4,9 @@
 # 90 s of filling per bed, the dense and wide cases much longer):
 #   packbed sweep configs/sweeps/validation.yaml --out runs/validation
 #   packbed report runs/validation
+# It is also 'packbed study': this sweep narrowed to the first seed of each case
+# (--seeds N for more, --cases to choose, --preset to apply one to every member),
+# followed by the validation page written from the members' reports.
 # The report's headline values are the geometric plateau and the interior
 # Monte Carlo porosity (both over 2 Dp <= z < 18 Dp, fixed by the fill height)
 # with their 95 % confidence intervals over the seeds.
