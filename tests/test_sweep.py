@@ -277,6 +277,22 @@ def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life()
     assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == before
 
 
+def test_the_dashboard_is_dasks_own_and_on_only_when_asked():
+    """--dashboard starts Dask's own dashboard (bokeh's), at the address the sweep prints."""
+    import urllib.request
+
+    from packbed.sweep.run import Cluster
+
+    started = Cluster(None, 1, dashboard=True)
+    try:
+        link = started.dashboard
+        assert link.startswith("http://127.0.0.1:") and link.endswith("/status"), link
+        page = urllib.request.urlopen(link, timeout=60)
+        assert page.status == 200 and "bokeh" in page.read().decode().lower()
+    finally:
+        started.close()
+
+
 def test_member_threads_share_a_hosts_cores_among_its_workers(cluster):
     from packbed.sweep.member import member_threads
 
