@@ -247,12 +247,15 @@ class MemberSetup(WorkerPlugin):
     def __init__(self, warm: str | None = None, sweep_pid: int | None = None):
         self.warm = warm
         self.sweep_pid = sweep_pid
+        self.sweep_host = socket.gethostname()  # a pid names a process on one host only
 
     def setup(self, worker: Any) -> None:
         global _local_sweep_pid
         accept()
-        if os.getpid() != self.sweep_pid and threading.current_thread() is threading.main_thread():
-            _local_sweep_pid = self.sweep_pid if os.getppid() == self.sweep_pid else None
+        here = socket.gethostname() == self.sweep_host
+        in_the_sweep = here and os.getpid() == self.sweep_pid  # a threaded LocalCluster: its signals are the sweep's
+        if not in_the_sweep and threading.current_thread() is threading.main_thread():
+            _local_sweep_pid = self.sweep_pid if here and os.getppid() == self.sweep_pid else None
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, _worker_sigterm)
         from packbed.manager import get_plugins
