@@ -1,8 +1,12 @@
-"""Sweeps: the sweep file, its checks, a real Dask LocalCluster run, resume, failures and the ensemble report.
+"""Sweeps: the sweep file, its checks, a real Dask LocalCluster run, resume, the cooperative stop, failures and
+the ensemble report.
 
-The members are tiny (a Dc = 4 column, 14 elements, adaptive step), so a
-member costs about an interpreter start; one LocalCluster run of four members
-is shared by the tests that read its results.
+The members are tiny (a Dc = 4 column, 14 elements, adaptive step). One
+``packbed sweep`` of four members, through the command line, is shared by the
+tests that read its results; the tests that need workers share one local
+cluster of two worker processes (the ``cluster`` fixture); the bookkeeping of
+one member (its stop, its resume) runs in this process. Signals to a whole
+sweep: tests/test_sweep_cluster.py.
 """
 
 from __future__ import annotations
