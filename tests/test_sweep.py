@@ -257,9 +257,11 @@ def cluster():
         started.close()
 
 
-def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life():
+def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life(tmp_path, monkeypatch):
     """The local cluster's settings (sweep/run.py) hold while it lives and are put back after; its workers are
-    processes of their own, whose numba pool Dask's pre-spawn environment sized to their share of the cores."""
+    processes of their own, whose numba pool Dask's pre-spawn environment sized to their share of the cores.
+    Started from a folder holding another ``packbed`` (a checkout packbed was installed from), they import
+    the sweep's packbed: a child's ``python -m`` once imported the working directory's."""
     import dask
     import distributed  # noqa: F401  (its settings join dask.config on import)
 
@@ -267,12 +269,19 @@ def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life()
 
     before = {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
     assert before != LOCAL_CLUSTER_CONFIG  # Dask's defaults differ, or this test shows nothing
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "packbed").mkdir(parents=True)
+    (elsewhere / "packbed" / "__init__.py").write_text("raise ImportError('not the packbed the sweep runs')\n")
+    monkeypatch.chdir(elsewhere)
     started = Cluster(None, 2)
     try:
         assert started.workers() == 2
         assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == LOCAL_CLUSTER_CONFIG
         pids = set(started.client.run(os.getpid).values())
         assert len(pids) == 2 and os.getpid() not in pids
+        import packbed
+
+        assert set(started.client.run(lambda: __import__("packbed").__file__).values()) == {packbed.__file__}
         threads = set(started.client.run(os.environ.get, "NUMBA_NUM_THREADS").values())
         assert threads == {os.environ.get("NUMBA_NUM_THREADS", str(max(1, len(os.sched_getaffinity(0)) // 2)))}
         assert started.dashboard == "off (--dashboard starts it)"
