@@ -61,7 +61,7 @@ def bed_hash(bed: Any) -> str:
 def scene_data(name: str) -> tuple[dict[str, Any], str]:
     import yaml
 
-    from packbed.study import apply_preset
+    from packbed.config.presets import with_preset
 
     file, overrides = SCENES[name]
     data = yaml.safe_load((REPO / file).read_text())
@@ -70,7 +70,7 @@ def scene_data(name: str) -> tuple[dict[str, Any], str]:
     if preset:
         # the case files name every published settle key; merged under a preset, their `step: fixed` and
         # `stiffness: 100` would win over it and the scene would not run the preset it is named after
-        apply_preset(data, preset)
+        data = with_preset(data, preset)
     for key, value in overrides.items():
         data[key] = {**(data.get(key) or {}), **value}
     return data, str(REPO / file)

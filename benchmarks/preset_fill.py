@@ -34,7 +34,7 @@ def main(argv: list[str]) -> int:
     from packbed.engine import Run
     from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
-    from packbed.study import apply_preset
+    from packbed.config.presets import with_preset
     from packbed.config.yamlio import load_yaml
 
     sys.path.insert(0, str(REPO / "benchmarks"))
@@ -43,7 +43,7 @@ def main(argv: list[str]) -> int:
     file = next(p for p in (REPO / "configs" / "paper" / f"{args.case}.yaml",
                             REPO / "configs" / "examples" / f"{args.case}.yaml") if p.is_file())
     data, _ = load_yaml(file)
-    apply_preset(data, args.preset)
+    data = with_preset(data, args.preset)
     if args.tolerance is not None:
         data["settle"]["contact"] = {"model": "exact", "tolerance": args.tolerance}
     data["stop"] = {"fill_height": None, "max_elements": args.elements}

@@ -32,13 +32,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("packbed.cli",),
 )
 
-#: Imports that break the rules today, each fixed on its own branch of issue 27; an entry that is no
-#: longer in the code fails the test, so the list only shrinks.
-KNOWN: dict[tuple[str, str], str] = {
-    ("packbed.runs.report", "packbed.output.plots"): "QUANTITIES gives way to analysers' declared outputs (plugins branch)",
-    ("packbed.sweep.forkserver", "packbed.cli"): "the fork server goes (sweep branch)",
-    ("packbed.sweep.member_child", "packbed.cli"): "member_child goes (sweep branch)",
-}
+#: Imports allowed to break the rules, each with its reason; an entry that is no longer in the code fails
+#: the test, so the list only shrinks. None today: keep it so.
+KNOWN: dict[tuple[str, str], str] = {}
 
 
 def _modules() -> dict[str, Path]:
@@ -190,8 +186,6 @@ def test_module_names_are_unique():
 
 @pytest.mark.parametrize("package", sorted(m for m, p in MODULES.items() if p.name == "__init__.py"))
 def test_package_documents_its_api(package):
-    if package == "packbed.sweep":
-        pytest.skip("packbed/sweep/__init__.py is rewritten on the sweep branch; its __all__ comes with it")
     path = MODULES[package]
     tree = ast.parse(path.read_text())
     assert ast.get_docstring(tree), f"{path.relative_to(PACKAGE.parent)}: a docstring saying what the package is"

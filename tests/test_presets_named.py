@@ -12,7 +12,6 @@ from conftest import REPO, SMALL, merged, write_yaml
 from packbed.cli import main
 from packbed.pipeline import build_pipeline
 from packbed.config.presets import replaced_by, with_preset
-from packbed.study import apply_preset
 from packbed.config.yamlio import load_yaml
 
 
@@ -47,7 +46,7 @@ def test_a_preset_the_file_leaves_alone_gives_no_warning(plugins):
 
 def test_study_preset_is_what_runs(plugins):
     data, locate = load_yaml(REPO / "configs" / "paper" / "c1.yaml")
-    apply_preset(data, "precise")
+    data = with_preset(data, "precise")
     pipeline = build_pipeline(data, "c1.yaml", locate, plugins)
     assert pipeline.preset_overrides == {}
     assert pipeline.settle.step == "adaptive" and pipeline.settle.stiffness == 1000.0

@@ -35,7 +35,7 @@ def load_report(run_dir: str | Path) -> dict[str, Any]:
     return report
 
 
-def _number(value: Any) -> bool:
+def is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
@@ -46,16 +46,16 @@ def structure_problem(report: dict[str, Any]) -> str | None:
             return f"'{key}' must be an object"
     pipeline = report["pipeline"]
     if not isinstance(pipeline.get("name"), str) or not isinstance(pipeline.get("column"), dict) \
-            or not _number(pipeline["column"].get("diameter")):
+            or not is_number(pipeline["column"].get("diameter")):
         return "'pipeline' must hold a name and column.diameter"
     if not all(isinstance(v, int) and not isinstance(v, bool) for v in report["counts"].values()) \
             or not isinstance(report["counts"].get("elements"), int):
         return "'counts' must hold whole numbers, elements among them"
-    if not all(_number(v) or isinstance(v, dict) and all(_number(w) for w in v.values())
+    if not all(is_number(v) or isinstance(v, dict) and all(is_number(w) for w in v.values())
                for v in report["timings"].values()):
         return "'timings' must hold numbers (per analyser: an object of numbers)"
     for key in ("bed_height", "bed_top"):
-        if not _number(report.get(key)):
+        if not is_number(report.get(key)):
             return f"'{key}' must be a number"
     if not isinstance(report.get("seed"), int) or isinstance(report.get("seed"), bool):
         return "'seed' must be a whole number"
@@ -64,44 +64,6 @@ def structure_problem(report: dict[str, Any]) -> str | None:
                 or not isinstance(result.get("params", {}), dict):
             return f"analysers.{key} must be an object with an analyser name and params"
     return None
-
-
-def check_readable(report: dict[str, Any], path: Path | str, plugins: Any) -> None:
-    """Read a report the way the table and the plots will, so that a damaged result is one line, not a crash."""
-    from matplotlib.figure import Figure
-
-    from packbed.output.plots import quantities
-
-    try:
-        from packbed.plugin.analyser import output_problem, results
-
-        for result in results(report, plugins):
-            for output in result.outputs:
-                problem = output_problem(result.data, output)
-                if problem:
-                    raise ValueError(f"analysers.{result.key}: {problem}")
-        format_table(report, plugins)
-        for quantity in quantities([("run", report)], plugins, usable_only=False):
-            for one in quantity.series:
-                for row in quantity.rows(one.result):
-                    for value in row:
-                        if value is not None and not _number(value) and not isinstance(value, str):  # 'wall', say
-                            raise ValueError(f"the {quantity.analyser} result holds {value!r:.40} where a value belongs")
-            series = [s for s in quantity.series if quantity.usable(s.result)]
-            if series:  # drawn, not saved: what the plot reads, it reads here first
-                quantity.draw(Figure(figsize=quantity.size), series)
-    except PackbedError:
-        raise
-    except Exception as exc:  # whatever the damage, name the file
-        text = " ".join(str(exc).split())[:160] or type(exc).__name__
-        raise PackbedError(f"{path}: malformed report ({text})") from None
-
-
-def load_checked_report(run_dir: str | Path, plugins: Any) -> dict[str, Any]:
-    """:func:`load_report`, then :func:`check_readable`."""
-    report = load_report(run_dir)
-    check_readable(report, Path(run_dir) / REPORT_NAME, plugins)
-    return report
 
 
 def table_rows(report: dict[str, Any], plugins: Any) -> list[tuple[str, float, float | None]]:
