@@ -110,6 +110,24 @@ def run_cli(*args: str, cwd: Path | None = None, env: dict[str, str] | None = No
     )
 
 
+def cli_here(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``packbed ARGS`` in this process (click's CliRunner), as a :class:`subprocess.CompletedProcess`.
+
+    For what is not about processes (refusals, messages, files written): a fresh interpreter costs a
+    second or more of imports per call, this costs none. ``cwd`` is entered for the call, so that the
+    relative file names a message quotes are the ones given."""
+    import contextlib
+
+    from click.testing import CliRunner
+
+    from packbed.cli import main
+
+    with contextlib.chdir(cwd) if cwd is not None else contextlib.nullcontext():
+        # None unsets: a traceback must never be what a user sees
+        result = CliRunner().invoke(main, list(args), env={"PACKBED_DEBUG": None})
+    return subprocess.CompletedProcess(list(args), result.exit_code, result.stdout, result.stderr)
+
+
 def install_fixture(root: Path, module: str, entry: str, dist: str = "fixture-dist", version: str = "0.1") -> Path:
     """``tests/plugins/<module>.py`` and a dist-info announcing ``entry = module`` under ``root`` (for PYTHONPATH)."""
     import shutil

@@ -1,16 +1,16 @@
 """Bad pipelines: one line on stderr naming file, line, dotted key and what is allowed; exit code 2; no traceback.
 
-Every case runs the real CLI in a fresh interpreter (they run side by side to
-keep the suite quick). Nothing may be written for a pipeline that fails.
+Every case runs the CLI in this process (click's CliRunner: the message and the exit code are what the
+command computes; a fresh interpreter per case cost a second of imports each). One case and the missing
+file also go through a real ``python -m packbed.cli`` process, for the path from ``sys.exit`` to the shell.
+Nothing may be written for a pipeline that fails.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import pytest
 
-from conftest import run_cli
+from conftest import cli_here, run_cli
 
 HEAD = "name: t\ncolumn:\n  diameter: 4\n"
 
@@ -67,11 +67,19 @@ def outcomes(tmp_path_factory):
 
     def one(case: str):
         out = root / f"out_{case}"
-        return case, (run_cli("run", f"{case}.yaml", "--out", str(out), "--quiet", cwd=root), out)
+        return case, (cli_here("run", f"{case}.yaml", "--out", str(out), "--quiet", cwd=root), out)
 
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        results = dict(pool.map(one, [*CASES, "missing_file"]))
-    return results
+    return dict(one(case) for case in [*CASES, "missing_file"])
+
+
+@pytest.mark.parametrize("case", ["unknown_section", "missing_file"])
+def test_a_real_process_prints_the_same_line(outcomes, tmp_path, case):
+    """What the shell sees from a fresh interpreter is what the in-process run gave."""
+    if case in CASES:
+        (tmp_path / f"{case}.yaml").write_text(CASES[case][0])
+    result = run_cli("run", f"{case}.yaml", "--out", str(tmp_path / "out"), "--quiet", cwd=tmp_path)
+    assert check_one_line(result) == check_one_line(outcomes[case][0])
+    assert not (tmp_path / "out").exists()
 
 
 def check_one_line(result) -> str:
