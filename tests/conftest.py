@@ -11,6 +11,15 @@ from typing import Any
 
 import pytest
 
+try:  # the test extra has Hypothesis; the profile makes its draws the same on every run (no unseeded randomness)
+    from hypothesis import settings as _hypothesis_settings
+
+    _hypothesis_settings.register_profile("packbed", derandomize=True, database=None)
+    # HYPOTHESIS_PROFILE=default explores new examples on request
+    _hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "packbed"))
+except ImportError:
+    pass
+
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES_DIR = Path(__file__).resolve().parent / "plugins"
 
@@ -41,10 +50,12 @@ def merged(base: dict[str, Any], **sections: Any) -> dict[str, Any]:
 
 @pytest.fixture(scope="session")
 def plugins():
-    """The built-in plugins and whatever is installed, loaded once for the session."""
-    from packbed.manager import load_plugins
+    """The built-in plugins and whatever is installed: the process's own set (``get_plugins``), the one the
+    CLI run in-process (CliRunner) uses too, so the whole test run builds one plugin manager. Tests that
+    need another set (a plugin blocked or added) build theirs with ``load_plugins`` and leave this one be."""
+    from packbed.manager import get_plugins
 
-    return load_plugins()
+    return get_plugins()
 
 
 @pytest.fixture

@@ -17,11 +17,11 @@ from packbed.cli import main
 from packbed.errors import PackbedError, PluginError
 from packbed.export import WALL_THICKNESS, atomic_path, column_mesh, local_meshes
 from packbed.kernels.rotation import matrices
-from packbed.manager import load_plugins
+from packbed.manager import get_plugins
 from packbed.pipeline import build_pipeline
 from packbed.runner import execute
 
-PLUGINS = load_plugins()
+PLUGINS = get_plugins()  # the session's one plugin manager (conftest's ``plugins``)
 SHAPES = [("cylinder", {}), ("raschig_ring", {}), ("raschig_ring", {"inner_diameter": 0.8, "height": 0.6}),
           ("sphere", {}), ("cylinder", {"diameter": 0.6, "height": 1.4})]
 
