@@ -70,11 +70,6 @@ def outermost(run: Run, kind: int, centre, quat) -> float:
 
 
 @pytest.fixture(scope="module")
-def plugins():
-    return load_plugins()
-
-
-@pytest.fixture(scope="module")
 def c4_stages():
     stages = c4_data()["stages"]
     assert len(stages) == 3, "c4 must settle in three stages: gravity, gravity + centrifugal, gravity"

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,6 @@ from packbed.bed import Bed
 from packbed.engine import Run
 from packbed.geometry import BedGeometry
 from packbed.kernels.points import depths
-from packbed.manager import load_plugins
 from packbed.pipeline import build_pipeline, load_pipeline
 from packbed.runner import execute
 from packbed_plugins.montecarlo import cylinder_sampler, void_fraction
@@ -28,11 +26,6 @@ PARTICLES = [
     {"shape": "raschig_ring", "diameter": 1.0, "height": 1.0, "inner_diameter": 0.5, "fraction": FRACTIONS[1]},
     {"shape": "sphere", "diameter": 1.0, "fraction": FRACTIONS[2]},
 ]
-
-
-@pytest.fixture(scope="module")
-def plugins():
-    return load_plugins()
 
 
 def mixed_pipeline(plugins, n=60, seed=9):
@@ -169,15 +162,21 @@ def test_there_are_ring_sphere_and_mixed_examples():
     assert {p.stem for p in EXAMPLES} >= {"raschig_rings", "spheres", "mixed"}
 
 
+#: The work an example may take, in marker-steps (settle steps of an element times its markers, summed):
+#: the largest example takes about 6e7, under a second of one core; a wall-clock limit would fail on a
+#: loaded machine and pass a slow example on a fast one, this count is the same everywhere.
+MAX_MARKER_STEPS = 1.2e8
+
+
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_example_runs_quickly(path, plugins, tmp_path):
     pipeline = load_pipeline(path, plugins)
     assert pipeline.settle["step"] == "adaptive"
-    start = time.perf_counter()
     report = execute(pipeline, plugins, tmp_path / "run")
-    seconds = time.perf_counter() - start
     assert report["complete"] and report["counts"]["step_capped"] == 0
-    assert seconds < 30.0, f"{path.name} took {seconds:.1f} s; examples must finish well under a minute"
+    steps = sum(stage["mean_steps"] for stage in report["steps"].values()) * report["counts"]["elements"]
+    work = steps * max(particle.markers for particle in pipeline.particles)
+    assert work < MAX_MARKER_STEPS, f"{path.name} took {work:.3g} marker-steps; examples must stay small"
     assert all(result.get("error") is None for result in report["analysers"].values())
     bed = Bed.load(tmp_path / "run" / "bed.npz")
     assert bed.centres[:, 2].max() >= pipeline.stop["fill_height"]
