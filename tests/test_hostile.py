@@ -20,7 +20,7 @@ from typing import Any
 import pytest
 import yaml
 from click.testing import CliRunner
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from packbed import manager
@@ -474,7 +474,8 @@ def test_mutated_pipelines_run_or_fail_in_one_line(data):
     try:
         text = dump(data)
     except yaml.YAMLError:
-        return  # not representable as YAML: nothing a user could write
+        text = None
+    assume(text is not None)  # not representable as YAML: nothing a user could write
     tmp = Path(tempfile.mkdtemp(prefix="packbed-hostile-"))
     try:
         check_outcome(tmp, text)
@@ -517,8 +518,8 @@ def test_garbled_yaml_runs_or_fails_in_one_line(text):
         data = yaml.safe_load(text)
     except Exception:
         data = None
-    if isinstance(data, dict) and data.get("stop") != TINY_STOP:
-        return  # the garble swallowed the stop rule: a valid result could be a long fill, not this test's subject
+    # the garble swallowed the stop rule: a valid result could be a long fill, not this test's subject
+    assume(not (isinstance(data, dict) and data.get("stop") != TINY_STOP))
     tmp = Path(tempfile.mkdtemp(prefix="packbed-garbled-"))
     try:
         check_outcome(tmp, text)
