@@ -5,8 +5,9 @@ Before, a signal that landed inside numba's dispatcher came out as exit 1
 was swallowed by an import and ignored. Each try here starts a fresh process,
 waits until packbed has installed its handler (the SIGTERM bit of the
 process's caught-signal mask: before that no Python code of packbed has run),
-sleeps a random time that covers the imports, the compile, the fill and the
-analysis, and sends a random one of the two signals.
+sleeps a seeded random time (one per slice of the run, so that a few tries cover
+the imports, the compile, the fill and the analysis), and sends a random one of
+the two signals.
 """
 
 from __future__ import annotations
@@ -103,10 +104,9 @@ def assert_same_bed(a: Path, b: Path) -> None:
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
 
 
-def one_try(workdir: Path, reference: Path, span: float, index: int, rng: random.Random, resume: bool) -> str:
+def one_try(workdir: Path, reference: Path, delay: float, index: int, rng: random.Random, resume: bool) -> str:
     run_dir = workdir / f"try{index}"
     signum = rng.choice([signal.SIGINT, signal.SIGTERM])
-    delay = rng.uniform(0.0, span)
     process = start(workdir, "pipeline.yaml", "--out", run_dir.name)
     time.sleep(delay)
     process.send_signal(signum)
@@ -132,20 +132,32 @@ def one_try(workdir: Path, reference: Path, span: float, index: int, rng: random
     return "interrupted"
 
 
-def signal_storm(workdir: Path, reference: tuple[Path, float], tries: int, seed: int) -> None:
+def moments(span: float, tries: int, rng: random.Random) -> list[float]:
+    """``tries`` seeded random delays in [0, span), one in each of ``tries`` equal slices of the span (in a
+    shuffled order): a few tries cover the imports, the compile, the fill and the analysis as evenly as many
+    plain uniform draws would, without two of them landing in the same moment by chance."""
+    delays = [span * (index + rng.random()) / tries for index in range(tries)]
+    rng.shuffle(delays)
+    return delays
+
+
+def signal_storm(workdir: Path, reference: tuple[Path, float], tries: int, seed: int, resume_every: int) -> None:
     ref_dir, span = reference
     rng = random.Random(seed)
-    outcomes = [one_try(workdir, ref_dir, span, index, rng, resume=index % 10 == 0) for index in range(tries)]
+    outcomes = [one_try(workdir, ref_dir, delay, index, rng, resume=index % resume_every == 0)
+                for index, delay in enumerate(moments(span, tries, rng))]
     assert outcomes.count("interrupted") >= tries // 2, outcomes  # the moments covered the run, not its end
 
 
 def test_signals_at_random_moments(workdir, reference):
-    signal_storm(workdir, reference, tries=20, seed=13)
+    """Eight moments, one per eighth of the run (20 uniform ones took 20 s of the default run)."""
+    signal_storm(workdir, reference, tries=8, seed=13, resume_every=4)
 
 
 @pytest.mark.slow
 def test_signals_at_many_random_moments(workdir, reference):
-    signal_storm(workdir, reference, tries=200, seed=14)
+    """The same at 200 moments: what found the 4-in-100 failures of issue 13; too long for every run."""
+    signal_storm(workdir, reference, tries=200, seed=14, resume_every=10)
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.4])
