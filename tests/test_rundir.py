@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from conftest import REPO, SMALL, merged, write_yaml
+from conftest import REPO, SMALL, cli_here, merged, write_yaml
 from packbed import rundir
 from packbed.checkpoint import CHECKPOINT_NAME, read
 from packbed.cli import main
@@ -132,8 +132,9 @@ def test_a_directory_in_use_is_locked(tmp_path):
         for args in (("run", str(long), "--out", str(out), "--force", "--quiet"),
                      ("run", str(long), "--out", str(out), "--quiet"),
                      ("run", "--resume", str(out), "--quiet")):
-            result = subprocess.run([sys.executable, "-m", "packbed.cli", *args], cwd=tmp_path, env=env(),
-                                    capture_output=True, text=True, timeout=TIMEOUT)
+            # refused in this process: the lock is held by another one, which is what is tested; a fresh
+            # interpreter per refusal added only its imports
+            result = cli_here(*args, cwd=tmp_path)
             assert result.returncode == 2, (args, result.stderr)
             assert result.stderr.strip() == (f"packbed: error: {out}: in use by packbed process {first.pid}; wait for "
                                              f"it to end or stop it (it holds {rundir.LOCK_NAME})"), result.stderr
