@@ -32,7 +32,9 @@ from packbed.cli import main
 from packbed.errors import PackbedError
 
 EVERY = 5
-ELEMENTS = 70
+#: 36 fixed-step elements (about 40 ms each): over a second between the first checkpoint a test waits for
+#: and the run's end, for its signal to land in; 70 doubled every run of this file for nothing more
+ELEMENTS = 36
 SEED = 11  # given on the command line, unlike the file's: a resume must keep it
 PIPELINE = {
     "name": "resumable",
@@ -175,7 +177,7 @@ def test_sigkill_loses_at_most_one_interval(workdir, reference):
     log = workdir / "killed.log"
     with log.open("w") as stderr:
         process = start_and_wait(workdir, run_dir, 2 * EVERY, stderr=stderr)
-        time.sleep(random.uniform(0.0, 0.3))  # land anywhere in an interval, not just after a write
+        time.sleep(random.Random(SEED).uniform(0.0, 0.3))  # land anywhere in an interval, not just after a write
         process.kill()
         process.wait(timeout=TIMEOUT)
     assert process.returncode == -signal.SIGKILL
@@ -271,7 +273,7 @@ def test_half_written_temporary_is_ignored(workdir, reference, interrupted):
     shutil.copytree(interrupted, run_dir)
     data = (run_dir / CHECKPOINT_NAME).read_bytes()
     (run_dir / f".{CHECKPOINT_NAME}.x1y2z3.tmp").write_bytes(data[: len(data) // 3])
-    resumed = run("run", "--resume", str(run_dir), "--quiet", cwd=workdir)
+    resumed = run_here("run", "--resume", str(run_dir), "--quiet")  # files, not processes: in-process
     assert resumed.returncode == 0, resumed.stderr
     assert_same_bed(load_bed(reference), load_bed(run_dir))
     assert not list(run_dir.glob(".*.tmp"))
@@ -279,10 +281,10 @@ def test_half_written_temporary_is_ignored(workdir, reference, interrupted):
 
 def test_finished_run_says_so(workdir, reference):
     before = (reference / "report.json").read_bytes()
-    result = run("run", "--resume", str(reference), cwd=workdir)
+    result = run_here("run", "--resume", str(reference))
     assert result.returncode == 0, result.stderr
     assert "already finished; nothing to resume" in result.stderr
-    assert "elements 70" in result.stdout
+    assert f"elements {ELEMENTS}" in result.stdout
     assert (reference / "report.json").read_bytes() == before
 
 
@@ -292,7 +294,7 @@ def test_existing_run_directory_needs_force(workdir, reference):
     files = {path.name: path.read_bytes() for path in run_dir.iterdir()}
     quick = write_yaml(workdir / "quick.yaml", {**PIPELINE, "settle": {"step": "adaptive"},
                                                 "stop": {"fill_height": None, "max_elements": 5}})
-    assert_refused(run("run", str(quick), "--out", str(run_dir), "--quiet", cwd=workdir),
+    assert_refused(run_here("run", str(quick), "--out", str(run_dir), "--quiet"),
                    "run directory exists", "--force", "--resume")
     assert {path.name: path.read_bytes() for path in run_dir.iterdir()} == files
 
