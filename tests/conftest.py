@@ -139,6 +139,16 @@ def cli_here(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess
     return subprocess.CompletedProcess(list(args), result.exit_code, result.stdout, result.stderr)
 
 
+def installed_here(monkeypatch, root: Path) -> None:
+    """Make the fixture plugins :func:`install_fixture` put under ``root`` installed for this process, as
+    ``PYTHONPATH=root`` makes them for a fresh one: on sys.path (its dist-info announces the entry points)
+    and the process's plugin set rebuilt on next use; both undone when the test ends."""
+    from packbed import manager
+
+    monkeypatch.syspath_prepend(str(root))
+    monkeypatch.setattr(manager, "_cached", None)
+
+
 def install_fixture(root: Path, module: str, entry: str, dist: str = "fixture-dist", version: str = "0.1") -> Path:
     """``tests/plugins/<module>.py`` and a dist-info announcing ``entry = module`` under ``root`` (for PYTHONPATH)."""
     import shutil

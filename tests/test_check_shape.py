@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from conftest import FIXTURES_DIR, SMALL, install_fixture, merged, run_cli, write_yaml
+from conftest import FIXTURES_DIR, SMALL, cli_here, install_fixture, installed_here, merged, run_cli, write_yaml
 from packbed.testing import CHECKS, check_shape
 
 sys.path.insert(0, str(FIXTURES_DIR))
@@ -62,17 +62,17 @@ def test_broken_shape_fails_the_check_it_breaks(cls):
 
 
 def test_check_shape_cli_passes_a_shipped_shape():
+    """In a fresh interpreter, as a user runs it; the other CLI tests here run in-process (cli_here)."""
     result = run_cli("check-shape", "trilobe", "height=2", "lobe_diameter=0.6")
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == ("shape 'trilobe' (plugin 'packbed_shapes.extrusion'): passed "
                                      + ", ".join(CHECKS))
 
 
-def test_check_shape_cli_names_each_failure(tmp_path):
-    root = install_fixture(tmp_path, "fixture_bad_shapes", "bad_shapes")
-    env = {"PYTHONPATH": str(root)}
+def test_check_shape_cli_names_each_failure(tmp_path, monkeypatch):
+    installed_here(monkeypatch, install_fixture(tmp_path, "fixture_bad_shapes", "bad_shapes"))
     for cls, (check, phrase) in BROKEN.items():
-        result = run_cli("check-shape", cls.name, env=env)
+        result = cli_here("check-shape", cls.name)
         assert result.returncode == 2, (cls.name, result.stdout)
         lines = result.stderr.strip().splitlines()
         assert lines and all(line.startswith(f"packbed: plugin 'bad_shapes', shape '{cls.name}': check '")
@@ -81,19 +81,19 @@ def test_check_shape_cli_names_each_failure(tmp_path):
 
 
 def test_check_shape_cli_refuses_bad_parameters():
-    result = run_cli("check-shape", "trilobe", "lobe_diameter=0.3")
+    result = cli_here("check-shape", "trilobe", "lobe_diameter=0.3")
     assert result.returncode == 2
     assert result.stderr.strip() == ("packbed: error: trilobe: lobe_diameter: must be > diameter / 2 = 0.5 so the "
                                      "lobes cover the centre, got 0.3")
-    result = run_cli("check-shape", "trilobe", "height")
+    result = cli_here("check-shape", "trilobe", "height")
     assert result.returncode == 2 and "write KEY=VALUE" in result.stderr
 
 
 @pytest.mark.parametrize("cls", list(BROKEN), ids=[cls.name for cls in BROKEN])
-def test_run_refuses_a_broken_shape_in_one_line(tmp_path, cls):
-    root = install_fixture(tmp_path, "fixture_bad_shapes", "bad_shapes")
+def test_run_refuses_a_broken_shape_in_one_line(tmp_path, monkeypatch, cls):
+    installed_here(monkeypatch, install_fixture(tmp_path, "fixture_bad_shapes", "bad_shapes"))
     pipeline = write_yaml(tmp_path / "bad.yaml", merged(SMALL, particles=[{"shape": cls.name, "markers": 200}]))
-    result = run_cli("run", str(pipeline), "--out", str(tmp_path / "run"), env={"PYTHONPATH": str(root)})
+    result = cli_here("run", str(pipeline), "--out", str(tmp_path / "run"))
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, lines
