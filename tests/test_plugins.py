@@ -18,8 +18,8 @@ import numpy as np
 import pluggy
 import pytest
 
-from conftest import SMALL, merged, run_cli
-from packbed import hookspecs
+from conftest import SMALL, cli_here, merged, run_cli
+from packbed import hookspecs, manager
 from packbed.errors import PluginError
 from packbed.manager import BUILTIN_PLUGINS, load_plugins
 from packbed.plugin import hookimpl
@@ -127,10 +127,10 @@ def test_debug_raises_the_failing_plugins_error(installed, monkeypatch):
         load_plugins()
 
 
-def test_failing_plugin_is_listed_and_blocks_only_pipelines_that_use_it(tmp_path):
-    root = install(tmp_path, "fixture_broken", "broken_plugin")
-    env = {"PYTHONPATH": str(root)}
-    result = run_cli("plugins", env=env)
+def test_failing_plugin_is_listed_and_blocks_only_pipelines_that_use_it(installed, tmp_path, monkeypatch):
+    installed("fixture_broken", "broken_plugin")
+    monkeypatch.setattr(manager, "_cached", None)  # the CLI in this process builds its set with the plugin
+    result = cli_here("plugins")
     assert result.returncode == 0, result.stderr
     line = next(line for line in result.stdout.splitlines() if line.startswith("broken_plugin"))
     assert "fixture-dist 0.1" in line
@@ -139,10 +139,10 @@ def test_failing_plugin_is_listed_and_blocks_only_pipelines_that_use_it(tmp_path
     ok = tmp_path / "ok.yaml"
     ok.write_text("column: {diameter: 4.0}\nparticles: [{shape: sphere, markers: 64}]\nsettle: {preset: fast}\n"
                   "stop: {max_elements: 3, fill_height: null}\nanalysers: []\n")
-    assert run_cli("run", str(ok), "--out", str(runs / "ok"), "--quiet", env=env).returncode == 0
+    assert cli_here("run", str(ok), "--out", str(runs / "ok"), "--quiet").returncode == 0
     uses = tmp_path / "uses.yaml"
     uses.write_text("particles: [{shape: broken_shape}]\n")
-    result = run_cli("run", str(uses), "--out", str(runs / "uses"), env=env)
+    result = cli_here("run", str(uses), "--out", str(runs / "uses"))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "unknown shape 'broken_shape'" in lines[0]
@@ -158,9 +158,10 @@ def test_misspelt_hook_sets_the_plugin_aside(installed):
     assert "fixture_ball" not in plugins.shapes and "sphere" in plugins.shapes
 
 
-def test_misspelt_hook_is_listed_as_failed(tmp_path):
-    root = install(tmp_path, "fixture_misspelt", "misspelt_plugin")
-    result = run_cli("plugins", env={"PYTHONPATH": str(root)})
+def test_misspelt_hook_is_listed_as_failed(installed, monkeypatch):
+    installed("fixture_misspelt", "misspelt_plugin")
+    monkeypatch.setattr(manager, "_cached", None)
+    result = cli_here("plugins")
     assert result.returncode == 0, result.stderr  # the plugin's fault: listed, not an internal error
     line = next(line for line in result.stdout.splitlines() if line.startswith("misspelt_plugin"))
     assert "FAILED: unknown hook 'packbed_register_shape'" in line
@@ -264,6 +265,7 @@ def test_trace_switch_prints_hook_calls(monkeypatch, capsys):
 
 
 def test_cli_lists_builtins():
+    """In a fresh interpreter, as a user runs it (the other ``packbed plugins`` tests run in-process)."""
     result = run_cli("plugins")
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
@@ -277,9 +279,10 @@ def test_cli_lists_builtins():
         assert provided in text
 
 
-def test_cli_lists_entry_point_plugin_with_its_distribution(tmp_path):
-    root = install(tmp_path, "fixture_cube", "my_shape")
-    result = run_cli("plugins", env={"PYTHONPATH": str(root)})
+def test_cli_lists_entry_point_plugin_with_its_distribution(installed, monkeypatch):
+    installed("fixture_cube", "my_shape")
+    monkeypatch.setattr(manager, "_cached", None)
+    result = cli_here("plugins")
     assert result.returncode == 0, result.stderr
     line = next(line for line in result.stdout.splitlines() if line.startswith("my_shape"))
     assert "fixture-dist 0.1" in line and "shape fixture_cube" in line
