@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import SMALL, merged, run_cli
+from conftest import SMALL, cli_here, merged
 from packbed.bed import Bed
 from packbed.cfd.region import PATCHES, fluid_region, solid_region
 from packbed.cfd.treatment import Treatment, parse_treatment
@@ -158,7 +158,7 @@ def test_cli_writes_a_named_multi_solid_stl_and_reports_the_porosity_change(run_
 def test_bad_export_options_are_one_line_and_exit_2(run_dir, tmp_path, args, message):
     out = tmp_path / ("case" if "openfoam" in args else "x.stl")
     args = [*args, "--out", str(out)]
-    proc = run_cli("export", str(run_dir), *args)
+    proc = cli_here("export", str(run_dir), *args)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], proc.stderr
@@ -195,7 +195,7 @@ def test_openfoam_case_files(plugins, run_dir, tmp_path):
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep")
-    proc = run_cli("export", str(run_dir), "--format", "openfoam", "--out", str(foreign))
+    proc = cli_here("export", str(run_dir), "--format", "openfoam", "--out", str(foreign))
     assert proc.returncode == 2 and "no packbed OpenFOAM case" in proc.stderr
     assert (foreign / "notes.txt").read_text() == "keep"
 

@@ -9,7 +9,7 @@ import signal
 import numpy as np
 import pytest
 
-from conftest import SMALL, merged, run_cli, write_yaml
+from conftest import SMALL, cli_here, merged, write_yaml
 from packbed import distributions as dist
 from packbed.bed import Bed
 from packbed.errors import PipelineError
@@ -128,7 +128,7 @@ def test_every_corner_of_the_drawn_box_is_a_checked_shape(build):
 
 def test_cli_refuses_a_bad_distribution_in_one_line(tmp_path):
     bad = merged(SMALL, particles=[{"shape": "cylinder", "height": {**LOGNORMAL, "sigma": "wide"}}])
-    result = run_cli("run", str(write_yaml(tmp_path / "bad.yaml", bad)), "--out", str(tmp_path / "r"), "--quiet")
+    result = cli_here("run", str(write_yaml(tmp_path / "bad.yaml", bad)), "--out", str(tmp_path / "r"), "--quiet")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "particles[0].height.sigma" in lines[0] and "bad.yaml" in lines[0], result.stderr

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from conftest import SMALL, merged, run_cli
+from conftest import SMALL, cli_here, merged
 from packbed.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -139,7 +139,7 @@ def test_a_run_without_plot_analysers_writes_nothing(plugins, tmp_path):
 
 def test_a_directory_that_is_no_run_fails_in_one_line_before_any_plot(run_dirs, tmp_path):
     out = tmp_path / "never"
-    proc = run_cli("report", str(run_dirs[0]), str(tmp_path), "--out", str(out))
+    proc = cli_here("report", str(run_dirs[0]), str(tmp_path), "--out", str(out))
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"packbed: error: {tmp_path}: no report.json; not a finished packbed run directory"
     assert not out.exists()

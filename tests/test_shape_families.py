@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import REPO, SMALL, merged, run_cli, write_yaml
+from conftest import REPO, SMALL, cli_here, merged, write_yaml
 from packbed.toolkit.sdf import mesh_distance
 from packbed.toolkit.surface import evaluate
 
@@ -179,7 +179,7 @@ EXPECTED = {
 def test_bad_mesh_is_refused_before_the_run_in_one_line(tmp_path, case):
     path = _bad_meshes(tmp_path)[case]
     pipeline = write_yaml(tmp_path / "p.yaml", merged(SMALL, particles=[{"shape": "mesh", "file": path.name}]))
-    result = run_cli("run", str(pipeline), "--out", str(tmp_path / "run"))
+    result = cli_here("run", str(pipeline), "--out", str(tmp_path / "run"))
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, lines
@@ -190,7 +190,7 @@ def test_bad_mesh_is_refused_before_the_run_in_one_line(tmp_path, case):
 
 def test_missing_mesh_file_is_named(tmp_path):
     pipeline = write_yaml(tmp_path / "p.yaml", merged(SMALL, particles=[{"shape": "mesh", "file": "nowhere.stl"}]))
-    result = run_cli("run", str(pipeline), "--out", str(tmp_path / "run"))
+    result = cli_here("run", str(pipeline), "--out", str(tmp_path / "run"))
     assert result.returncode == 2
     assert result.stderr.strip().endswith(f"particles[0].file: no such file: {tmp_path / 'nowhere.stl'}")
 
