@@ -12,6 +12,7 @@ import pytest
 import trimesh
 from click.testing import CliRunner
 
+from conftest import SMALL, merged
 from packbed.bed import Bed
 from packbed.cli import main
 from packbed.errors import PackbedError, PluginError
@@ -43,8 +44,8 @@ def bodies(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
 
 
 def make_run(tmp_dir, particles, n, seed=5, diameter=4.0):
-    data = {"name": "export-test", "seed": seed, "column": {"diameter": diameter}, "particles": particles,
-            "settle": {"step": "adaptive"}, "stop": {"max_elements": n, "fill_height": None}, "analysers": []}
+    data = merged(SMALL, name="export-test", seed=seed, column={"diameter": diameter}, particles=particles,
+                  stop={"max_elements": n, "fill_height": None})
     pipeline = build_pipeline(data, "export-test.yaml", lambda key: None, PLUGINS)
     execute(pipeline, PLUGINS, tmp_dir)
     return Bed.load(tmp_dir / "bed.npz")

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import SMALL, merged
 from packbed.bed import Bed
 from packbed.engine import Run
 from packbed.geometry import BedGeometry
@@ -29,9 +30,9 @@ PARTICLES = [
 
 
 def mixed_pipeline(plugins, n=60, seed=9):
-    data = {"name": "mixed-test", "seed": seed, "column": {"diameter": 5.0}, "particles": PARTICLES,
-            "settle": {"step": "adaptive"}, "stop": {"max_elements": n, "fill_height": None},
-            "analysers": ["geometric", {"analyser": "montecarlo", "points": 20000, "z_min": 0.5}]}
+    data = merged(SMALL, name="mixed-test", seed=seed, column={"diameter": 5.0}, particles=PARTICLES,
+                  stop={"max_elements": n, "fill_height": None},
+                  analysers=["geometric", {"analyser": "montecarlo", "points": 20000, "z_min": 0.5}])
     return build_pipeline(data, "mixed-test.yaml", lambda key: None, plugins)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import write_yaml
+from conftest import SMALL, merged, write_yaml
 from packbed.bed import Bed
 from packbed.checkpoint import CHECKPOINT_NAME, Checkpointer, read
 from packbed.cli import main
@@ -36,17 +36,14 @@ EVERY = 5
 #: and the run's end, for its signal to land in; 70 doubled every run of this file for nothing more
 ELEMENTS = 36
 SEED = 11  # given on the command line, unlike the file's: a resume must keep it
-PIPELINE = {
-    "name": "resumable",
-    "seed": 5,
-    "column": {"diameter": 4.0},
-    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
-    "stages": [{"name": "gravity", "forces": ["gravity"]}],
-    "settle": {"step": "fixed"},
-    "stop": {"fill_height": None, "max_elements": ELEMENTS},
-    "analysers": ["geometric"],
-    "run": {"checkpoint_every": EVERY, "checkpoint_seconds": 600.0},
-}
+PIPELINE = merged(
+    SMALL, name="resumable", seed=5,
+    particles=[{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
+    settle={"step": "fixed"},
+    stop={"fill_height": None, "max_elements": ELEMENTS},
+    analysers=["geometric"],
+    run={"checkpoint_every": EVERY, "checkpoint_seconds": 600.0},
+)
 TIMEOUT = 300.0
 RESUME_LINE = re.compile(r"^packbed: interrupted after (\d+) elements; resume with: packbed run --resume (\S+)$")
 

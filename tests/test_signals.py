@@ -25,21 +25,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import write_yaml
+from conftest import SMALL, merged, write_yaml
 from packbed.bed import Bed
 from packbed.checkpoint import CHECKPOINT_NAME, read
 
-PIPELINE = {
-    "name": "signals",
-    "seed": 3,
-    "column": {"diameter": 3.0},
-    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 120}],
-    "stages": [{"name": "gravity", "forces": ["gravity"]}],
-    "settle": {"step": "fixed"},
-    "stop": {"fill_height": None, "max_elements": 12},
-    "analysers": ["geometric", {"analyser": "montecarlo", "points": 100000}],
-    "run": {"checkpoint_every": 2, "checkpoint_seconds": 600.0},
-}
+PIPELINE = merged(
+    SMALL, name="signals", seed=3, column={"diameter": 3.0},
+    particles=[{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 120}],
+    settle={"step": "fixed"},
+    stop={"fill_height": None, "max_elements": 12},
+    analysers=["geometric", {"analyser": "montecarlo", "points": 100000}],
+    run={"checkpoint_every": 2, "checkpoint_seconds": 600.0},
+)
 HINT = re.compile(r"^packbed: interrupted (after (\d+) elements|during the analysis); resume with: packbed run --resume (\S+)$")
 TIMEOUT = 300.0
 
