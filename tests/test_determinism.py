@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import SMALL, merged, run_cli, write_yaml
+from conftest import SMALL, cli_here, merged, run_cli, write_yaml
 from packbed.bed import Bed
 
 SCENES = {
@@ -63,8 +63,9 @@ def test_cli_runs_are_identical_and_match_the_library(tmp_path, small_run):
     data = merged(SMALL, seed=11, stop={"max_elements": 15, "fill_height": None})
     pipeline_file = write_yaml(tmp_path / "det.yaml", data)
     beds = []
-    for name in ("a", "b"):
-        result = run_cli("run", str(pipeline_file), "--out", str(tmp_path / name), "--quiet")
+    # "a" in a fresh interpreter (its own hash seed, its own import order), "b" through the CLI in this one
+    for name, cli in (("a", run_cli), ("b", cli_here)):
+        result = cli("run", str(pipeline_file), "--out", str(tmp_path / name), "--quiet")
         assert result.returncode == 0, result.stderr
         beds.append(Bed.load(tmp_path / name / "bed.npz"))
     assert len(beds[0]) == 15
@@ -77,7 +78,7 @@ def test_cli_runs_are_identical_and_match_the_library(tmp_path, small_run):
 
 def test_cli_seed_option_overrides_the_file(tmp_path, small_run):
     pipeline_file = write_yaml(tmp_path / "det.yaml", merged(SMALL, seed=11, stop={"max_elements": 8, "fill_height": None}))
-    result = run_cli("run", str(pipeline_file), "--seed", "12", "--out", str(tmp_path / "s"), "--quiet")
+    result = cli_here("run", str(pipeline_file), "--seed", "12", "--out", str(tmp_path / "s"), "--quiet")
     assert result.returncode == 0, result.stderr
     bed = Bed.load(tmp_path / "s" / "bed.npz")
     assert same_bed(bed, small_run(seed=12, stop={"max_elements": 8, "fill_height": None}).fill())
