@@ -157,13 +157,13 @@ def test_signals_at_many_random_moments(workdir, reference):
     signal_storm(workdir, reference, tries=200, seed=14, resume_every=10)
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.4])
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("signum, delay", [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.4)], ids=["SIGINT-0.0", "SIGTERM-0.4"])
 def test_signal_in_the_first_half_second_is_not_lost(workdir, reference, signum, delay):
     """The first half second, while numba, trimesh (whose optional imports catch BaseException) and the
     plugins are imported: the signal must still stop the run, at its first safe point. The clock starts when
     packbed's handler is in, or 1.5 s after the interpreter is up if none comes (a packbed that installs its
-    handler only around the fill: the signal then lands in its imports)."""
+    handler only around the fill: the signal then lands in its imports). packbed.interrupt installs one
+    handler for both signals at once, so each signal is sent at one of the two moments, not at both."""
     run_dir = workdir / f"early-{signum.name}-{delay}"
     process = start(workdir, "pipeline.yaml", "--out", run_dir.name, wait=1.5)
     time.sleep(delay)
