@@ -2,9 +2,11 @@
 
 Runs where OpenFOAM v1912 is installed (Debian: ``apt-get install openfoam``;
 ``.ci/run`` installs it when it may) and is skipped, saying so, elsewhere.
-Cheap on purpose: a Dc = 4 column of 30 cylinders (about 3 Dp high) at 4
-background cells per Dp, one refinement level at the particles (about 15,000
-cells, some 10 s of meshing per treatment on one core).
+Cheap on purpose: a Dc = 4 column of 12 cylinders (six on the base, six resting
+on them: contacts with the base, the wall and each other) at 4
+background cells per Dp, one refinement level at the particles (about 9,500
+cells, some 3 s of snappyHexMesh per treatment on one core; 30 cylinders took
+twice that and meshed nothing the 12 do not).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ def run_dir(plugins, tmp_path_factory):
     from packbed.pipeline import build_pipeline
     from packbed.runner import execute
 
-    data = merged(SMALL, name="foam", seed=4, stop={"max_elements": 30}, settle={"preset": "fast"})
+    data = merged(SMALL, name="foam", seed=4, stop={"max_elements": 12}, settle={"preset": "fast"})
     out = tmp_path_factory.mktemp("foam") / "run"
     execute(build_pipeline(data, "foam.yaml", lambda key: None, plugins), plugins, out)
     return out
