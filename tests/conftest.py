@@ -1,4 +1,5 @@
-"""Shared fixtures: the built-in plugin set, small pipelines built in memory, the CLI as a subprocess."""
+"""Shared fixtures: the built-in plugin set, small pipelines built in memory, the CLI in a fresh interpreter
+(:func:`run_cli`, for what is about processes) or in this one (:func:`cli_here`, for everything else)."""
 
 from __future__ import annotations
 
@@ -136,7 +137,13 @@ def cli_here(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess
     with contextlib.chdir(cwd) if cwd is not None else contextlib.nullcontext():
         # None unsets: a traceback must never be what a user sees
         result = CliRunner().invoke(main, list(args), env={"PACKBED_DEBUG": None})
-    return subprocess.CompletedProcess(list(args), result.exit_code, result.stdout, result.stderr)
+    stderr = result.stderr
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        # what escaped the CLI, as a fresh interpreter would print it: "no Traceback" checks stay real
+        import traceback
+
+        stderr += "".join(traceback.format_exception(*result.exc_info))
+    return subprocess.CompletedProcess(list(args), result.exit_code, result.stdout, stderr)
 
 
 def installed_here(monkeypatch, root: Path) -> None:
