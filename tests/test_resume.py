@@ -129,15 +129,26 @@ def reference(workdir) -> Path:
     return workdir / "reference"
 
 
-@pytest.fixture(scope="module")
-def interrupted(workdir) -> Path:
-    """A run stopped by SIGINT part way (copied by each test that changes it)."""
-    run_dir = workdir / "interrupted"
-    process = start_and_wait(workdir, run_dir, 2 * EVERY)
-    process.send_signal(signal.SIGINT)
+def stop(workdir: Path, run_dir: Path, at_least: int, signum: int, code: int) -> str:
+    """Start a run, send ``signum`` once its checkpoint holds ``at_least`` elements; its stderr."""
+    process = start_and_wait(workdir, run_dir, at_least)
+    process.send_signal(signum)
     _, stderr = process.communicate(timeout=TIMEOUT)
-    assert process.returncode == 130, stderr
-    return run_dir
+    assert process.returncode == code, stderr
+    return stderr
+
+
+@pytest.fixture(scope="module")
+def interrupted_stop(workdir) -> tuple[Path, str]:
+    """A run stopped by SIGINT part way, and what it printed."""
+    run_dir = workdir / "interrupted"
+    return run_dir, stop(workdir, run_dir, 2 * EVERY, signal.SIGINT, 130)
+
+
+@pytest.fixture(scope="module")
+def interrupted(interrupted_stop) -> Path:
+    """The run stopped by SIGINT (copied by each test that changes it)."""
+    return interrupted_stop[0]
 
 
 def last_line(stderr: str) -> str:
@@ -146,17 +157,20 @@ def last_line(stderr: str) -> str:
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
-def test_signal_checkpoints_and_resume_gives_the_same_bed(workdir, reference, signum, code):
+def test_signal_checkpoints_and_resume_gives_the_same_bed(workdir, reference, interrupted_stop, signum, code):
+    """SIGINT: the module's interrupted run, resumed from a copy (the other tests read the original), so the
+    file starts one run fewer; SIGTERM: a run of its own."""
     run_dir = workdir / f"stopped-{signum.name}"
-    process = start_and_wait(workdir, run_dir, EVERY + 1)
-    process.send_signal(signum)
-    _, stderr = process.communicate(timeout=TIMEOUT)
-    assert process.returncode == code, stderr
+    if signum == signal.SIGINT:
+        stopped, stderr = interrupted_stop
+        shutil.copytree(stopped, run_dir)
+    else:
+        stopped, stderr = run_dir, stop(workdir, run_dir, EVERY + 1, signum, code)
     assert "Traceback" not in stderr
     match = RESUME_LINE.match(last_line(stderr))
     assert match, stderr[-500:]
     saved = int(match.group(1))
-    assert Path(match.group(2)) == run_dir
+    assert Path(match.group(2)) == stopped
     assert EVERY + 1 <= saved < ELEMENTS  # the final checkpoint is newer than the periodic one we waited for
     assert checkpoint_elements(run_dir) == saved
     assert not (run_dir / "report.json").exists() and not (run_dir / "bed.npz").exists()
