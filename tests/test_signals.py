@@ -80,14 +80,16 @@ def workdir(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(workdir) -> tuple[Path, float]:
+def reference(workdir, plugins) -> tuple[Path, float]:
     """An uninterrupted run, and how long it took from packbed's handler's installation to its end.
 
-    A first, untimed run fills numba's cache: timed cold, the span would cover compilation that the
-    later, cached tries skip, and most signals would come after their run had ended."""
-    warm = start(workdir, "pipeline.yaml", "--out", "warm-up")
-    _, stderr = warm.communicate(timeout=TIMEOUT)
-    assert warm.returncode == 0, stderr
+    A first, untimed run fills numba's on-disk cache: timed cold, the span would cover compilation that
+    the later, cached tries skip, and most signals would come after their run had ended. It runs in this
+    process (the same kernels, the same cache; no interpreter to start)."""
+    from packbed.pipeline import load_pipeline
+    from packbed.runner import execute
+
+    assert execute(load_pipeline(workdir / "pipeline.yaml", plugins), plugins, workdir / "warm-up")["complete"]
     process = start(workdir, "pipeline.yaml", "--out", "reference")
     began = time.monotonic()
     _, stderr = process.communicate(timeout=TIMEOUT)
