@@ -81,8 +81,23 @@ def test_an_edited_packbed_kernel_helper_takes_effect(tmp_path):
     assert after.stdout.split() == ["0"], after.stderr  # the edit took effect though neighbours.py is unchanged
 
 
+def packbed_cache_indexes() -> list[Path]:
+    """The index files of packbed's own cached kernels in the cache this test run uses (NUMBA_CACHE_DIR's
+    folder for packbed's package, or numba's folders beside the sources and in the user's cache)."""
+    import packbed
+
+    source = Path(packbed.__file__).resolve().parent
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    roots = [Path(user)] if user else [source, Path.home() / ".cache" / "numba"]
+    return [p for root in roots if root.is_dir() for p in root.rglob("*.nbi") if not p.name.startswith("fixture_")]
+
+
 def test_uninstalling_a_plugin_leaves_other_runs_working(tmp_path):
-    """Fill with a plugin shape whose kernel has no signature, uninstall the plugin, fill again."""
+    """Fill with a plugin shape whose kernel has no signature, uninstall the plugin, fill again.
+
+    In the cache the whole test run shares (a fresh one cost 13 s of compiling): were the plugin's kernel
+    handed to the engine as itself, not as a function pointer of its signature, the settle kernel would be
+    typed anew for it and cached naming the plugin, warm cache or cold."""
     site = tmp_path / "site"
     site.mkdir()
     shutil.copy(PLUGIN_FIXTURES / "fixture_lazy_cube.py", site / "fixture_lazy_cube.py")
@@ -94,11 +109,10 @@ def test_uninstalling_a_plugin_leaves_other_runs_working(tmp_path):
     cubes = write_yaml(tmp_path / "cubes.yaml", merged(SMALL, particles=[{"shape": "fixture_lazy_cube", "markers": 300}],
                                                        stop=stop))
     cylinders = write_yaml(tmp_path / "cylinders.yaml", merged(SMALL, stop=stop))
-    cache = tmp_path / "cache"
     run = "from packbed.cli import main; main()"
 
     def cli(*args: str, with_plugin: bool) -> subprocess.CompletedProcess:
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+        env = {**os.environ}
         env.pop("PACKBED_DEBUG", None)
         if with_plugin:
             env["PYTHONPATH"] = str(site)
@@ -108,8 +122,8 @@ def test_uninstalling_a_plugin_leaves_other_runs_working(tmp_path):
     first = cli("run", str(cubes), "--out", str(tmp_path / "a"), "--quiet", with_plugin=True)
     assert first.returncode == 0, first.stderr
     # packbed's cached kernels name no plugin: the kernel went in as a function pointer of its signature
-    indexes = [p for p in cache.rglob("*.nbi") if not p.name.startswith("fixture_lazy_cube.")]
-    assert any(p.name.startswith("settle.settle") for p in indexes)
+    indexes = packbed_cache_indexes()
+    assert any(p.name.startswith("settle.settle") for p in indexes), "no cached settle kernel found to look in"
     assert not [p.name for p in indexes if b"fixture_lazy_cube" in p.read_bytes()]
     assert cli("run", str(cylinders), "--out", str(tmp_path / "b"), "--quiet", with_plugin=True).returncode == 0
     shutil.rmtree(site)  # pip uninstall
