@@ -1,4 +1,5 @@
-"""Shared fixtures: the built-in plugin set, small pipelines built in memory, the CLI as a subprocess."""
+"""Shared fixtures: the built-in plugin set, small pipelines built in memory, the CLI in a fresh interpreter
+(:func:`run_cli`, for what is about processes) or in this one (:func:`cli_here`, for everything else)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
+try:  # the test extra has Hypothesis; the profile makes its draws the same on every run (no unseeded randomness)
+    from hypothesis import settings as _hypothesis_settings
+
+    _hypothesis_settings.register_profile("packbed", derandomize=True, database=None)
+    # HYPOTHESIS_PROFILE=default explores new examples on request
+    _hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "packbed"))
+except ImportError:
+    pass
 
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES_DIR = Path(__file__).resolve().parent / "plugins"
@@ -41,10 +51,12 @@ def merged(base: dict[str, Any], **sections: Any) -> dict[str, Any]:
 
 @pytest.fixture(scope="session")
 def plugins():
-    """The built-in plugins and whatever is installed, loaded once for the session."""
-    from packbed.plugin.manager import load_plugins
+    """The built-in plugins and whatever is installed: the process's own set (``get_plugins``), the one the
+    CLI run in-process (CliRunner) uses too, so the whole test run builds one plugin manager. Tests that
+    need another set (a plugin blocked or added) build theirs with ``load_plugins`` and leave this one be."""
+    from packbed.plugin.manager import get_plugins
 
-    return load_plugins()
+    return get_plugins()
 
 
 @pytest.fixture
@@ -108,6 +120,40 @@ def run_cli(*args: str, cwd: Path | None = None, env: dict[str, str] | None = No
         text=True,
         timeout=timeout,
     )
+
+
+def cli_here(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``packbed ARGS`` in this process (click's CliRunner), as a :class:`subprocess.CompletedProcess`.
+
+    For what is not about processes (refusals, messages, files written): a fresh interpreter costs a
+    second or more of imports per call, this costs none. ``cwd`` is entered for the call, so that the
+    relative file names a message quotes are the ones given."""
+    import contextlib
+
+    from click.testing import CliRunner
+
+    from packbed.cli import main
+
+    with contextlib.chdir(cwd) if cwd is not None else contextlib.nullcontext():
+        # None unsets: a traceback must never be what a user sees
+        result = CliRunner().invoke(main, list(args), env={"PACKBED_DEBUG": None})
+    stderr = result.stderr
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        # what escaped the CLI, as a fresh interpreter would print it: "no Traceback" checks stay real
+        import traceback
+
+        stderr += "".join(traceback.format_exception(*result.exc_info))
+    return subprocess.CompletedProcess(list(args), result.exit_code, result.stdout, stderr)
+
+
+def installed_here(monkeypatch, root: Path) -> None:
+    """Make the fixture plugins :func:`install_fixture` put under ``root`` installed for this process, as
+    ``PYTHONPATH=root`` makes them for a fresh one: on sys.path (its dist-info announces the entry points)
+    and the process's plugin set rebuilt on next use; both undone when the test ends."""
+    from packbed.plugin import manager
+
+    monkeypatch.syspath_prepend(str(root))
+    monkeypatch.setattr(manager, "_cached", None)
 
 
 def install_fixture(root: Path, module: str, entry: str, dist: str = "fixture-dist", version: str = "0.1") -> Path:

@@ -13,16 +13,17 @@ import pytest
 import trimesh
 from click.testing import CliRunner
 
+from conftest import SMALL, merged
 from packbed.solids.bed import Bed
 from packbed.cli import main
 from packbed.errors import PackbedError, PluginError
 from packbed.output.export import WALL_THICKNESS, atomic_path, column_mesh, local_meshes
 from packbed.kernels.rotation import matrices
-from packbed.plugin.manager import load_plugins
+from packbed.plugin.manager import get_plugins
 from packbed.pipeline import build_pipeline
 from packbed.runs.runner import execute
 
-PLUGINS = load_plugins()
+PLUGINS = get_plugins()  # the session's one plugin manager (conftest's ``plugins``)
 SHAPES = [("cylinder", {}), ("raschig_ring", {}), ("raschig_ring", {"inner_diameter": 0.8, "height": 0.6}),
           ("sphere", {}), ("cylinder", {"diameter": 0.6, "height": 1.4})]
 
@@ -44,8 +45,8 @@ def bodies(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
 
 
 def make_run(tmp_dir, particles, n, seed=5, diameter=4.0):
-    data = {"name": "export-test", "seed": seed, "column": {"diameter": diameter}, "particles": particles,
-            "settle": {"step": "adaptive"}, "stop": {"max_elements": n, "fill_height": None}, "analysers": []}
+    data = merged(SMALL, name="export-test", seed=seed, column={"diameter": diameter}, particles=particles,
+                  stop={"max_elements": n, "fill_height": None})
     pipeline = build_pipeline(data, "export-test.yaml", lambda key: None, PLUGINS)
     execute(pipeline, PLUGINS, tmp_dir)
     return Bed.load(tmp_dir / "bed.npz")

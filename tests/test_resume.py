@@ -25,26 +25,25 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import write_yaml
+from conftest import SMALL, merged, write_yaml
 from packbed.solids.bed import Bed
 from packbed.runs.checkpoint import CHECKPOINT_NAME, Checkpointer, read
 from packbed.cli import main
 from packbed.errors import PackbedError
 
 EVERY = 5
-ELEMENTS = 70
+#: 36 fixed-step elements (about 40 ms each): over a second between the first checkpoint a test waits for
+#: and the run's end, for its signal to land in; 70 doubled every run of this file for nothing more
+ELEMENTS = 36
 SEED = 11  # given on the command line, unlike the file's: a resume must keep it
-PIPELINE = {
-    "name": "resumable",
-    "seed": 5,
-    "column": {"diameter": 4.0},
-    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
-    "stages": [{"name": "gravity", "forces": ["gravity"]}],
-    "settle": {"step": "fixed"},
-    "stop": {"fill_height": None, "max_elements": ELEMENTS},
-    "analysers": ["geometric"],
-    "run": {"checkpoint_every": EVERY, "checkpoint_seconds": 600.0},
-}
+PIPELINE = merged(
+    SMALL, name="resumable", seed=5,
+    particles=[{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}],
+    settle={"step": "fixed"},
+    stop={"fill_height": None, "max_elements": ELEMENTS},
+    analysers=["geometric"],
+    run={"checkpoint_every": EVERY, "checkpoint_seconds": 600.0},
+)
 TIMEOUT = 300.0
 RESUME_LINE = re.compile(r"^packbed: interrupted after (\d+) elements; resume with: packbed run --resume (\S+)$")
 
@@ -130,15 +129,26 @@ def reference(workdir) -> Path:
     return workdir / "reference"
 
 
-@pytest.fixture(scope="module")
-def interrupted(workdir) -> Path:
-    """A run stopped by SIGINT part way (copied by each test that changes it)."""
-    run_dir = workdir / "interrupted"
-    process = start_and_wait(workdir, run_dir, 2 * EVERY)
-    process.send_signal(signal.SIGINT)
+def stop(workdir: Path, run_dir: Path, at_least: int, signum: int, code: int) -> str:
+    """Start a run, send ``signum`` once its checkpoint holds ``at_least`` elements; its stderr."""
+    process = start_and_wait(workdir, run_dir, at_least)
+    process.send_signal(signum)
     _, stderr = process.communicate(timeout=TIMEOUT)
-    assert process.returncode == 130, stderr
-    return run_dir
+    assert process.returncode == code, stderr
+    return stderr
+
+
+@pytest.fixture(scope="module")
+def interrupted_stop(workdir) -> tuple[Path, str]:
+    """A run stopped by SIGINT part way, and what it printed."""
+    run_dir = workdir / "interrupted"
+    return run_dir, stop(workdir, run_dir, 2 * EVERY, signal.SIGINT, 130)
+
+
+@pytest.fixture(scope="module")
+def interrupted(interrupted_stop) -> Path:
+    """The run stopped by SIGINT (copied by each test that changes it)."""
+    return interrupted_stop[0]
 
 
 def last_line(stderr: str) -> str:
@@ -147,17 +157,20 @@ def last_line(stderr: str) -> str:
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
-def test_signal_checkpoints_and_resume_gives_the_same_bed(workdir, reference, signum, code):
+def test_signal_checkpoints_and_resume_gives_the_same_bed(workdir, reference, interrupted_stop, signum, code):
+    """SIGINT: the module's interrupted run, resumed from a copy (the other tests read the original), so the
+    file starts one run fewer; SIGTERM: a run of its own."""
     run_dir = workdir / f"stopped-{signum.name}"
-    process = start_and_wait(workdir, run_dir, EVERY + 1)
-    process.send_signal(signum)
-    _, stderr = process.communicate(timeout=TIMEOUT)
-    assert process.returncode == code, stderr
+    if signum == signal.SIGINT:
+        stopped, stderr = interrupted_stop
+        shutil.copytree(stopped, run_dir)
+    else:
+        stopped, stderr = run_dir, stop(workdir, run_dir, EVERY + 1, signum, code)
     assert "Traceback" not in stderr
     match = RESUME_LINE.match(last_line(stderr))
     assert match, stderr[-500:]
     saved = int(match.group(1))
-    assert Path(match.group(2)) == run_dir
+    assert Path(match.group(2)) == stopped
     assert EVERY + 1 <= saved < ELEMENTS  # the final checkpoint is newer than the periodic one we waited for
     assert checkpoint_elements(run_dir) == saved
     assert not (run_dir / "report.json").exists() and not (run_dir / "bed.npz").exists()
@@ -175,7 +188,7 @@ def test_sigkill_loses_at_most_one_interval(workdir, reference):
     log = workdir / "killed.log"
     with log.open("w") as stderr:
         process = start_and_wait(workdir, run_dir, 2 * EVERY, stderr=stderr)
-        time.sleep(random.uniform(0.0, 0.3))  # land anywhere in an interval, not just after a write
+        time.sleep(random.Random(SEED).uniform(0.0, 0.3))  # land anywhere in an interval, not just after a write
         process.kill()
         process.wait(timeout=TIMEOUT)
     assert process.returncode == -signal.SIGKILL
@@ -271,7 +284,7 @@ def test_half_written_temporary_is_ignored(workdir, reference, interrupted):
     shutil.copytree(interrupted, run_dir)
     data = (run_dir / CHECKPOINT_NAME).read_bytes()
     (run_dir / f".{CHECKPOINT_NAME}.x1y2z3.tmp").write_bytes(data[: len(data) // 3])
-    resumed = run("run", "--resume", str(run_dir), "--quiet", cwd=workdir)
+    resumed = run_here("run", "--resume", str(run_dir), "--quiet")  # files, not processes: in-process
     assert resumed.returncode == 0, resumed.stderr
     assert_same_bed(load_bed(reference), load_bed(run_dir))
     assert not list(run_dir.glob(".*.tmp"))
@@ -279,10 +292,10 @@ def test_half_written_temporary_is_ignored(workdir, reference, interrupted):
 
 def test_finished_run_says_so(workdir, reference):
     before = (reference / "report.json").read_bytes()
-    result = run("run", "--resume", str(reference), cwd=workdir)
+    result = run_here("run", "--resume", str(reference))
     assert result.returncode == 0, result.stderr
     assert "already finished; nothing to resume" in result.stderr
-    assert "elements 70" in result.stdout
+    assert f"elements {ELEMENTS}" in result.stdout
     assert (reference / "report.json").read_bytes() == before
 
 
@@ -292,7 +305,7 @@ def test_existing_run_directory_needs_force(workdir, reference):
     files = {path.name: path.read_bytes() for path in run_dir.iterdir()}
     quick = write_yaml(workdir / "quick.yaml", {**PIPELINE, "settle": {"step": "adaptive"},
                                                 "stop": {"fill_height": None, "max_elements": 5}})
-    assert_refused(run("run", str(quick), "--out", str(run_dir), "--quiet", cwd=workdir),
+    assert_refused(run_here("run", str(quick), "--out", str(run_dir), "--quiet"),
                    "run directory exists", "--force", "--resume")
     assert {path.name: path.read_bytes() for path in run_dir.iterdir()} == files
 

@@ -5,8 +5,9 @@ Before, a signal that landed inside numba's dispatcher came out as exit 1
 was swallowed by an import and ignored. Each try here starts a fresh process,
 waits until packbed has installed its handler (the SIGTERM bit of the
 process's caught-signal mask: before that no Python code of packbed has run),
-sleeps a random time that covers the imports, the compile, the fill and the
-analysis, and sends a random one of the two signals.
+sleeps a seeded random time (one per slice of the run, so that a few tries cover
+the imports, the compile, the fill and the analysis), and sends a random one of
+the two signals.
 """
 
 from __future__ import annotations
@@ -24,21 +25,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import write_yaml
+from conftest import SMALL, merged, write_yaml
 from packbed.solids.bed import Bed
 from packbed.runs.checkpoint import CHECKPOINT_NAME, read
 
-PIPELINE = {
-    "name": "signals",
-    "seed": 3,
-    "column": {"diameter": 3.0},
-    "particles": [{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 120}],
-    "stages": [{"name": "gravity", "forces": ["gravity"]}],
-    "settle": {"step": "fixed"},
-    "stop": {"fill_height": None, "max_elements": 12},
-    "analysers": ["geometric", {"analyser": "montecarlo", "points": 100000}],
-    "run": {"checkpoint_every": 2, "checkpoint_seconds": 600.0},
-}
+PIPELINE = merged(
+    SMALL, name="signals", seed=3, column={"diameter": 3.0},
+    particles=[{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 120}],
+    settle={"step": "fixed"},
+    stop={"fill_height": None, "max_elements": 12},
+    analysers=["geometric", {"analyser": "montecarlo", "points": 100000}],
+    run={"checkpoint_every": 2, "checkpoint_seconds": 600.0},
+)
 HINT = re.compile(r"^packbed: interrupted (after (\d+) elements|during the analysis); resume with: packbed run --resume (\S+)$")
 TIMEOUT = 300.0
 
@@ -82,14 +80,16 @@ def workdir(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(workdir) -> tuple[Path, float]:
+def reference(workdir, plugins) -> tuple[Path, float]:
     """An uninterrupted run, and how long it took from packbed's handler's installation to its end.
 
-    A first, untimed run fills numba's cache: timed cold, the span would cover compilation that the
-    later, cached tries skip, and most signals would come after their run had ended."""
-    warm = start(workdir, "pipeline.yaml", "--out", "warm-up")
-    _, stderr = warm.communicate(timeout=TIMEOUT)
-    assert warm.returncode == 0, stderr
+    A first, untimed run fills numba's on-disk cache: timed cold, the span would cover compilation that
+    the later, cached tries skip, and most signals would come after their run had ended. It runs in this
+    process (the same kernels, the same cache; no interpreter to start)."""
+    from packbed.pipeline import load_pipeline
+    from packbed.runs.runner import execute
+
+    assert execute(load_pipeline(workdir / "pipeline.yaml", plugins), plugins, workdir / "warm-up")["complete"]
     process = start(workdir, "pipeline.yaml", "--out", "reference")
     began = time.monotonic()
     _, stderr = process.communicate(timeout=TIMEOUT)
@@ -103,10 +103,9 @@ def assert_same_bed(a: Path, b: Path) -> None:
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
 
 
-def one_try(workdir: Path, reference: Path, span: float, index: int, rng: random.Random, resume: bool) -> str:
+def one_try(workdir: Path, reference: Path, delay: float, index: int, rng: random.Random, resume: bool) -> str:
     run_dir = workdir / f"try{index}"
     signum = rng.choice([signal.SIGINT, signal.SIGTERM])
-    delay = rng.uniform(0.0, span)
     process = start(workdir, "pipeline.yaml", "--out", run_dir.name)
     time.sleep(delay)
     process.send_signal(signum)
@@ -132,29 +131,41 @@ def one_try(workdir: Path, reference: Path, span: float, index: int, rng: random
     return "interrupted"
 
 
-def signal_storm(workdir: Path, reference: tuple[Path, float], tries: int, seed: int) -> None:
+def moments(span: float, tries: int, rng: random.Random) -> list[float]:
+    """``tries`` seeded random delays in [0, span), one in each of ``tries`` equal slices of the span (in a
+    shuffled order): a few tries cover the imports, the compile, the fill and the analysis as evenly as many
+    plain uniform draws would, without two of them landing in the same moment by chance."""
+    delays = [span * (index + rng.random()) / tries for index in range(tries)]
+    rng.shuffle(delays)
+    return delays
+
+
+def signal_storm(workdir: Path, reference: tuple[Path, float], tries: int, seed: int, resume_every: int) -> None:
     ref_dir, span = reference
     rng = random.Random(seed)
-    outcomes = [one_try(workdir, ref_dir, span, index, rng, resume=index % 10 == 0) for index in range(tries)]
+    outcomes = [one_try(workdir, ref_dir, delay, index, rng, resume=index % resume_every == 0)
+                for index, delay in enumerate(moments(span, tries, rng))]
     assert outcomes.count("interrupted") >= tries // 2, outcomes  # the moments covered the run, not its end
 
 
 def test_signals_at_random_moments(workdir, reference):
-    signal_storm(workdir, reference, tries=20, seed=13)
+    """Eight moments, one per eighth of the run (20 uniform ones took 20 s of the default run)."""
+    signal_storm(workdir, reference, tries=8, seed=13, resume_every=4)
 
 
 @pytest.mark.slow
 def test_signals_at_many_random_moments(workdir, reference):
-    signal_storm(workdir, reference, tries=200, seed=14)
+    """The same at 200 moments: what found the 4-in-100 failures of issue 13; too long for every run."""
+    signal_storm(workdir, reference, tries=200, seed=14, resume_every=10)
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.4])
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("signum, delay", [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.4)], ids=["SIGINT-0.0", "SIGTERM-0.4"])
 def test_signal_in_the_first_half_second_is_not_lost(workdir, reference, signum, delay):
     """The first half second, while numba, trimesh (whose optional imports catch BaseException) and the
     plugins are imported: the signal must still stop the run, at its first safe point. The clock starts when
     packbed's handler is in, or 1.5 s after the interpreter is up if none comes (a packbed that installs its
-    handler only around the fill: the signal then lands in its imports)."""
+    handler only around the fill: the signal then lands in its imports). packbed.runs.interrupt installs one
+    handler for both signals at once, so each signal is sent at one of the two moments, not at both."""
     run_dir = workdir / f"early-{signum.name}-{delay}"
     process = start(workdir, "pipeline.yaml", "--out", run_dir.name, wait=1.5)
     time.sleep(delay)
