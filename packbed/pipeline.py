@@ -167,7 +167,9 @@ def check_orientations_fit(load: "_Loader", particle: "Particle", diameter: floa
     quats /= np.linalg.norm(quats, axis=1, keepdims=True)
     rots = matrices(quats)[:, :2, :]
     chunk = max(1, 2_000_000 // len(markers))  # orientations per pass: a few tens of MB at most
-    extents = np.concatenate([np.sqrt((np.einsum("nij,mj->nmi", rots[i:i + chunk], markers) ** 2).sum(axis=2)).max(axis=1)
+    # a matrix product, not einsum: the same extents (to 1e-15) twenty times faster, which every narrow column's
+    # check (and so its run) waited for
+    extents = np.concatenate([np.sqrt(((rots[i:i + chunk] @ markers.T) ** 2).sum(axis=1)).max(axis=1)
                               for i in range(0, FIT_SAMPLES, chunk)])
     fraction = float(np.mean(extents < 0.5 * diameter))
     if fraction < least:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from click.testing import CliRunner
 
 from conftest import REPO, SMALL, merged
@@ -15,6 +16,8 @@ IMAGE = re.compile(r"!\[[^\]]*\]\(([^)]+)\)")
 MACHINE_PATH = re.compile(r"(?<![\w.])/(work|tmp|root|home)/")
 
 
+@pytest.mark.skipif(not (REPO / "docs" / "validation").is_dir(),
+                    reason="the page's images are kept in the checkout, not in the sdist (docs/validation/ is left out)")
 def test_the_validation_page_embeds_only_images_that_exist():
     page = (REPO / "docs" / "validation.md").read_text()
     links = IMAGE.findall(page)
