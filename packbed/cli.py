@@ -88,37 +88,6 @@ def main(ctx: click.Context) -> None:
         interrupt.release()  # only a run stops at a safe point; the others stop where they are, as usual
 
 
-class Progress:
-    """A progress bar on stderr: elements placed, bed height against the fill height, rate."""
-
-    def __init__(self, pipeline, enabled: bool):
-        from tqdm import tqdm
-
-        self.fill_height = pipeline.stop.fill_height
-        total = self.fill_height if self.fill_height else pipeline.stop.max_elements
-        desc = "bed height / Dp" if self.fill_height else "elements"
-        self.bar = tqdm(total=total, desc=desc, disable=not enabled, file=sys.stderr,
-                        bar_format="{desc} {n:.2f} of {total:.2f} {bar} [{elapsed}<{remaining}]{postfix}")
-        self._first: int | None = None  # elements already placed when this session began (a resumed run)
-        self._best = 0.0  # highest centre so far: the bar never moves back
-
-    def __call__(self, run) -> None:
-        n = run.geometry.n
-        if self._first is None:  # a resumed run starts at its checkpoint: rate counts this session only
-            self._first = n - 1
-        height = float(run.geometry.centres[n - 1, 2]) if self.fill_height else n
-        height = max(height, self._best)
-        self._best = height
-        self.bar.n = min(height, self.bar.total)
-        elapsed = self.bar.format_dict["elapsed"]
-        rate = (n - self._first) / elapsed if elapsed else 0.0
-        self.bar.set_postfix_str(f"{n} elements, {rate:.1f} el/s, capped {run.counts()['step_capped']}", refresh=False)
-        self.bar.refresh()
-
-    def close(self) -> None:
-        self.bar.close()
-
-
 @main.command()
 @click.argument("pipeline_file", required=False, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None,
@@ -142,6 +111,7 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     Resuming a finished run says so and exits 0.
     """
     from packbed.plugin.manager import get_plugins
+    from packbed.public import Progress
     from packbed.runs.report import format_table
     from packbed.runs.runner import AlreadyFinished, Interrupted, execute, load_resumable, locked_for_resume, resume
 
@@ -168,9 +138,9 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
                 click.echo(format_table(load_checked_report(resume_dir, plugins), plugins))
                 return
         else:
-            from packbed.pipeline import load_pipeline
+            from packbed.public import load_pipeline
 
-            pipeline = load_pipeline(pipeline_file, plugins, seed=seed, preset=preset)
+            pipeline = load_pipeline(pipeline_file, preset=preset, seed=seed, plugins=plugins)
             out = out or Path("runs") / pipeline.name
             loaded = None
         progress = Progress(loaded[0] if loaded else pipeline, enabled=enabled)
@@ -209,7 +179,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     the groups with confidence bands (into SWEEP_DIR/report, or --out).
     """
     from packbed.plugin.manager import get_plugins
-    from packbed.output.report_check import load_checked_report
+    from packbed.public import load_run
     from packbed.runs.report import format_table
     from packbed.sweep.spec import is_sweep_dir
 
@@ -219,7 +189,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         report_sweep(run_dirs[0], plots, out)
         return
     plugins = get_plugins()
-    reports = [load_checked_report(run_dir, plugins) for run_dir in run_dirs]  # all checked before a file is written
+    reports = [load_run(run_dir, plugins=plugins).report for run_dir in run_dirs]  # all checked before a file is written
     for loaded in reports:
         click.echo(format_table(loaded, plugins))
     if not plots:
@@ -490,7 +460,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
     or a bad value stops with one line naming the format, the key and what
     is allowed.
     """
-    from packbed.output.export import export_run
+    from packbed.public import export as export_bed
 
     options = {key: value for key, value in (
         ("treat", treat), ("region", region), ("inlet_length", inlet_length), ("outlet_length", outlet_length),
@@ -500,7 +470,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
         if key in options:
             fail(f"--option {key}: given twice (also by its own flag)")
         options[key] = value
-    path, info = export_run(run_dir, fmt, out, **options)
+    path, info = export_bed(run_dir, out, fmt, **options)
     if "porosity_exported" in info:
         click.echo(describe_region(path, info))
         return

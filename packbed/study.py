@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from packbed import __version__
+from packbed.version import __version__
 from packbed.config.presets import with_preset
 from packbed.errors import PackbedError
 from packbed.runs.report import load_report

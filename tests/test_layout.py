@@ -19,7 +19,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "packbed"
 #: A module belongs to the entry that is the longest dotted prefix of its name; every module of
 #: packbed must fall under one (a new top-level module or subpackage is placed here on purpose).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("packbed", "packbed.errors"),  # the package root holds only __version__
+    ("packbed.errors", "packbed.version"),  # what every layer may read: the errors and __version__
     ("packbed.config",),  # what a pipeline may say: schema, YAML, settings (the declared-once table), presets
     ("packbed.kernels", "packbed.toolkit"),  # compiled code and the shape authors' helpers
     ("packbed.plugin",),  # plugin contracts and the plugin manager
@@ -29,7 +29,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("packbed.runs",),  # one run around the engine
     ("packbed.output",),  # what a run is turned into
     ("packbed.study", "packbed.sweep"),  # many runs
-    ("packbed.cli",),
+    ("packbed.public",),  # the public Python API: one run's life, on the layers below
+    ("packbed.cli",),  # the command line, built on the API
+    ("packbed",),  # the package root: the API's face (its names load lazily from packbed.public)
 )
 
 #: Imports allowed to break the rules, each with its reason; an entry that is no longer in the code fails
@@ -196,6 +198,10 @@ def test_package_documents_its_api(package):
     bound = {alias.asname or alias.name for node in tree.body if isinstance(node, (ast.Import, ast.ImportFrom))
              for alias in node.names}
     bound |= {t.id for node in tree.body if isinstance(node, ast.Assign) for t in node.targets if isinstance(t, ast.Name)}
+    lazy = [node for node in tree.body if isinstance(node, ast.Assign)
+            and any(isinstance(t, ast.Name) and t.id == "_LAZY" for t in node.targets)]
+    if lazy and any(isinstance(node, ast.FunctionDef) and node.name == "__getattr__" for node in tree.body):
+        bound |= set(ast.literal_eval(lazy[0].value))  # names a module __getattr__ loads on first use
     missing = [name for name in exported if name not in bound and f"{package}.{name}" not in MODULES]
     assert missing == [], f"{package}.__all__ names what is neither bound there nor a submodule"
 
@@ -207,3 +213,4 @@ def test_the_checker_sees_a_cycle_and_a_layer_breach():
     assert layer_of("packbed.plugin.manager") == layer_of("packbed.plugin")
     assert layer_of("packbed.runs") > layer_of("packbed.solids.bed")
     assert layer_of("packbedx") is None and layer_of("packbed.nothing_here") is None
+    assert layer_of("packbed") > layer_of("packbed.cli") > layer_of("packbed.public") > layer_of("packbed.runs")

@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from packbed import __version__
+from packbed.version import __version__
 from packbed.solids.bed import atomic_write_bytes
 from packbed.errors import PackbedError
 from packbed.runs.rundir import CHECKPOINT_NAME

@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterator
 
 import yaml
 
-from packbed import __version__
+from packbed.version import __version__
 from packbed.plugin.analyser import AnalysisContext
 from packbed.runs.analysis import run_analysers
 from packbed.solids.bed import atomic_write_text
