@@ -80,6 +80,58 @@ def table_rows(report: dict[str, Any], plugins: Any) -> list[tuple[str, float, f
     return rows
 
 
+def spread(value: float, digits: int = 4) -> str:
+    """A half-width, standard error or sd to ``digits`` decimals; one that would print as all zeros prints as
+    ``< 0.0001`` (at 4 digits): "± 0.0000" would claim an exactness no finite sample has."""
+    text = f"{value:.{digits}f}"
+    if math.isfinite(value) and value >= 0 and float(text) == 0.0:
+        return f"< {10.0 ** -digits:.{digits}f}"
+    return text
+
+
+#: The headline porosity's rule: the thinnest Monte Carlo window it is quoted from, in Dp. A slab only a
+#: particle or two thick holds a handful of elements and their wall and top effects (the shipped short
+#: examples' plateau windows are 0-2 Dp: a plateau of 0.366 against an interior value of 0.540).
+HEADLINE_MIN_WINDOW = 4.0
+#: The declared scalar the headline is read from (packbed_plugins' montecarlo analyser declares it).
+HEADLINE_SCALAR = "montecarlo"
+HEADLINE_RULE = (f"headline rule: quote the interior Monte Carlo ε, sampled over a window at least "
+                 f"{HEADLINE_MIN_WINDOW:g} Dp thick")
+
+
+def headline(report: dict[str, Any], plugins: Any) -> tuple[float | None, float | None, str]:
+    """The porosity to quote: ``(value, stderr, where)``, or ``(None, None, why not)``.
+
+    Read from the declared :data:`HEADLINE_SCALAR` of the report's results and the window of its result
+    (``z_min``-``z_max``); of several such results, the one with the thickest window.
+    """
+    from packbed.plugin.analyser import Scalar, number, results
+
+    found = []
+    for result in results(report, plugins):
+        for output in result.outputs:
+            if isinstance(output, Scalar) and output.name == HEADLINE_SCALAR:
+                z_min, z_max = number(result.data, "z_min"), number(result.data, "z_max")
+                thickness = z_max - z_min if z_min is not None and z_max is not None else None
+                found.append((thickness, result, output))
+    if not found:
+        return None, None, (f"no '{HEADLINE_SCALAR}' analyser in this run (add it under 'analysers:')")
+    measured = [item for item in found if item[0] is not None]
+    if not measured:
+        error = found[0][1].data.get("error")
+        return None, None, f"the Monte Carlo sample volume was empty ({error})" if error else "no Monte Carlo window"
+    thickness, result, output = max(measured, key=lambda item: item[0])
+    z_min, z_max = number(result.data, "z_min"), number(result.data, "z_max")
+    window = f"z {z_min:.3g}-{z_max:.3g} Dp"
+    if thickness < HEADLINE_MIN_WINDOW:
+        return None, None, (f"its window {window} is {thickness:.3g} Dp thick, under {HEADLINE_MIN_WINDOW:g} Dp "
+                            "(fill higher, or lower montecarlo's z_min)")
+    value = number(result.data, output.path)
+    if value is None:
+        return None, None, f"no Monte Carlo value over {window}"
+    return value, number(result.data, output.stderr), f"interior Monte Carlo, {window}"
+
+
 def format_table(report: dict[str, Any], plugins: Any) -> str:
     counts = report.get("counts", {})
     timing = report.get("timings", {})
@@ -98,4 +150,11 @@ def format_table(report: dict[str, Any], plugins: Any) -> str:
             value_text = "     n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:8.4f}"
             err_text = f"{stderr:10.5f}" if stderr is not None else "         -"
             lines.append(f"  {label:<{width}}   {value_text}   {err_text}")
+    value, stderr, where = headline(report, plugins)
+    lines.append(f"  {HEADLINE_RULE}")
+    if value is None:
+        lines.append(f"  headline porosity ε: n/a, {where}")
+    else:
+        err = f" ± {spread(stderr)}" if stderr is not None else ""
+        lines.append(f"  headline porosity ε = {value:.4f}{err}  ({where})")
     return "\n".join(lines)

@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from packbed.runs.report import load_report
+from packbed.runs.report import load_report, spread
 from packbed.sweep.groups import GroupResult, tagged
 from packbed.sweep.spec import load_description
 from packbed.output.tables import write_table
@@ -265,7 +265,7 @@ def format_table(description: dict[str, Any], groups: list[GroupResult]) -> str:
             elif s["n"] == 1:
                 cells.append(f"{s['mean']:.4f} (one seed)".ljust(w))
             else:
-                cells.append(f"{s['mean']:.4f} ± {s['ci_hi'] - s['mean']:.4f} ({s['sd']:.4f})".ljust(w))
+                cells.append(f"{s['mean']:.4f} ± {spread(s['ci_hi'] - s['mean'])} ({spread(s['sd'])})".ljust(w))
         missing = f"  ({len(g.missing)} unfinished)" if g.missing else ""
         lines.append(f"  {g.label:<{width}}  {len(g.reports):>5}   {'  '.join(cells)}{missing}".rstrip())
     return "\n".join(lines)

@@ -1,0 +1,159 @@
+"""The public Python API (packbed.public, re-exported by ``packbed``) and the run table's headline porosity.
+
+One small bed (the quickstart's column, 3 Dp high) is filled once per module, in memory and into a run
+directory; the API's answers are checked against what ``packbed run`` writes for the same pipeline.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import packbed
+from packbed.errors import PackbedError, PipelineError
+from packbed.plugin.manager import get_plugins
+from packbed.runs.report import HEADLINE_RULE, format_table, headline, spread
+
+TINY = {
+    "name": "tiny",
+    "seed": 3,
+    "column": {"diameter": 4.0},
+    "particles": [{"shape": "sphere", "diameter": 1.0, "markers": 200}],
+    "settle": {"step": "adaptive"},
+    "stop": {"fill_height": 3.0},
+    "analysers": ["geometric", {"analyser": "montecarlo", "points": 20000, "z_min": 0.5}],
+}
+
+
+@pytest.fixture(scope="module")
+def filled(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("api") / "tiny"
+    pipeline = packbed.load_pipeline(TINY)
+    in_memory = packbed.fill(pipeline, progress=False)
+    on_disk = packbed.fill(pipeline, run_dir=run_dir, progress=False)
+    return pipeline, in_memory, on_disk, run_dir
+
+
+def test_import_packbed_is_light_and_names_its_api():
+    code = ("import sys, packbed; heavy = [m for m in ('numpy', 'numba', 'trimesh', 'matplotlib') if m in sys.modules];"
+            "print(heavy, sorted(packbed.__all__))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.startswith("[] "), out
+    for name in ("load_pipeline", "fill", "analyse", "load_run", "export", "Analysis", "__version__"):
+        assert name in out
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        packbed.nothing  # noqa: B018
+
+
+def test_a_dict_pipeline_is_checked_like_a_file():
+    pipeline = packbed.load_pipeline({"column": {"diameter": 4.0}}, seed=9, preset="fast")
+    assert (pipeline.name, pipeline.seed, pipeline.command_preset) == ("pipeline", 9, "fast")
+    with pytest.raises(PipelineError, match=r"<dict>.*column\.diameter"):
+        packbed.load_pipeline({"column": {"diameter": -1}})
+    with pytest.raises(TypeError, match="a file path or a dict"):
+        packbed.load_pipeline(42)
+
+
+def test_fill_in_memory_is_the_run_directory_bed(filled):
+    pipeline, in_memory, on_disk, run_dir = filled
+    assert len(in_memory) > 5
+    for name in ("kinds", "centres", "quats", "status"):
+        assert np.array_equal(getattr(in_memory, name), getattr(on_disk, name)), name
+    assert in_memory.meta["fill_height"] == 3.0 and in_memory.meta["seed"] == 3
+    assert (run_dir / "report.json").is_file() and not (run_dir / "checkpoint.pbk").exists()
+
+
+def test_analyse_a_bed_measures_what_the_run_measured(filled):
+    pipeline, in_memory, _, run_dir = filled
+    stored = json.loads((run_dir / "report.json").read_text())["analysers"]
+    fresh = packbed.analyse(in_memory, [{"analyser": "montecarlo", "points": 20000, "z_min": 0.5}, "geometric"])
+    assert list(fresh) == ["montecarlo", "geometric"]
+    mc = fresh.scalars["montecarlo"]
+    assert mc.value == stored["montecarlo"]["porosity"] and mc.stderr == stored["montecarlo"]["stderr"]
+    assert mc.where.startswith("z 0.5") and float(mc) == mc.value
+    curve = fresh["geometric"].curves["porosity_height"]
+    assert isinstance(curve.x, np.ndarray) and curve.x.shape == curve.y.shape and curve.x.size > 3
+    assert np.array_equal(curve.x, stored["geometric"]["curve"]["h"])
+    assert np.array_equal(curve.y, stored["geometric"]["curve"]["porosity"])
+    with pytest.raises(KeyError, match="have: montecarlo, geometric"):
+        fresh["radial"]
+    with pytest.raises(PipelineError, match=r"analysers\[0\]"):
+        packbed.analyse(in_memory, ["no-such-analyser"])
+
+
+def test_load_run_reads_the_report_and_the_bed_on_demand(filled):
+    _, in_memory, _, run_dir = filled
+    run = packbed.load_run(run_dir)
+    assert run.name == "tiny" and run.seed == 3 and run._bed is None  # the report alone is read first
+    assert np.array_equal(run.bed.centres, in_memory.centres)
+    assert set(run.results) == {"geometric", "montecarlo"}
+    assert packbed.analyse(run).scalars["montecarlo"].value == run.report["analysers"]["montecarlo"]["porosity"]
+    assert run.table() == format_table(run.report, get_plugins())
+    with pytest.raises(PackbedError, match="no report.json"):
+        packbed.load_run(run_dir.parent)
+
+
+def test_to_frame_where_pandas_is_installed(filled):
+    pd = pytest.importorskip("pandas", reason="pandas is optional; to_frame() needs it")
+    frame = packbed.load_run(filled[3]).results.to_frame()
+    assert isinstance(frame, pd.DataFrame) and "montecarlo" in set(frame["name"])
+
+
+def test_export_a_bed_and_a_run(filled, tmp_path):
+    _, in_memory, _, run_dir = filled
+    path, info = packbed.export(in_memory, tmp_path / "bed.stl")
+    assert path.stat().st_size > 0 and info["elements"] == len(in_memory)
+    path, info = packbed.export(packbed.load_run(run_dir), tmp_path / "bed.vtu", with_column=True)
+    assert info["column"] and info["elements"] == len(in_memory)
+    with pytest.raises(PackbedError, match="option 'nonsense': unknown"):
+        packbed.export(in_memory, tmp_path / "x.stl", nonsense=1)
+    with pytest.raises(PackbedError, match="give the file to write"):
+        packbed.export(in_memory)
+
+
+# ---- the headline porosity -------------------------------------------------------------------------------
+
+
+def report_with(**analysers):
+    return {"pipeline": {"name": "r", "column": {"diameter": 5.0}}, "seed": 1, "counts": {"elements": 3},
+            "timings": {}, "bed_height": 9.0, "bed_top": 9.5, "analysers": analysers}
+
+
+def montecarlo(z_min, z_max, porosity=0.41, stderr=0.0012):
+    return {"analyser": "montecarlo", "params": {}, "porosity": porosity, "stderr": stderr, "z_min": z_min, "z_max": z_max}
+
+
+def test_the_headline_is_the_interior_monte_carlo_over_a_thick_window():
+    plugins = get_plugins()
+    assert headline(report_with(montecarlo=montecarlo(2.0, 8.0)), plugins) == (0.41, 0.0012, "interior Monte Carlo, z 2-8 Dp")
+    table = format_table(report_with(montecarlo=montecarlo(2.0, 8.0)), plugins)
+    assert HEADLINE_RULE in table and "headline porosity ε = 0.4100 ± 0.0012  (interior Monte Carlo, z 2-8 Dp)" in table
+    # of two, the thicker window
+    two = report_with(montecarlo=montecarlo(1.0, 3.0, 0.5), **{"montecarlo#2": montecarlo(2.0, 7.0, 0.4)})
+    assert headline(two, plugins)[0] == 0.4
+
+
+@pytest.mark.parametrize("analysers, why", [
+    ({"montecarlo": montecarlo(1.0, 3.0)}, "its window z 1-3 Dp is 2 Dp thick, under 4 Dp"),
+    ({"montecarlo": montecarlo(2.0, 5.99)}, "is 3.99 Dp thick, under 4 Dp"),
+    ({"montecarlo": {"analyser": "montecarlo", "params": {}, "porosity": None, "error": "empty sample volume: z 2 to 1"}},
+     "the Monte Carlo sample volume was empty (empty sample volume: z 2 to 1)"),
+    ({}, "no 'montecarlo' analyser in this run"),
+])
+def test_a_thin_or_missing_window_gives_no_headline_number(analysers, why):
+    plugins = get_plugins()
+    value, stderr, text = headline(report_with(**analysers), plugins)
+    assert value is None and stderr is None and why in text
+    last = format_table(report_with(**analysers), plugins).splitlines()[-1]
+    assert last.startswith("  headline porosity ε: n/a, ") and why in last
+
+
+def test_a_spread_below_the_printed_precision_says_so():
+    assert spread(0.0) == "< 0.0001" and spread(0.00004) == "< 0.0001"
+    assert spread(0.0012) == "0.0012" and spread(float("nan")) == "nan"
+    table = format_table(report_with(montecarlo=montecarlo(2.0, 8.0, stderr=0.00001)), get_plugins())
+    assert "± < 0.0001" in table and "0.0000" not in table.splitlines()[-1]
