@@ -10,6 +10,7 @@ clock starts, so compilation or cache loading is not counted.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -24,11 +25,19 @@ def main(argv: list[str]) -> int:
     from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
 
-    name = argv[0] if argv else "c6_fast"
+    # argparse, so --help prints this and a misspelt scene is one line naming the scenes (not a KeyError)
+    parser = argparse.ArgumentParser(prog="fill_cpu.py", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scene", nargs="?", default="c6_fast", choices=sorted(bed_hash.SCENES), metavar="SCENE",
+                        help=f"a reference scene of benchmarks/bed_hash.py (default c6_fast): {', '.join(sorted(bed_hash.SCENES))}")
+    parser.add_argument("fill_height", nargs="?", type=float, default=None,
+                        help="fill height in Dp instead of the scene's")
+    args = parser.parse_args(argv)
+    name = args.scene
     plugins = load_plugins()
     data, file = bed_hash.scene_data(name)
-    if len(argv) > 1:
-        data["stop"]["fill_height"] = float(argv[1])
+    if args.fill_height is not None:
+        data["stop"]["fill_height"] = args.fill_height
     run = Run(build_pipeline(data, file, lambda key: None, plugins), plugins)
     run.step_element()  # compile or load the kernels outside the timing
     wall, cpu = time.perf_counter(), time.process_time()

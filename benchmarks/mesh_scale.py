@@ -8,6 +8,7 @@ drawn one so the machine's load shows; the parameter store's size is the memory 
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -30,7 +31,14 @@ def main(argv: list[str]) -> int:
     from packbed.plugin.manager import load_plugins
     from packbed.pipeline import build_pipeline
 
-    n = int(argv[0]) if argv else 30
+    # argparse, so --help prints this and a bad count is one line (not a ValueError's traceback)
+    parser = argparse.ArgumentParser(prog="mesh_scale.py", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("elements", nargs="?", type=int, default=30, help="elements per fill (default 30)")
+    args = parser.parse_args(argv)
+    if args.elements < 1:
+        parser.error(f"elements must be at least 1, got {args.elements}")
+    n = args.elements
     plugins = load_plugins()
     drawn = {"distribution": "uniform", "min": 0.8, "max": 1.2}
     for label, scale in (("warm-up", 1.0), ("fixed", 1.0), ("drawn", drawn), ("fixed", 1.0)):

@@ -162,7 +162,45 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     click.echo(f"  run directory: {out}")
 
 
-@main.command()
+def declared_plots(plugins) -> list[tuple[str, list[str]]]:
+    """Per installed analyser, the PNG plots ``packbed report`` writes from its results: every declared curve,
+    and every declared table of an analyser that draws its own figures (``Analyser.plot``)."""
+    from packbed.plugin.analyser import Analyser, Curve, Table
+
+    out = []
+    for name in plugins.analysers:
+        cls = plugins.analysers.get(name)
+        draws = getattr(cls.plot, "__func__", cls.plot) is not Analyser.plot.__func__
+        stems = [o.name for o in cls.outputs if isinstance(o, Curve) or isinstance(o, Table) and draws]
+        if stems:
+            out.append((name, stems))
+    return out
+
+
+class ReportCommand(click.Command):
+    """``packbed report``: its help ends with the plots it writes, read from the installed analysers' declarations
+    (so a plugin's plots are listed too, and the list cannot go stale)."""
+
+    def format_epilog(self, ctx, formatter) -> None:
+        try:
+            from packbed.plugin.manager import get_plugins
+
+            found = declared_plots(get_plugins())
+        except Exception:  # a broken plugin must not break --help; 'packbed plugins' names it
+            found = []
+        if found:
+            total = sum(len(stems) for _, stems in found)
+            formatter.write_paragraph()
+            formatter.write_text(f"Plots (<name>.png, each with <name>.csv), {total} from the installed analysers, "
+                                 "each written when the run has a result of its analyser:")
+            formatter.indent()
+            for analyser, stems in found:
+                formatter.write_text(f"{analyser}: {', '.join(stems)}")
+            formatter.dedent()
+        super().format_epilog(ctx, formatter)
+
+
+@main.command(cls=ReportCommand)
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--plots/--no-plots", default=True, show_default=True,
               help="write a PNG plot and a CSV table per curve and table the runs' analysers declare (see "
@@ -345,6 +383,81 @@ def describe_plugin(kind: str, item) -> list[str]:
         if names:
             lines.append(f"declares {label}: {', '.join(names)}")
     return lines
+
+
+#: Shape parameters whose names say they are lengths: in Dp, packbed's unit of length (a Param that
+#: declares its own ``unit`` says so instead).
+LENGTH_WORDS = ("diameter", "height", "radius", "width", "length", "spacing", "thickness")
+
+
+def param_unit(name: str, param) -> str:
+    unit = getattr(param, "unit", None)
+    if unit is not None:
+        return unit
+    return "Dp" if param.type is float and any(name.endswith(word) for word in LENGTH_WORDS) else ""
+
+
+def param_bounds(param) -> str:
+    """A Param's allowed values in a few characters: '> 0', '>= 1, <= 64', 'one of a, b'; '-' for none."""
+    if param.choices is not None:
+        text = "one of " + ", ".join(str(c) for c in param.choices)
+    else:
+        text = ", ".join(f"{op} {value:g}" for op, value in (
+            (">", param.gt), (">=", param.ge), ("<", param.lt), ("<=", param.le)) if value is not None) or "-"
+    return text + (" or null" if param.optional else "")
+
+
+def param_table(params: dict, indent: str = "  ") -> list[str]:
+    """One line per parameter, in columns: name, type, default, bounds, unit, help."""
+    words = {object: "any", Path: "file"}
+    rows = [(name, words.get(p.type, getattr(p.type, "__name__", str(p.type))),
+             "-" if p.default is None else terminal_safe(shown_default(p.default)), param_bounds(p),
+             param_unit(name, p) or "-", p.help) for name, p in params.items()]
+    if not rows:
+        return [f"{indent}(no parameters)"]
+    head = ("parameter", "type", "default", "bounds", "unit", "")
+    widths = [max(len(r[i]) for r in (head, *rows)) for i in range(5)]
+    return [(indent + "  ".join(cell.ljust(w) for cell, w in zip(row[:5], widths)) + "  " + row[5]).rstrip()
+            for row in (head, *rows)]
+
+
+def shown_default(value) -> str:
+    """A default as a pipeline would spell it, cut short: an outline's list of points is not a table cell."""
+    import json
+
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError):
+        text = str(value)
+    return text if len(text) <= 24 else text[:21] + "..."
+
+
+@main.command()
+@click.argument("names", nargs=-1, metavar="[NAME ...]")
+def shapes(names: tuple[str, ...]) -> None:
+    """List each shape's parameters with their type, default, bounds and unit (all shapes, or those NAMEd).
+
+    A pipeline sets them under particles: (- shape: NAME, then KEY: VALUE);
+    a numeric one may also be drawn per element from a distribution. Lengths
+    are in Dp, the unit of length every pipeline is written in.
+    """
+    from packbed.pipeline import PARTICLE_KEYS
+    from packbed.plugin.manager import get_plugins
+
+    loaded = get_plugins()
+    unknown = [name for name in names if name not in loaded.shapes]
+    if unknown:
+        fail(f"no shape named {unknown[0]!r}; known: {', '.join(loaded.shapes) or 'none'}")
+    for name in names or tuple(loaded.shapes):
+        cls = loaded.shapes.get(name)
+        doc = (cls.__doc__ or "").strip().splitlines()
+        about = f": {doc[0].strip()}" if doc else ""  # a class's docstring is its own (never inherited)
+        click.echo(terminal_safe(f"shape {name} (plugin '{loaded.shapes.source(name)}'){about}"))
+        for line in param_table(dict(cls.params)):
+            click.echo(line)
+    click.echo("every shape also takes (per particle kind):")
+    for line in param_table(PARTICLE_KEYS):
+        click.echo(line)
 
 
 @main.command("check-shape")
