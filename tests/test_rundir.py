@@ -167,7 +167,7 @@ def test_lock_is_reentrant_in_one_process_and_exclusive_across(tmp_path, quick):
         with rundir.locked(out):  # the runner and the CLI both take it
             pass
         assert rundir.is_locked_here(out)
-        probe = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; from packbed import rundir;"
+        probe = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; from packbed.runs import rundir;"
                                 "rundir.check_not_in_use(Path(sys.argv[1]))", str(out)],
                                capture_output=True, text=True, timeout=TIMEOUT, env=env())
         assert probe.returncode != 0 and f"packbed process {os.getpid()}" in probe.stderr
