@@ -157,3 +157,21 @@ def test_a_spread_below_the_printed_precision_says_so():
     assert spread(0.0012) == "0.0012" and spread(float("nan")) == "nan"
     table = format_table(report_with(montecarlo=montecarlo(2.0, 8.0, stderr=0.00001)), get_plugins())
     assert "± < 0.0001" in table and "0.0000" not in table.splitlines()[-1]
+
+
+def test_the_sweep_table_prints_a_tiny_half_width_as_under_the_precision():
+    from packbed.plugin.analyser import Scalar as Declared
+    from packbed.sweep.ensemble import Scalar, format_table as sweep_table
+    from packbed.sweep.groups import GroupResult
+
+    declared = Declared("montecarlo", "porosity", "interior Monte Carlo ε", tags=("table",))
+    scalar = Scalar("montecarlo", declared.label, lambda r: None, declared)
+
+    def group(label, half, sd):
+        return GroupResult(dir=label, label=label, values={}, seeds=[1, 2, 3], missing=[], reports=[],
+                           scalars={"montecarlo": {"n": 3, "mean": 0.4, "sd": sd, "ci_lo": 0.4 - half, "ci_hi": 0.4 + half}},
+                           declared=[scalar])
+
+    table = sweep_table({"name": "demo"}, [group("tight", 0.00002, 0.00001), group("wide", 0.0123, 0.005)])
+    assert "0.4000 ± < 0.0001 (< 0.0001)" in table and "0.4000 ± 0.0123 (0.0050)" in table
+    assert "0.0000" not in table
