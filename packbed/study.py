@@ -21,7 +21,7 @@ from typing import Any
 from packbed.version import __version__
 from packbed.config.presets import with_preset
 from packbed.errors import PackbedError
-from packbed.runs.report import load_report
+from packbed.runs.report import load_report, spread
 
 CASES = ("c1", "c2", "c3", "c4", "c5", "c6")
 LOOSE_DENSE = (("c1", "c4"), ("c2", "c5"), ("c3", "c6"))  # same Dc, loose then dense
@@ -185,7 +185,7 @@ def write_validation(
         lines.append(
             f"| {case.upper()} | {pipeline['column']['diameter']:g} | {fcf:g} | {report['counts']['elements']} | "
             f"{report['counts']['step_capped']} | {_fmt(geometric.get('porosity'))} (h = {geometric.get('h', float('nan')):.3g}) | "
-            f"{_fmt(mc.get('porosity'))} ± {_fmt(mc.get('stderr'), 4)} | {report['timings']['fill'] / 60:.1f} min |"
+            f"{_fmt(mc.get('porosity'))} ± {_fmt(mc.get('stderr')) if mc.get('stderr') is None else spread(mc['stderr'])} | {report['timings']['fill'] / 60:.1f} min |"
         )
     lines += ["", "## Loose against dense", ""]
     lines.append("| Dc/Dp | loose | ε (MC) | dense | ε (MC) | dense − loose | radial swing, 1.5 ≤ ξ ≤ 4: loose | dense |")
