@@ -130,12 +130,12 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
             try:
                 loaded = load_resumable(resume_dir, plugins)
             except AlreadyFinished as done:
-                from packbed.output.report_check import load_checked_report
+                from packbed.public import load_run
 
                 interrupt.done()  # nothing to stop: the run is whole
 
                 click.echo(f"packbed: {done}", err=True)
-                click.echo(format_table(load_checked_report(resume_dir, plugins), plugins))
+                click.echo(format_table(load_run(resume_dir, plugins=plugins).report, plugins))
                 return
         else:
             from packbed.public import load_pipeline
