@@ -99,8 +99,20 @@ def test_load_run_reads_the_report_and_the_bed_on_demand(filled):
 
 def test_to_frame_where_pandas_is_installed(filled):
     pd = pytest.importorskip("pandas", reason="pandas is optional; to_frame() needs it")
-    frame = packbed.load_run(filled[3]).results.to_frame()
+    results = packbed.load_run(filled[3]).results
+    frame = results.to_frame()
     assert isinstance(frame, pd.DataFrame) and "montecarlo" in set(frame["name"])
+    assert frame.set_index("name").loc["montecarlo", "value"] == results.scalars["montecarlo"].value
+    curve = results.curves["porosity_height"].to_frame()
+    assert list(curve.columns) == ["h", "porosity"] and len(curve) == results.curves["porosity_height"].x.size
+
+
+def test_a_declared_table_comes_as_arrays(filled):
+    centres = packbed.analyse(filled[1], ["centres"])["centres"]
+    top = centres.tables["centres_top"]
+    lengths = {len(column) for column in top.columns.values()}
+    assert len(lengths) == 1 and lengths.pop() == len(filled[1])
+    assert all(isinstance(column, np.ndarray) for column in top.columns.values())
 
 
 def test_export_a_bed_and_a_run(filled, tmp_path):
