@@ -1,7 +1,9 @@
 """packbed's public Python API: what ``import packbed`` offers a script or a notebook (docs/api.md).
 
-Five calls cover a run's life, and the command line is built on them (``packbed run`` fills through
-:func:`fill`, ``packbed report`` reads with :func:`load_run`, ``packbed export`` writes with :func:`export`)::
+Five calls cover a run's life, and the command line is built on them: ``packbed run`` reads its
+pipeline with :func:`load_pipeline` and shows this module's :class:`Progress` while the runner fills
+(the runner :func:`fill` calls with a ``run_dir``), ``packbed report`` reads with :func:`load_run`,
+``packbed export`` writes with :func:`export`::
 
     pipeline = packbed.load_pipeline("configs/quickstart.yaml")   # or a dict
     bed = packbed.fill(pipeline)                                  # a Bed in memory; run_dir= writes a run directory
@@ -9,7 +11,8 @@ Five calls cover a run's life, and the command line is built on them (``packbed 
     run = packbed.load_run("runs/quickstart")                     # a finished run directory: bed and report
     packbed.export(run, "bed.stl")
 
-Everything here calls the modules the command line calls; nothing is a parallel path.
+Everything here calls the modules the command line calls (packbed.runs.runner, packbed.output.export,
+packbed.runs.analysis); nothing is a parallel path.
 """
 
 from __future__ import annotations
