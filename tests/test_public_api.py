@@ -151,7 +151,8 @@ def test_the_headline_is_the_interior_monte_carlo_over_a_thick_window():
 
 @pytest.mark.parametrize("analysers, why", [
     ({"montecarlo": montecarlo(1.0, 3.0)}, "its window z 1-3 Dp is 2 Dp thick, under 4 Dp"),
-    ({"montecarlo": montecarlo(2.0, 5.99)}, "is 3.99 Dp thick, under 4 Dp"),
+    ({"montecarlo": montecarlo(2.0, 5.99)}, "is 3.99 Dp thick, under 4 Dp (fill to at least 8 Dp)"),
+    ({"montecarlo": {**montecarlo(2.0, 3.0), "params": {"z_max": 3.0}}}, "(widen montecarlo's z_min-z_max)"),
     ({"montecarlo": {"analyser": "montecarlo", "params": {}, "porosity": None, "error": "empty sample volume: z 2 to 1"}},
      "the Monte Carlo sample volume was empty (empty sample volume: z 2 to 1)"),
     ({}, "no 'montecarlo' analyser in this run"),

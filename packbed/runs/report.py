@@ -124,8 +124,12 @@ def headline(report: dict[str, Any], plugins: Any) -> tuple[float | None, float 
     z_min, z_max = number(result.data, "z_min"), number(result.data, "z_max")
     window = f"z {z_min:.3g}-{z_max:.3g} Dp"
     if thickness < HEADLINE_MIN_WINDOW:
+        params = result.data.get("params")
+        # montecarlo's default top is 2 Dp under the fill height: a run filled 2 Dp above the window's top
+        hint = (f"fill to at least {z_min + HEADLINE_MIN_WINDOW + 2:g} Dp" if isinstance(params, dict)
+                and params.get("z_max") is None else "widen montecarlo's z_min-z_max")
         return None, None, (f"its window {window} is {thickness:.3g} Dp thick, under {HEADLINE_MIN_WINDOW:g} Dp "
-                            "(fill higher, or lower montecarlo's z_min)")
+                            f"({hint})")
     value = number(result.data, output.path)
     if value is None:
         return None, None, f"no Monte Carlo value over {window}"
