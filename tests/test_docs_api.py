@@ -66,4 +66,6 @@ def test_the_quickstart_notebook_runs_and_shows_its_results(tmp_path):
               if output.output_type == "error"]
     assert not errors, errors
     assert "elements" in text and "headline porosity" in text and "interior Monte Carlo" in text
+    assert any("image/png" in output.get("data", {}) for cell in notebook.cells if cell.cell_type == "code"
+               for output in cell.outputs), "the porosity curve's figure is not among the outputs"
     assert (tmp_path / "runs" / "quickstart" / "report.json").is_file()
