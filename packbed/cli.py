@@ -88,37 +88,6 @@ def main(ctx: click.Context) -> None:
         interrupt.release()  # only a run stops at a safe point; the others stop where they are, as usual
 
 
-class Progress:
-    """A progress bar on stderr: elements placed, bed height against the fill height, rate."""
-
-    def __init__(self, pipeline, enabled: bool):
-        from tqdm import tqdm
-
-        self.fill_height = pipeline.stop.fill_height
-        total = self.fill_height if self.fill_height else pipeline.stop.max_elements
-        desc = "bed height / Dp" if self.fill_height else "elements"
-        self.bar = tqdm(total=total, desc=desc, disable=not enabled, file=sys.stderr,
-                        bar_format="{desc} {n:.2f} of {total:.2f} {bar} [{elapsed}<{remaining}]{postfix}")
-        self._first: int | None = None  # elements already placed when this session began (a resumed run)
-        self._best = 0.0  # highest centre so far: the bar never moves back
-
-    def __call__(self, run) -> None:
-        n = run.geometry.n
-        if self._first is None:  # a resumed run starts at its checkpoint: rate counts this session only
-            self._first = n - 1
-        height = float(run.geometry.centres[n - 1, 2]) if self.fill_height else n
-        height = max(height, self._best)
-        self._best = height
-        self.bar.n = min(height, self.bar.total)
-        elapsed = self.bar.format_dict["elapsed"]
-        rate = (n - self._first) / elapsed if elapsed else 0.0
-        self.bar.set_postfix_str(f"{n} elements, {rate:.1f} el/s, capped {run.counts()['step_capped']}", refresh=False)
-        self.bar.refresh()
-
-    def close(self) -> None:
-        self.bar.close()
-
-
 @main.command()
 @click.argument("pipeline_file", required=False, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None,
@@ -142,6 +111,7 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     Resuming a finished run says so and exits 0.
     """
     from packbed.plugin.manager import get_plugins
+    from packbed.public import Progress
     from packbed.runs.report import format_table
     from packbed.runs.runner import AlreadyFinished, Interrupted, execute, load_resumable, locked_for_resume, resume
 
@@ -160,17 +130,17 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
             try:
                 loaded = load_resumable(resume_dir, plugins)
             except AlreadyFinished as done:
-                from packbed.output.report_check import load_checked_report
+                from packbed.public import load_run
 
                 interrupt.done()  # nothing to stop: the run is whole
 
                 click.echo(f"packbed: {done}", err=True)
-                click.echo(format_table(load_checked_report(resume_dir, plugins), plugins))
+                click.echo(format_table(load_run(resume_dir, plugins=plugins).report, plugins))
                 return
         else:
-            from packbed.pipeline import load_pipeline
+            from packbed.public import load_pipeline
 
-            pipeline = load_pipeline(pipeline_file, plugins, seed=seed, preset=preset)
+            pipeline = load_pipeline(pipeline_file, preset=preset, seed=seed, plugins=plugins)
             out = out or Path("runs") / pipeline.name
             loaded = None
         progress = Progress(loaded[0] if loaded else pipeline, enabled=enabled)
@@ -192,7 +162,45 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
     click.echo(f"  run directory: {out}")
 
 
-@main.command()
+def declared_plots(plugins) -> list[tuple[str, list[str]]]:
+    """Per installed analyser, the PNG plots ``packbed report`` writes from its results: every declared curve,
+    and every declared table of an analyser that draws its own figures (``Analyser.plot``)."""
+    from packbed.plugin.analyser import Analyser, Curve, Table
+
+    out = []
+    for name in plugins.analysers:
+        cls = plugins.analysers.get(name)
+        draws = getattr(cls.plot, "__func__", cls.plot) is not Analyser.plot.__func__
+        stems = [o.name for o in cls.outputs if isinstance(o, Curve) or isinstance(o, Table) and draws]
+        if stems:
+            out.append((name, stems))
+    return out
+
+
+class ReportCommand(click.Command):
+    """``packbed report``: its help ends with the plots it writes, read from the installed analysers' declarations
+    (so a plugin's plots are listed too, and the list cannot go stale)."""
+
+    def format_epilog(self, ctx, formatter) -> None:
+        try:
+            from packbed.plugin.manager import get_plugins
+
+            found = declared_plots(get_plugins())
+        except Exception:  # a broken plugin must not break --help; 'packbed plugins' names it
+            found = []
+        if found:
+            total = sum(len(stems) for _, stems in found)
+            formatter.write_paragraph()
+            formatter.write_text(f"Plots (<name>.png, each with <name>.csv), {total} from the installed analysers, "
+                                 "each written when the run has a result of its analyser:")
+            formatter.indent()
+            for analyser, stems in found:
+                formatter.write_text(f"{analyser}: {', '.join(stems)}")
+            formatter.dedent()
+        super().format_epilog(ctx, formatter)
+
+
+@main.command(cls=ReportCommand)
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--plots/--no-plots", default=True, show_default=True,
               help="write a PNG plot and a CSV table per curve and table the runs' analysers declare (see "
@@ -209,7 +217,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     the groups with confidence bands (into SWEEP_DIR/report, or --out).
     """
     from packbed.plugin.manager import get_plugins
-    from packbed.output.report_check import load_checked_report
+    from packbed.public import load_run
     from packbed.runs.report import format_table
     from packbed.sweep.spec import is_sweep_dir
 
@@ -219,7 +227,7 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         report_sweep(run_dirs[0], plots, out)
         return
     plugins = get_plugins()
-    reports = [load_checked_report(run_dir, plugins) for run_dir in run_dirs]  # all checked before a file is written
+    reports = [load_run(run_dir, plugins=plugins).report for run_dir in run_dirs]  # all checked before a file is written
     for loaded in reports:
         click.echo(format_table(loaded, plugins))
     if not plots:
@@ -377,6 +385,81 @@ def describe_plugin(kind: str, item) -> list[str]:
     return lines
 
 
+#: Shape parameters whose names say they are lengths: in Dp, packbed's unit of length (a Param that
+#: declares its own ``unit`` says so instead).
+LENGTH_WORDS = ("diameter", "height", "radius", "width", "length", "spacing", "thickness")
+
+
+def param_unit(name: str, param) -> str:
+    unit = getattr(param, "unit", None)
+    if unit is not None:
+        return unit
+    return "Dp" if param.type is float and any(name.endswith(word) for word in LENGTH_WORDS) else ""
+
+
+def param_bounds(param) -> str:
+    """A Param's allowed values in a few characters: '> 0', '>= 1, <= 64', 'one of a, b'; '-' for none."""
+    if param.choices is not None:
+        text = "one of " + ", ".join(str(c) for c in param.choices)
+    else:
+        text = ", ".join(f"{op} {value:g}" for op, value in (
+            (">", param.gt), (">=", param.ge), ("<", param.lt), ("<=", param.le)) if value is not None) or "-"
+    return text + (" or null" if param.optional else "")
+
+
+def param_table(params: dict, indent: str = "  ") -> list[str]:
+    """One line per parameter, in columns: name, type, default, bounds, unit, help."""
+    words = {object: "any", Path: "file"}
+    rows = [(name, words.get(p.type, getattr(p.type, "__name__", str(p.type))),
+             "-" if p.default is None else terminal_safe(shown_default(p.default)), param_bounds(p),
+             param_unit(name, p) or "-", p.help) for name, p in params.items()]
+    if not rows:
+        return [f"{indent}(no parameters)"]
+    head = ("parameter", "type", "default", "bounds", "unit", "")
+    widths = [max(len(r[i]) for r in (head, *rows)) for i in range(5)]
+    return [(indent + "  ".join(cell.ljust(w) for cell, w in zip(row[:5], widths)) + "  " + row[5]).rstrip()
+            for row in (head, *rows)]
+
+
+def shown_default(value) -> str:
+    """A default as a pipeline would spell it, cut short: an outline's list of points is not a table cell."""
+    import json
+
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError):
+        text = str(value)
+    return text if len(text) <= 24 else text[:21] + "..."
+
+
+@main.command()
+@click.argument("names", nargs=-1, metavar="[NAME ...]")
+def shapes(names: tuple[str, ...]) -> None:
+    """List each shape's parameters with their type, default, bounds and unit (all shapes, or those NAMEd).
+
+    A pipeline sets them under particles: (- shape: NAME, then KEY: VALUE);
+    a numeric one may also be drawn per element from a distribution. Lengths
+    are in Dp, the unit of length every pipeline is written in.
+    """
+    from packbed.pipeline import PARTICLE_KEYS
+    from packbed.plugin.manager import get_plugins
+
+    loaded = get_plugins()
+    unknown = [name for name in names if name not in loaded.shapes]
+    if unknown:
+        fail(f"no shape named {unknown[0]!r}; known: {', '.join(loaded.shapes) or 'none'}")
+    for name in names or tuple(loaded.shapes):
+        cls = loaded.shapes.get(name)
+        doc = (cls.__doc__ or "").strip().splitlines()
+        about = f": {doc[0].strip()}" if doc else ""  # a class's docstring is its own (never inherited)
+        click.echo(terminal_safe(f"shape {name} (plugin '{loaded.shapes.source(name)}'){about}"))
+        for line in param_table(dict(cls.params)):
+            click.echo(line)
+    click.echo("every shape also takes (per particle kind):")
+    for line in param_table(PARTICLE_KEYS):
+        click.echo(line)
+
+
 @main.command("check-shape")
 @click.argument("name")
 @click.argument("values", nargs=-1, metavar="[KEY=VALUE ...]")
@@ -490,7 +573,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
     or a bad value stops with one line naming the format, the key and what
     is allowed.
     """
-    from packbed.output.export import export_run
+    from packbed.public import export as export_bed
 
     options = {key: value for key, value in (
         ("treat", treat), ("region", region), ("inlet_length", inlet_length), ("outlet_length", outlet_length),
@@ -500,7 +583,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
         if key in options:
             fail(f"--option {key}: given twice (also by its own flag)")
         options[key] = value
-    path, info = export_run(run_dir, fmt, out, **options)
+    path, info = export_bed(run_dir, out, fmt, **options)
     if "porosity_exported" in info:
         click.echo(describe_region(path, info))
         return
