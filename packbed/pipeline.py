@@ -19,8 +19,9 @@ from packbed.plugin.registry import UnknownName
 from packbed.config.names import NAME_PATTERN, default_name
 from packbed.config.schema import Param, ParamError, check_params, shown
 from packbed.config.settings import MAX_SPAWN_TRIES, RUN, SCHEMA, STOP, RunOptions, Settle, Stop
+from packbed.config.units import Units, check_units
 
-TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run")
+TOP_LEVEL = ("name", "seed", "column", "particles", "stages", "settle", "stop", "analysers", "run", "units")
 
 COLUMN = {"diameter": Param(float, 10.0, gt=0, help="column diameter Dc in units of Dp")}
 
@@ -104,6 +105,8 @@ class Pipeline:
     #: ``packbed run --preset NAME``: the preset that replaced the file's own (its keys the file set included)
     command_preset: str | None = None
     contact: Any = None  # a packbed.plugin.contact_model.ContactModel; None: the markers alone
+    #: the ``units:`` section: what one Dp is in metres, for the analysers that report physical units
+    units: Units = field(default_factory=Units)
 
     @property
     def column_diameter(self) -> float:
@@ -126,6 +129,7 @@ class Pipeline:
             "stop": self.stop.as_dict(),
             "analysers": [{"analyser": a.name, **a.values} for a in self.analysers],
             "run": self.run.as_dict(),
+            **({"units": self.units.as_dict()} if self.units else {}),
         }
 
 
@@ -515,11 +519,18 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
     analysers_raw = data.get("analysers", DEFAULT_ANALYSERS)
     if not isinstance(analysers_raw, list):
         raise load.error("analysers", "must be a list of analysers")
+    units, units_key, units_problem = check_units(data.get("units"))
+    if units_problem:
+        raise load.error(units_key, units_problem)
     analysers = []
     for index, entry in enumerate(analysers_raw):
         key = f"analysers[{index}]"
         cls, given = load.plugin_entry(entry, key, "analyser", plugins.analysers)
         analysers.append(load.instantiate(cls, given, key))
+        for needed in getattr(cls, "units_needed", ()):  # checked now, not after the fill
+            if getattr(units, needed, None) is None:
+                raise load.error(key, f"{cls.name} needs units.{needed} (e.g. units: {{{needed}: 3 mm}}); "
+                                      f"the pipeline has no units: section giving it")
 
     if contact.requires_surface_kernel:
         for index, particle in enumerate(particles):
@@ -552,6 +563,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         run=run,
         raw=data,
         contact=contact,
+        units=units,
         preset_overrides=overrides,
         command_preset=command_preset,
     )

@@ -18,6 +18,7 @@ run at once (one core each).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -27,11 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
+from packbed.solids.correlations import EISFELD_SCHNITZLEIN
+from packbed.solids.correlations import eisfeld_schnitzlein_kinematic as eisfeld_schnitzlein
+from packbed.solids.correlations import ergun_kinematic as ergun
+
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = Path("configs/examples/cfd_cylinders.yaml")
 
-#: Eisfeld and Schnitzlein (2001), Chem. Eng. Sci. 56, 4321: constants for cylinders.
-ES_CYLINDERS = {"K1": 190.0, "k1": 2.00, "k2": 0.77}
+#: Eisfeld and Schnitzlein (2001), Chem. Eng. Sci. 56, 4321: constants for cylinders (packbed.solids.correlations).
+ES_CYLINDERS = dataclasses.asdict(EISFELD_SCHNITZLEIN["cylinders"])
 
 CUT = """FoamFile { version 2.0; format ascii; class dictionary; object sampleCut; }
 functions
@@ -58,18 +63,6 @@ functions
     }
 }
 """
-
-
-def ergun(eps: float, d: float, nu: float, u: float) -> float:
-    """Kinematic pressure drop per length (p / rho per Dp)."""
-    return 150.0 * nu * u * (1 - eps) ** 2 / (eps**3 * d**2) + 1.75 * u**2 * (1 - eps) / (eps**3 * d)
-
-
-def eisfeld_schnitzlein(eps: float, d: float, column: float, nu: float, u: float, K1: float, k1: float,
-                        k2: float) -> float:
-    a_w = 1.0 + 2.0 / (3.0 * (column / d) * (1.0 - eps))
-    b_w = (k1 * (d / column) ** 2 + k2) ** 2
-    return K1 * a_w**2 * nu * u * (1 - eps) ** 2 / (eps**3 * d**2) + a_w / b_w * u**2 * (1 - eps) / (eps**3 * d)
 
 
 def last_average(case: Path, name: str) -> tuple[float, np.ndarray]:

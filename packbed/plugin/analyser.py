@@ -49,6 +49,8 @@ class AnalysisContext:
     geometry: Any  # packbed.solids.geometry.BedGeometry
     fill_height: float
     seed: int
+    #: the pipeline's ``units:`` (packbed.config.units.Units): one Dp in metres, for physical results
+    units: Any = None
 
     def rng(self, salt: int) -> np.random.Generator:
         """A generator private to one analyser, fixed by the run seed."""
@@ -272,6 +274,9 @@ class Analyser:
     params: ClassVar[Mapping[str, Param]] = {}
     #: what :meth:`analyse`'s result holds (:class:`Scalar`, :class:`Curve`, :class:`Table`, :class:`ElementField`)
     outputs: ClassVar[tuple[Output, ...]] = ()
+    #: ``units:`` keys the analyser cannot do without (``("particle_size",)``): the pipeline refuses a file
+    #: that lacks them before anything runs
+    units_needed: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **values: Any):
         self.values = {key: param.default for key, param in self.params.items()}

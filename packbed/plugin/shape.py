@@ -51,7 +51,13 @@ class Shape:
         raise NotImplementedError
 
     def volume(self) -> float:
-        raise NotImplementedError
+        """The solid's volume (Dp³); by default its mesh's. Shapes with a closed form override it."""
+        return float(self.mesh().volume)
+
+    def area(self) -> float:
+        """The solid's surface area (Dp²), holes and inner walls included; by default its mesh's (exact for a
+        shape that is its mesh, a polygon's error for a curved one). Shapes with a closed form override it."""
+        return float(self.mesh().area)
 
     def bounding_radius(self) -> float:
         """Radius of the smallest centroid-centred sphere holding the solid."""

@@ -164,7 +164,8 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
     bed = run.bed()
     bed.save(out / BED_NAME)
     bed.write_csv(out / CSV_NAME)
-    context = AnalysisContext(bed=bed, geometry=run.geometry, fill_height=pipeline.stop.fill_height or 0.0, seed=pipeline.seed)
+    context = AnalysisContext(bed=bed, geometry=run.geometry, fill_height=pipeline.stop.fill_height or 0.0, seed=pipeline.seed,
+                              units=pipeline.units)
     start = time.perf_counter()
     with interrupt.raising():  # minutes of analysis are cut short at once; they hold nothing to save
         results, analyser_seconds = run_analysers(pipeline.analysers, context)

@@ -19,6 +19,14 @@ from packbed.config.schema import Param
 from packbed.solids.sampling import cylinder_sampler, void_fraction
 
 
+def interior_window(context: AnalysisContext, z_min: float = 2.0, z_max: float | None = None) -> tuple[float, float]:
+    """The interior window ``[z_min, z_max]``: z_max defaults to 2 Dp below the fill height (the bed height when
+    the run has none or stopped below it). The ``surface`` and ``pressure_drop`` analysers use it too, so
+    their a_v and ε describe the same part of the bed."""
+    top = min(context.bed_height, context.fill_height) if context.fill_height else context.bed_height
+    return z_min, z_max or top - 2.0
+
+
 class MonteCarlo(Analyser):
     name = "montecarlo"
     params = {
@@ -32,9 +40,7 @@ class MonteCarlo(Analyser):
     )
 
     def analyse(self, context: AnalysisContext) -> dict:
-        z_lo = self.values["z_min"]
-        top = min(context.bed_height, context.fill_height) if context.fill_height else context.bed_height
-        z_hi = self.values["z_max"] or top - 2.0
+        z_lo, z_hi = interior_window(context, self.values["z_min"], self.values["z_max"])
         if not z_hi > z_lo:
             return {"porosity": None, "error": f"empty sample volume: z from {z_lo:g} to {z_hi:g}"}
         sampler = cylinder_sampler(context.geometry.column_radius, z_lo, z_hi)

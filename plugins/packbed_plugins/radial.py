@@ -109,6 +109,14 @@ def sample_window(context: AnalysisContext, z_min, z_max, height) -> tuple[float
     return lo, hi
 
 
+def rings(rc: float, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """(r_outer, r_inner) of the coaxial rings ``width`` wide from the wall inward, the innermost cut at the axis
+    (the ``surface`` analyser's profile uses the same rings)."""
+    n_rings = math.ceil(rc / width - 1e-9)
+    r_outer = rc - width * np.arange(n_rings)
+    return r_outer, np.maximum(r_outer - width, 0.0)
+
+
 class Radial(Analyser):
     name = "radial"
     params = {
@@ -148,9 +156,7 @@ class Radial(Analyser):
         if not z_hi > z_lo:
             return {"porosity": None, "error": f"empty sample window: z from {z_lo:g} to {z_hi:g} (bed too low?)"}
         rc = context.geometry.column_radius
-        n_rings = math.ceil(rc / v["width"] - 1e-9)
-        r_outer = rc - v["width"] * np.arange(n_rings)
-        r_inner = np.maximum(r_outer - v["width"], 0.0)
+        r_outer, r_inner = rings(rc, v["width"])
         samplers = [cylinder_sampler(ro, z_lo, z_hi, ri) for ro, ri in zip(r_outer, r_inner)]
         p, err, n = adaptive_void_fractions(
             context.geometry, samplers, v["stderr"], v["min_points_per_ring"], v["max_points_per_ring"],

@@ -57,6 +57,9 @@ class Cylinder(Shape):
     def volume(self) -> float:
         return math.pi * self.radius**2 * self.height
 
+    def area(self) -> float:
+        return 2.0 * math.pi * self.radius * (self.radius + self.height)
+
     def bounding_radius(self) -> float:
         return math.hypot(self.radius, 0.5 * self.height)
 

@@ -91,6 +91,10 @@ class ExtrudedShape(Shape):
     def volume(self) -> float:
         return self.profile.area() * self.height
 
+    def area(self) -> float:
+        """Two end faces and the side walls (holes' too), exact on the profile's arcs."""
+        return 2.0 * self.profile.area() + self.profile.perimeter() * self.height
+
     def bounding_radius(self) -> float:
         return math.hypot(self.profile.radius(), 0.5 * self.height)
 

@@ -259,6 +259,10 @@ class MeshShape(Shape):
     def volume(self) -> float:
         return float(self._root._solid.volume) * self._ratio ** 3
 
+    def area(self) -> float:
+        # the root's mesh, scaled: a rescaled variant needs no mesh of its own
+        return float(self._root._solid.area) * self._ratio ** 2
+
     def bounding_radius(self) -> float:
         return float(np.linalg.norm(self._root._solid.vertices, axis=1).max()) * self._ratio
 

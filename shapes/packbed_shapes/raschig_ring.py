@@ -71,6 +71,11 @@ class RaschigRing(Shape):
     def volume(self) -> float:
         return math.pi * (self.radius**2 - self.inner_radius**2) * self.height
 
+    def area(self) -> float:
+        """Outer and inner walls and the two annular faces."""
+        r, ri, h = self.radius, self.inner_radius, self.height
+        return 2.0 * math.pi * (r + ri) * h + 2.0 * math.pi * (r * r - ri * ri)
+
     def bounding_radius(self) -> float:
         return math.hypot(self.radius, 0.5 * self.height)
 

@@ -47,6 +47,9 @@ class Sphere(Shape):
     def volume(self) -> float:
         return math.pi / 6.0 * self.values["diameter"] ** 3
 
+    def area(self) -> float:
+        return math.pi * self.values["diameter"] ** 2
+
     def bounding_radius(self) -> float:
         return self.radius
 
