@@ -49,6 +49,8 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "packbed_plugins.axial",
     "packbed_plugins.centres",
     "packbed_plugins.overlap",
+    "packbed_plugins.surface",
+    "packbed_plugins.pressure_drop",
     "packbed_plugins.contacts",
     "packbed_plugins.exporters",
     "packbed_plugins.contact_models",
