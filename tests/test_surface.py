@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from packbed.config.units import check_units
 from packbed.plugin.analyser import check_analyser
 from packbed.solids.sampling import cylinder_sampler, void_fraction
 from packbed_plugins.montecarlo import MonteCarlo
@@ -155,3 +157,40 @@ def test_physical_units_give_a_v_per_metre(plugins):
     # without units there is no 1/m row (rather than a NaN one)
     bare = Surface(z_min=2.0, z_max=8.0).analyse(replace(ctx, units=None))
     assert not any("1/m" in row[0] for row in Surface().summary(bare))
+
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "configs" / "examples").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_every_shipped_shape_gets_its_area_and_a_pressure_drop(plugins, path):
+    """One element of each kind of each shipped example, wholly inside the window: a_v is the kinds' areas over
+    the window volume exactly, and pressure_drop evaluates on that bed."""
+    from packbed.pipeline import load_pipeline
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.solids.bed import Bed
+    from packbed.solids.geometry import BedGeometry
+    from packbed_plugins.pressure_drop import PressureDrop
+
+    pipeline = load_pipeline(path, plugins)
+    shapes = [p.shape for p in pipeline.particles]
+    n = len(shapes)
+    heights = 4.0 + 3.0 * np.arange(n)
+    bed = Bed(column_diameter=pipeline.column_diameter, kind_table=[s.describe() for s in shapes],
+              kinds=np.arange(n, dtype=np.int64), centres=np.column_stack([np.zeros(n), np.zeros(n), heights]),
+              quats=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), status=np.zeros(n, np.int8))
+    ctx = AnalysisContext(bed, BedGeometry.from_bed(bed, shapes), 0.0, 2, units=check_units({"particle_size": "1 mm"})[0])
+    z_hi = float(heights[-1]) + 3.0
+    result = Surface(z_min=1.0, z_max=z_hi, points=64).analyse(ctx)
+    window = math.pi * pipeline.column_radius**2 * (z_hi - 1.0)
+    assert result["a_v"] == pytest.approx(sum(s.area() for s in shapes) / window, rel=1e-12)
+    for shape in shapes:  # the exact area is the mesh's, to the mesh's polygon error
+        assert shape.area() == pytest.approx(float(shape.mesh().area), rel=0.01)
+    flow = PressureDrop(density=1.2, viscosity=1.8e-5, reynolds=5.0, z_min=1.0, z_max=z_hi, points=2000,
+                        surface_points=64).analyse(ctx)
+    rows = flow["correlations"]
+    # a one-element bed is almost all void, far outside most ranges; a value that is not a positive number
+    # (Guo-Sun goes negative there) must be flagged, never passed as valid
+    for name, value, valid, warning in zip(rows["name"], rows["value"], rows["valid"], rows["warning"]):
+        assert (value is not None and value > 0) or (not valid and "non-physical" in warning), name
+    assert flow["eisfeld_schnitzlein"] > 0 and flow["ergun"] > 0

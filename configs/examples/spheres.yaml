@@ -33,3 +33,12 @@ analysers:
   - axial
   - analyser: overlap
     points: 20000         # the study used 750,000 per element; this is a quick look
+  - analyser: surface     # a_v, d_32, sphericity (over the same window as montecarlo)
+    z_min: 1.0
+  - analyser: pressure_drop   # Δp/L of 3 mm spheres in water at Re_p = 5 (needs units: below)
+    density: 998.0
+    viscosity: 1.0e-3
+    reynolds: 5.0
+    z_min: 1.0
+units:
+  particle_size: 3 mm     # one Dp, for the physical values (a_v in 1/m, Δp/L in Pa/m)

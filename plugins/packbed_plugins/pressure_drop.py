@@ -71,7 +71,8 @@ class PressureDrop(Analyser):
                           help="particle Reynolds number Re_p = ρ u Dp / μ on units.particle_size (or give velocity)"),
         "z_min": Param(float, 2.0, ge=0, help="bottom of the window ε and a_v come from, in Dp (as montecarlo's)"),
         "z_max": Param(float, None, gt=0, optional=True, help="top of that window (default: fill height minus 2 Dp)"),
-        "points": Param(int, 1_000_000, ge=100, help="Monte Carlo points for ε (montecarlo's count gives its ε)"),
+        # 200,000 points: ε to about 0.001, Δp/L to about 1 %, in a tenth of montecarlo's default time
+        "points": Param(int, 200_000, ge=100, help="Monte Carlo points for ε (montecarlo's count gives montecarlo's ε)"),
         "surface_points": Param(int, 400, ge=16, le=100_000, help="surface points per element for a_v (as surface's)"),
     }
     outputs = (
@@ -120,8 +121,10 @@ class PressureDrop(Analyser):
             re_p = rho * u * diameter / mu
             leaves = out_of_range(ranges, {"Re_p": re_p, "Re_Erg": re_p / (1.0 - eps), "porosity": eps,
                                            "D/d": column / diameter})
+            if not (math.isfinite(value) and value > 0):  # e.g. Guo–Sun far outside its range goes negative
+                leaves.append(f"a non-physical value ({value:.4g})")
             rows["name"].append(name)
-            rows["value"].append(float(value))
+            rows["value"].append(float(value) if math.isfinite(value) else None)
             rows["diameter"].append(diameter)
             rows["valid"].append(not leaves)
             rows["warning"].append(f"outside its stated range of validity: {'; '.join(leaves)}" if leaves else

@@ -122,11 +122,13 @@ class Surface(Analyser):
             for start in range(0, len(members), ELEMENT_CHUNK):
                 chunk = members[start:start + ELEMENT_CHUNK]
                 local = pool[rng.integers(0, len(pool), size=(len(chunk), n))]
-                world = np.einsum("mij,mnj->mni", rotations[chunk], local) + bed.centres[chunk, None, :]
+                # batched matmul (BLAS) rather than einsum: a third of the analyser's time on a C6 bed
+                world = np.matmul(local, rotations[chunk].transpose(0, 2, 1))
+                world += bed.centres[chunk, None, :]
                 inside = (world[..., 2] >= z_lo) & (world[..., 2] < z_hi)
                 radius = np.hypot(world[..., 0], world[..., 1])
                 # ring 0 at the wall; a point a hair outside the wall (a mesh vertex) stays in ring 0
-                ring = np.clip(np.floor((rc - radius) / v["width"]).astype(np.int64), 0, n_rings - 1)
+                ring = np.clip(((rc - radius) * (1.0 / v["width"])).astype(np.int64), 0, n_rings - 1)
                 fraction = inside.mean(axis=1)
                 a = area[chunk]
                 total += float(a @ fraction)
