@@ -74,8 +74,9 @@ def test_the_bed_numbers_go_into_the_fluids_correlations(sphere_context):
     assert check_analyser(PressureDrop, result) == []
     # ε is montecarlo's, point for point
     assert result["porosity"] == MonteCarlo(points=200_000).analyse(sphere_context)["porosity"]
-    # spheres: the bed's Sauter diameter 6(1 − ε)/a_v is their diameter, to the sampling error
-    assert result["sauter_diameter_m"] == pytest.approx(0.003, rel=0.01)
+    # spheres: the Sauter diameter is their diameter, and 6(1 − ε)/a_v of the window too, to its sampling error
+    assert result["sauter_diameter_m"] == pytest.approx(0.003, rel=1e-12)
+    assert result["a_v_diameter_m"] == pytest.approx(0.003, rel=0.01)
     assert result["volume_diameter_m"] == pytest.approx(0.003, rel=1e-12)
     ergun = packed_bed.Ergun(dp=result["sauter_diameter_m"], voidage=result["porosity"], vs=0.01, rho=998.0, mu=1e-3)
     assert result["ergun"] == pytest.approx(ergun, rel=1e-12)
@@ -200,3 +201,29 @@ def test_a_pipeline_with_units_records_them(plugins, tmp_path):
     assert pipeline.units.particle_size == pytest.approx(0.003)
     assert pipeline.describe()["units"] == {"particle_size": "3 mm", "particle_size_m": 0.003}
     assert [a.name for a in pipeline.analysers] == ["pressure_drop", "surface"]
+
+
+def test_a_run_shows_both_and_packbed_report_reads_them(tmp_path):
+    """From YAML: the run table holds a_v in 1/Dp and 1/m and Δp/L; report.json records the units and
+    the results; ``packbed report`` writes the correlation table and the a_v profile."""
+    import csv
+    import json
+
+    (tmp_path / "small.yaml").write_text(
+        "name: small\nseed: 3\ncolumn:\n  diameter: 4\nparticles:\n  - shape: sphere\nsettle:\n  step: adaptive\n"
+        "stop:\n  fill_height: 5.0\n" + UNITS
+        + "analysers:\n  - analyser: montecarlo\n    points: 20000\n    z_min: 1.0\n  - analyser: surface\n    z_min: 1.0\n"
+        "  - analyser: pressure_drop\n" + FLOW + "    reynolds: 5\n    z_min: 1.0\n    points: 20000\n")
+    run = run_cli("run", "small.yaml", "--out", str(tmp_path / "run"), cwd=tmp_path, timeout=600)
+    assert run.returncode == 0, run.stderr
+    assert "a_v / 1/Dp" in run.stdout and "a_v / 1/m" in run.stdout and "Eisfeld–Schnitzlein" in run.stdout
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert report["pipeline"]["units"] == {"particle_size": "3 mm", "particle_size_m": 0.003}
+    assert report["analysers"]["surface"]["a_v_per_m"] == pytest.approx(report["analysers"]["surface"]["a_v"] / 0.003)
+    assert {"surface", "pressure_drop"} <= set(report["timings"]["analysis"])
+    shown = run_cli("report", str(tmp_path / "run"), "--out", str(tmp_path / "plots"), cwd=tmp_path, timeout=600)
+    assert shown.returncode == 0, shown.stderr
+    with open(tmp_path / "plots" / "pressure_drop_correlations.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert rows[0]["correlation"] == ES_NAME and {row["valid"] for row in rows} <= {"yes", "no"}
+    assert (tmp_path / "plots" / "surface_radial.png").is_file()

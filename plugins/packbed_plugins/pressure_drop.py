@@ -3,9 +3,10 @@
 The bed's own numbers go in: its interior Monte Carlo porosity ε (``montecarlo``'s window and random
 stream: with the same ``points`` the same ε), its specific surface a_v (the ``surface`` analyser's
 rule) and its column-to-particle ratio. The correlations of ``fluids.packed_bed`` (Ergun, KTA, Carman
-and the rest that library offers) are called through it, with the bed's Sauter diameter
-d = 6 (1 − ε) / a_v (for spheres, their diameter; for other shapes the diameter their surface per
-volume gives, which is what Ergun-type equations assume); Eisfeld–Schnitzlein (2001), which ``fluids``
+and the rest that library offers) are called through it, with the elements' Sauter diameter
+d_32 = 6 ΣV / ΣS (for spheres, their diameter; for other shapes the diameter their surface per volume
+gives, which is what Ergun-type equations assume; in the bulk it is 6 (1 − ε) / a_v, reported beside it
+as ``a_v_diameter_m``); Eisfeld–Schnitzlein (2001), which ``fluids``
 lacks, comes from :mod:`packbed.solids.correlations`, with the diameter of the volume-equivalent sphere
 d_v (the paper's choice) and the paper's constants for the bed's shape.
 
@@ -84,7 +85,7 @@ class PressureDrop(Analyser):
         Table("pressure_drop_correlations", "Δp/L from the packed-bed correlations",
               (Column("correlation", "correlations.name"), Column("dp_per_length", "correlations.value", "Δp/L", "Pa/m"),
                Column("diameter", "correlations.diameter", "particle diameter used", "m"),
-               Column("valid", "correlations.valid"), Column("warning", "correlations.warning"))),
+               Column("valid", "correlations.valid", codes=((True, "yes"), (False, "no"))), Column("warning", "correlations.warning"))),
     )
 
     def __init__(self, **values):
@@ -112,7 +113,10 @@ class PressureDrop(Analyser):
         rho, mu = v["density"], v["viscosity"]
         u = v["velocity"] if v["velocity"] is not None else v["reynolds"] * mu / (rho * dp_unit)
         column = 2.0 * rc * dp_unit
-        d_sauter = 6.0 * (1.0 - eps) / a_v * dp_unit  # the bed's own surface-per-volume diameter
+        # the elements' Sauter diameter 6 ΣV/ΣS (the mixture rule for kinds and distributions): in the bulk it is
+        # 6 (1 − ε) / a_v, but the window's a_v counts the surface share of cut elements, which near the layered
+        # base differs from their volume share by a few per cent (spheres.yaml's z from 1 Dp: 3 %)
+        d_sauter = surface["mix"]["d_32"] * dp_unit
         d_volume = surface["mix"]["d_v"] * dp_unit
 
         rows = {"name": [], "value": [], "diameter": [], "valid": [], "warning": []}
@@ -152,6 +156,7 @@ class PressureDrop(Analyser):
             "a_v": a_v,
             "a_v_per_m": a_v / dp_unit,
             "sauter_diameter_m": d_sauter,
+            "a_v_diameter_m": 6.0 * (1.0 - eps) / a_v * dp_unit,
             "volume_diameter_m": d_volume,
             "column_diameter_m": column,
             "particle_size_m": dp_unit,
