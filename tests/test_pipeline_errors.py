@@ -50,7 +50,7 @@ CASES = {
 #: Whole messages pinned word for word: the form users and docs rely on.
 VERBATIM = {
     "unknown_section": "packbed: error: unknown_section.yaml:2: colum: unknown section; allowed: name, seed, column, "
-    "particles, stages, settle, stop, analysers, run (did you mean 'column'?)",
+    "particles, stages, settle, stop, analysers, run, units (did you mean 'column'?)",
     "wrong_type": "packbed: error: wrong_type.yaml:3: column.diameter: must be a finite number > 0, got 'wide'",
     "unreachable_stop": "packbed: error: unreachable_stop.yaml:4: stop: unreachable: give fill_height, max_elements or both",
     "unknown_force": "packbed: error: unknown_force.yaml:6: stages[0].forces[0]: unknown force 'gravty'; "
