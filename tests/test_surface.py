@@ -194,3 +194,40 @@ def test_every_shipped_shape_gets_its_area_and_a_pressure_drop(plugins, path):
     for name, value, valid, warning in zip(rows["name"], rows["value"], rows["valid"], rows["warning"]):
         assert (value is not None and value > 0) or (not valid and "non-physical" in warning), name
     assert flow["eisfeld_schnitzlein"] > 0 and flow["ergun"] > 0
+
+
+def test_a_size_distribution_drawn_per_element_is_quick_and_keeps_each_area(plugins):
+    """More distinct drawn shapes than MAX_OWN_POOLS: their points are the kind's scaled (exact for spheres),
+    their areas their own."""
+    import time
+
+    from packbed.plugin.analyser import AnalysisContext
+    from packbed.solids.bed import Bed
+    from packbed.solids.geometry import BedGeometry
+    from packbed_plugins.surface import MAX_OWN_POOLS
+
+    rng = np.random.default_rng(8)
+    n = 4 * MAX_OWN_POOLS
+    diameters = rng.uniform(0.8, 1.2, n)
+    centres = np.column_stack([np.zeros(n), np.zeros(n), 3.0 + 1.3 * np.arange(n)])
+    bed = Bed(column_diameter=4.0, kind_table=[{"shape": "sphere", "diameter": 1.0}], kinds=np.zeros(n, np.int64),
+              centres=centres, quats=np.tile([1.0, 0, 0, 0], (n, 1)), status=np.zeros(n, np.int8),
+              drawn_names=["diameter"], drawn=diameters[:, None])
+    ctx = AnalysisContext(bed, BedGeometry.from_bed(bed, bed.shapes(plugins)), 0.0, 1)
+    z_cut = float(centres[n // 2, 2])  # the window's top plane through one sphere's centre: half of it counts
+    start = time.process_time()
+    result = Surface(z_min=1.0, z_max=z_cut, points=4000).analyse(ctx)
+    inside = math.pi * float(np.sum(diameters[: n // 2] ** 2)) + 0.5 * math.pi * diameters[n // 2] ** 2
+    assert result["a_v"] * math.pi * 4.0 * (z_cut - 1.0) == pytest.approx(inside, rel=2e-3)
+    assert result["kinds"]["area"][0] == pytest.approx(math.pi * float(np.mean(diameters**2)), rel=1e-12)
+    assert time.process_time() - start < 60  # not a timing: a mesh per element would be minutes on a slow box
+
+
+def test_points_far_above_the_bed_are_void_not_a_crash(plugins):
+    """A window that reaches well past the bed (z_max given by hand): points more than a cell above the point
+    grid used to index past its cell table (a segfault or garbage, depending on memory)."""
+    ctx = hand_context(plugins, 5.0, [{"shape": "sphere", "diameter": 1.0}], [[0.0, 0.0, 4.0]])
+    sampler = cylinder_sampler(2.5, 3.0, 60.0)
+    eps, _, _ = void_fraction(ctx.geometry, sampler, 1_000_000, np.random.default_rng(0))
+    solid = (math.pi / 6) / (math.pi * 2.5**2 * 57.0)
+    assert 1.0 - eps == pytest.approx(solid, rel=0.15)  # about 650 points in the sphere: 4 % error

@@ -49,11 +49,17 @@ def point_depths(points, exclude, kernels, bed, index, cell_start, shape, origin
         y0 = int(math.floor((py - reach - origin[1]) / size))
         z0 = int(math.floor((pz - reach - origin[2]) / size))
         best = 0.0
+        # a point more than a cell above or below the grid (a sample window past the bed) meets no cell:
+        # without this, base + z0 read past the row of cells, past the array for the last one
+        z_lo, z_hi = max(z0, 0), min(z0 + 3, nz)
+        if z_lo >= z_hi:
+            out[i] = best
+            continue
         for ix in range(max(x0, 0), min(x0 + 3, nx)):
             for iy in range(max(y0, 0), min(y0 + 3, ny)):
                 base = (ix * ny + iy) * nz
-                lo = cell_start[base + max(z0, 0)]
-                hi = cell_start[base + min(z0 + 3, nz)]
+                lo = cell_start[base + z_lo]
+                hi = cell_start[base + z_hi]
                 for j in range(lo, hi):  # the z-run of cells is contiguous
                     if index[j] != exclude:
                         best = max(best, element_depth(px, py, pz, j, kernels, bed))

@@ -8,7 +8,8 @@ of the ``radial`` analyser over that window.
 
 **Elements partly inside** (cut by the window's planes, or spread over several rings): an element counts
 the share of its surface that lies inside, estimated from ``points`` area-uniform points on its surface
-(drawn for each element from a pool sampled on the shape's mesh): its exact area times the fraction of
+(drawn for each element from a pool sampled on the shape's mesh; :data:`MAX_OWN_POOLS` says when a drawn
+variant borrows its kind's): its exact area times the fraction of
 its points inside. An element wholly inside counts its whole area exactly; the standard error (the
 binomial error of the cut elements' fractions) covers the rest.
 
@@ -59,6 +60,30 @@ def surface_pool(shape, n: int, rng: np.random.Generator) -> np.ndarray:
     return np.asarray(points, dtype=np.float64)
 
 
+#: Up to this many distinct shapes (kinds and drawn variants) get surface points of their own mesh; beyond
+#: it (a size distribution drawn anew per element) a variant's points are its kind's nominal shape's, scaled
+#: by the ratio of bounding radii. Its area stays its own exact one; only where its surface lies is
+#: approximate (exact for a uniform scaling: a drawn sphere diameter, a rescaled mesh). A mesh per element
+#: would cost 1-20 ms each.
+MAX_OWN_POOLS = 32
+
+
+class Pools:
+    """Each distinct shape's pool of surface points (its own mesh's, or its kind's scaled: MAX_OWN_POOLS)."""
+
+    def __init__(self, kind_shapes, distinct: int, size: int, rng: np.random.Generator):
+        self.kind_shapes, self.size, self.rng = list(kind_shapes), size, rng
+        self.own = distinct <= MAX_OWN_POOLS
+        self.kind_pools: dict[int, np.ndarray] = {}
+
+    def pool(self, shape, kind: int) -> np.ndarray:
+        if self.own:
+            return surface_pool(shape, self.size, self.rng)
+        if kind not in self.kind_pools:
+            self.kind_pools[kind] = surface_pool(self.kind_shapes[kind], self.size, self.rng)
+        return self.kind_pools[kind] * (shape.bounding_radius() / self.kind_shapes[kind].bounding_radius())
+
+
 class Surface(Analyser):
     name = "surface"
     params = {
@@ -106,6 +131,7 @@ class Surface(Analyser):
         area, volume = areas_of[group], volumes_of[group]
 
         rng = context.rng(salt(self.name))
+        pools = Pools(geometry.shapes, len(table), POOL_FACTOR * n, rng)
         inside_area = np.zeros(n_rings)  # per ring, in the window
         variance = np.zeros(n_rings)
         total, total_var = 0.0, 0.0
@@ -118,7 +144,7 @@ class Surface(Analyser):
             members = members[(z + reach >= z_lo) & (z - reach < z_hi)]
             if not len(members):
                 continue
-            pool = surface_pool(shape, POOL_FACTOR * n, rng)
+            pool = pools.pool(shape, int(bed.kinds[members[0]]))
             for start in range(0, len(members), ELEMENT_CHUNK):
                 chunk = members[start:start + ELEMENT_CHUNK]
                 local = pool[rng.integers(0, len(pool), size=(len(chunk), n))]
