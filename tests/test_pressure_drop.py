@@ -221,6 +221,13 @@ def test_a_run_shows_both_and_packbed_report_reads_them(tmp_path):
     assert report["pipeline"]["units"] == {"particle_size": "3 mm", "particle_size_m": 0.003}
     assert report["analysers"]["surface"]["a_v_per_m"] == pytest.approx(report["analysers"]["surface"]["a_v"] / 0.003)
     assert {"surface", "pressure_drop"} <= set(report["timings"]["analysis"])
+    # a sweep aggregates what they declare, like every other analyser's scalars
+    from packbed.sweep.ensemble import declared, resolve
+
+    member = resolve(report)
+    scalars = {scalar.key: scalar for scalar in declared([member])[0]}
+    assert {"surface_av", "surface_av_m", "surface_d32", "pressure_drop_es", "pressure_drop_ergun"} <= set(scalars)
+    assert scalars["pressure_drop_es"].read(member) == pytest.approx(report["analysers"]["pressure_drop"]["eisfeld_schnitzlein"])
     shown = run_cli("report", str(tmp_path / "run"), "--out", str(tmp_path / "plots"), cwd=tmp_path, timeout=600)
     assert shown.returncode == 0, shown.stderr
     with open(tmp_path / "plots" / "pressure_drop_correlations.csv") as handle:
