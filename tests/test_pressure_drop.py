@@ -234,3 +234,10 @@ def test_a_run_shows_both_and_packbed_report_reads_them(tmp_path):
         rows = list(csv.DictReader(handle))
     assert rows[0]["correlation"] == ES_NAME and {row["valid"] for row in rows} <= {"yes", "no"}
     assert (tmp_path / "plots" / "surface_radial.png").is_file()
+
+
+def test_no_units_or_no_bed_in_the_window_is_an_error_in_the_result(plugins, sphere_context):
+    bare = PressureDrop(**WATER, reynolds=5.0, points=1000).analyse(replace(sphere_context, units=None))
+    assert bare["eisfeld_schnitzlein"] is None and "units.particle_size" in bare["error"]
+    empty = PressureDrop(**WATER, reynolds=5.0, points=1000, z_min=30.0, z_max=40.0).analyse(sphere_context)
+    assert empty["eisfeld_schnitzlein"] is None and "no bed in the window" in empty["error"]

@@ -107,9 +107,13 @@ class PressureDrop(Analyser):
         rc = context.geometry.column_radius
         # montecarlo's sampler and stream (salt 1): the same points give the same ε
         eps, eps_err, _ = void_fraction(context.geometry, cylinder_sampler(rc, z_lo, z_hi), v["points"], context.rng(1))
+        if not context.units:  # the pipeline refuses a file without them; a context made by hand may lack them
+            return {"eisfeld_schnitzlein": None, "error": "needs units.particle_size (one Dp in metres)"}
         surface = Surface(z_min=z_lo, z_max=z_hi, points=v["surface_points"]).analyse(context)
         a_v = surface["a_v"]
-        dp_unit = context.units.particle_size  # metres per Dp (the pipeline refuses a file without it)
+        if not a_v or not 0.0 < eps < 1.0:
+            return {"eisfeld_schnitzlein": None, "error": f"no bed in the window z {z_lo:g}–{z_hi:g} (ε = {eps:g})"}
+        dp_unit = context.units.particle_size  # metres per Dp
         rho, mu = v["density"], v["viscosity"]
         u = v["velocity"] if v["velocity"] is not None else v["reynolds"] * mu / (rho * dp_unit)
         column = 2.0 * rc * dp_unit
