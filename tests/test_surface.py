@@ -231,3 +231,16 @@ def test_points_far_above_the_bed_are_void_not_a_crash(plugins):
     eps, _, _ = void_fraction(ctx.geometry, sampler, 1_000_000, np.random.default_rng(0))
     solid = (math.pi / 6) / (math.pi * 2.5**2 * 57.0)
     assert 1.0 - eps == pytest.approx(solid, rel=0.15)  # about 650 points in the sphere: 4 % error
+
+
+def test_check_shape_holds_area_to_the_mesh(plugins):
+    """A shape whose area() disagrees with its mesh fails packbed check-shape's mesh check (a_v reads area())."""
+    from packbed.plugin.testing import check_shape
+
+    class WrongArea(plugins.shapes.get("cylinder")):
+        def area(self) -> float:
+            return 1.1 * super().area()
+
+    failures = check_shape(WrongArea(), plugins=plugins)
+    assert any("check 'mesh'" in line and "differs from area()" in line for line in failures), failures
+    assert check_shape(plugins.shapes.get("cylinder")(), plugins=plugins) == []

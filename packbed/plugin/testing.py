@@ -12,12 +12,12 @@ skipped):
 
 ``signature``      the kernel (and surface kernel) is a numba function compiled for
                    :data:`packbed.kernels.api.PENETRATION_SIGNATURE` (:data:`~packbed.kernels.api.SURFACE_SIGNATURE`)
-``values``         ``kernel_params()`` a finite 1-D float array; ``volume()``,
+``values``         ``kernel_params()`` a finite 1-D float array; ``volume()``, ``area()``,
                    ``bounding_radius()``, ``min_feature()`` finite and positive;
                    ``markers(n)`` and ``edge_markers(n)`` finite ``(n, 3)`` / ``(k, 3)`` arrays
 ``markers``        depth within the shape's tolerance of 0 at every marker
 ``bounding``       every marker and mesh vertex inside ``bounding_radius()``
-``mesh``           ``mesh()`` is watertight and its volume is ``volume()`` within 1 %
+``mesh``           ``mesh()`` is watertight, its volume ``volume()`` and its area ``area()`` within 1 %
 ``sign``           along lines through the shape, depth > 0 where the mesh says inside and < 0 outside
 ``normal``         the normal is minus the gradient of the depth (central differences) just inside the surface
 ``surface``        the surface kernel's point lies on the surface, as far from the query as the depth says
@@ -154,7 +154,7 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
         if params.ndim != 1 or not np.isfinite(params).all():
             fail("values", f"kernel_params() must be a finite 1-D float array, got shape {params.shape}")
         state["params"] = np.ascontiguousarray(params)
-        for method in ("volume", "bounding_radius", "min_feature"):
+        for method in ("volume", "area", "bounding_radius", "min_feature"):
             value = float(getattr(shape, method)())
             if not (math.isfinite(value) and value > 0):
                 fail("values", f"{method}() returned {value!r}, not a finite positive number")
@@ -216,6 +216,8 @@ def check_shape(shape: Any, *, plugins: Any = None, markers: int = 750, rim_dens
             fail("mesh", f"mesh() is inside out (volume {mesh.volume:.4g})")
         if abs(mesh.volume - state["volume"]) > 0.01 * state["volume"]:
             fail("mesh", f"mesh() volume {mesh.volume:.6g} differs from volume() {state['volume']:.6g} by more than 1 %")
+        if abs(mesh.area - state["area"]) > 0.01 * state["area"]:  # the surface analyser's a_v reads area()
+            fail("mesh", f"mesh() area {mesh.area:.6g} differs from area() {state['area']:.6g} by more than 1 %")
         state["mesh"] = mesh
 
     run("mesh", mesh_check)
