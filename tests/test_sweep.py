@@ -273,8 +273,12 @@ def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life(t
     (elsewhere / "packbed").mkdir(parents=True)
     (elsewhere / "packbed" / "__init__.py").write_text("raise ImportError('not the packbed the sweep runs')\n")
     monkeypatch.chdir(elsewhere)
+    environ = {key: os.environ.get(key) for key in ("NUMBA_NUM_THREADS", "PYTHONHASHSEED")}
     started = Cluster(None, 2)
     try:
+        # Dask's nanny writes the workers' environment into ours; numba in this process would then refuse to
+        # compile (its thread count changed under it): the cluster puts it back
+        assert {key: os.environ.get(key) for key in environ} == environ
         assert started.workers() == 2
         assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == LOCAL_CLUSTER_CONFIG
         pids = set(started.client.run(os.getpid).values())
@@ -282,12 +286,13 @@ def test_the_local_cluster_is_worker_processes_with_dask_settings_for_its_life(t
         import packbed
 
         assert set(started.client.run(lambda: __import__("packbed").__file__).values()) == {packbed.__file__}
-        threads = set(started.client.run(os.environ.get, "NUMBA_NUM_THREADS").values())
+        threads = set(started.client.run(lambda: __import__("os").environ.get("NUMBA_NUM_THREADS")).values())
         assert threads == {os.environ.get("NUMBA_NUM_THREADS", str(max(1, len(os.sched_getaffinity(0)) // 2)))}
         assert started.dashboard == "off (--dashboard starts it)"
     finally:
         started.close()
     assert {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG} == before
+    assert {key: os.environ.get(key) for key in environ} == environ
 
 
 def test_the_dashboard_is_dasks_own_and_on_only_when_asked():

@@ -127,6 +127,18 @@ def local_environment(workers: int) -> dict[str, str]:
     return env
 
 
+def _environ_of(keys: list[str]) -> dict[str, str | None]:
+    return {key: os.environ.get(key) for key in keys}
+
+
+def _restore_environ(saved: dict[str, str | None]) -> None:
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
 class Cluster:
     """A ``distributed.Client`` on a fresh LocalCluster, or on ``scheduler`` (an address, a cluster object or a
     Client); closes what it started."""
@@ -148,11 +160,17 @@ class Cluster:
                 self.client = Client(scheduler, timeout="20s")  # an address, or a cluster object (dask-jobqueue)
             else:
                 count = workers or host_cores()
+                environ = local_environment(count)
                 # for the cluster's life, put back on close: a worker the nanny restarts gets the same
                 self.scope = contextlib.ExitStack()
                 self.scope.enter_context(dask.config.set({**LOCAL_CLUSTER_CONFIG,
-                                                          "distributed.nanny.pre-spawn-environ":
-                                                              local_environment(count)}))
+                                                          "distributed.nanny.pre-spawn-environ": environ}))
+                # Dask's nanny writes its pre-spawn environment into this process's own os.environ (and
+                # PYTHONHASHSEED beside it), where it would outlive the cluster: numba, reading its config again
+                # at the next compile in this process, then refuses a NUMBA_NUM_THREADS other than the one it
+                # started with. Put this process's environment back after each start and on close.
+                self._environ = _environ_of([*environ, "PYTHONHASHSEED"])
+                self.scope.callback(_restore_environ, self._environ)
                 self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                             protocol="tcp://", host="127.0.0.1",
                                             dashboard_address="127.0.0.1:0" if dashboard else None,
@@ -161,6 +179,7 @@ class Cluster:
                                             # of the host would pause or restart a worker for it
                                             memory_limit=0)
                 self.client = Client(self.cluster)
+                _restore_environ(self._environ)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
             raise PackbedError(f"--scheduler {scheduler}: cannot connect ({exc})" if scheduler is not None else
