@@ -225,15 +225,15 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     if not plots:
         return
     from packbed.output.plots import run_labels, write_outputs
-    from packbed.runs.rundir import record_if_run_dir
+    from packbed.runs.rundir import placed_outputs
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
     for target, runs in groups:
         try:
-            written = write_outputs(runs, target)
-            for path in written:
-                record_if_run_dir(path)  # plots in a run directory are packbed's: --force may replace them
+            # written aside, then moved in: never over a file packbed did not write, and each recorded as packbed's
+            with placed_outputs(target) as staging:
+                written = [target / path.name for path in write_outputs(runs, staging)]
         except OSError as exc:
             raise PackbedError(f"{target}: cannot write the plots ({exc.strerror or exc})") from None
         pngs = sum(1 for path in written if path.suffix == ".png")
@@ -328,9 +328,12 @@ def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
         fail(f"{sweep_dir}: no member has finished yet; run 'packbed sweep' on it first")
     if not plots:
         return
+    from packbed.runs.rundir import placed_outputs
+
     target = out or sweep_dir / "report"
     try:
-        written = write_outputs(description, groups, target)
+        with placed_outputs(target) as staging:  # as a run's plots: never over a file packbed did not write
+            written = [target / path.name for path in write_outputs(description, groups, staging)]
     except OSError as exc:
         raise PackbedError(f"{target}: cannot write the report ({exc.strerror or exc})") from None
     pngs = sum(1 for path in written if path.suffix == ".png")

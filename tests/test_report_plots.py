@@ -92,7 +92,9 @@ def test_several_runs_overlay_into_one_plot_per_quantity(run_dirs, tmp_path):
     result = CliRunner().invoke(main, ["report", *map(str, run_dirs), "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert result.output.count("packbed run 'tiny'") == 2
-    assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in STEMS for ext in ("png", "csv"))
+    # and the manifest that records them as packbed's (issue 30: a later report replaces those and no user file)
+    assert sorted(p.name for p in out.iterdir() if p.name != ".packbed-run.json") == sorted(
+        f"{s}.{ext}" for s in STEMS for ext in ("png", "csv"))
     for stem in STEMS:
         assert (out / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
         assert {row["run"] for row in read_csv(out / f"{stem}.csv")} == {"tiny seed 1", "tiny seed 2"}, stem

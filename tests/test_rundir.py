@@ -167,7 +167,7 @@ def test_lock_is_reentrant_in_one_process_and_exclusive_across(tmp_path, quick):
         with rundir.locked(out):  # the runner and the CLI both take it
             pass
         assert rundir.is_locked_here(out)
-        probe = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; from packbed import rundir;"
+        probe = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; from packbed.runs import rundir;"
                                 "rundir.check_not_in_use(Path(sys.argv[1]))", str(out)],
                                capture_output=True, text=True, timeout=TIMEOUT, env=env())
         assert probe.returncode != 0 and f"packbed process {os.getpid()}" in probe.stderr
@@ -200,17 +200,23 @@ def test_a_failed_run_says_so_and_resume_refuses_it(tmp_path, quick, monkeypatch
 
 
 def test_a_folder_packbed_wrote_whole_is_its_own(tmp_path):
-    """An export that writes a folder (an OpenFOAM case) is listed like a file, and --force may replace it."""
+    """An export that writes a folder (an OpenFOAM case) is recorded as a folder, with the files it wrote in it
+    (issue 30: a user's file added inside it is the user's), and --force may replace what packbed wrote."""
     out = tmp_path / "run"
     out.mkdir()
-    rundir.record(out, "pipeline.yaml", "openfoam")
+    rundir.record(out, "pipeline.yaml", folders=("openfoam",))
     (out / "pipeline.yaml").write_text("{}")
     (out / "openfoam" / "system").mkdir(parents=True)
     (out / "openfoam" / "system" / "controlDict").write_text("x")
+    rundir.write_folder_record(out / "openfoam", {"system/controlDict"})
     assert rundir.foreign_entries(out) == []
     (out / "notes").mkdir()
     assert rundir.foreign_entries(out) == ["notes/"]
     (out / "notes").rmdir()
+    (out / "openfoam" / "100").mkdir()
+    (out / "openfoam" / "100" / "U").write_text("results")
+    assert rundir.foreign_entries(out) == ["openfoam/100/U"]
+    (out / "openfoam" / "100" / "U").unlink()
     rundir.clear(out)
     assert sorted(p.name for p in out.iterdir()) == []
 

@@ -340,9 +340,11 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
     out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
-    from packbed.runs.rundir import record_if_run_dir
+    from packbed.runs.rundir import claim_output
 
-    record_if_run_dir(out)  # a file (or case folder) packbed writes into a run directory is one --force may replace
+    # never over the run's own files (the bed read above, its report, pipeline, lock...), and in a run directory
+    # only over packbed's own outputs; recorded before it is written, so --force may replace it and nothing else
+    claim_output(out, folder=not exporter.suffix)
     try:
         info = exporter(bed, shapes, out, report=report, **options) or {}
     except OSError as exc:

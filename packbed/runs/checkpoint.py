@@ -36,7 +36,7 @@ import numpy as np
 from packbed import __version__
 from packbed.solids.bed import atomic_write_bytes
 from packbed.errors import PackbedError
-from packbed.runs.rundir import CHECKPOINT_NAME
+from packbed.runs.rundir import CHECKPOINT_NAME, is_temporary_of
 
 MAGIC = b"PACKBED-CHECKPOINT"
 VERSION = 1
@@ -136,7 +136,9 @@ def read(path: Path) -> Checkpoint:
 def remove_stale_temporaries(run_dir: Path) -> None:
     """Delete half-written checkpoint temporaries a killed run left behind (never read, only in the way)."""
     for tmp in run_dir.glob(f".{CHECKPOINT_NAME}.*.tmp"):
-        tmp.unlink(missing_ok=True)
+        # exactly what an atomic write leaves, and a file: a user's .checkpoint.pbk.mine.tmp is not one
+        if is_temporary_of(tmp.name, CHECKPOINT_NAME) and tmp.is_file() and not tmp.is_symlink():
+            tmp.unlink(missing_ok=True)
 
 
 class Checkpointer:

@@ -1,8 +1,14 @@
 """Run directories: which files in them are packbed's, who is writing them, and whether a run failed.
 
 * **Manifest** (``.packbed-run.json``): the names of the files packbed wrote
-  into the directory (run, report plots, exports). ``--force`` removes those
-  and nothing else, and refuses, naming them, when anything else is there.
+  into the directory (run, report plots, exports), and of the folders it wrote
+  (an OpenFOAM case), each folder with its own record of the files in it
+  (``.packbed-files.json``). A name counts as packbed's only as what it was
+  written as: a user's *folder* named ``bed.csv`` is not packbed's file.
+  ``--force`` removes those and nothing else, and refuses, naming them, when
+  anything else is there. Outputs go through :func:`claim_output` /
+  :func:`placed_outputs`: never over a run's inputs, never over a file packbed
+  did not write.
 * **Lock** (``.packbed.lock``): a run or resume holds an exclusive
   ``flock`` on it, with its process id written inside, for as long as it
   writes; a second writer is refused with one line naming that process. The
@@ -21,7 +27,9 @@ import errno
 import fcntl
 import json
 import os
+import re
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -32,6 +40,15 @@ CHECKPOINT_NAME = "checkpoint.pbk"
 MANIFEST_NAME = ".packbed-run.json"
 LOCK_NAME = ".packbed.lock"
 FAILED_NAME = "failed.json"
+#: A folder packbed wrote whole (an OpenFOAM case) lists the files it wrote in it here, by relative path.
+FOLDER_RECORD = ".packbed-files.json"
+#: What a run reads back (resume, report, export) or holds: never an output's target. The run's names
+#: (runner.RUN_FILES; tests/test_hostile_inputs.py checks they are all here) plus the directory's own files.
+RUN_INPUTS = frozenset({PIPELINE_NAME, CHECKPOINT_NAME, "bed.npz", "bed.csv", "report.json", MANIFEST_NAME,
+                        LOCK_NAME, FAILED_NAME})
+#: What an atomic write leaves if it is killed: ``.NAME.`` + mkstemp's 8 characters + ``.tmp``, exactly;
+#: a user's ``.bed.npz.mine.tmp`` is not one.
+_TEMPORARY = re.compile(r"\.(?P<own>.+)\.[a-z0-9_]{8}\.tmp")
 #: Most names a refusal lists before it says how many more there are.
 SHOWN_NAMES = 5
 
@@ -43,37 +60,126 @@ def _key(run_dir: Path) -> str:
 
 
 def _is_own_temporary(name: str, owned: set[str]) -> bool:
-    """``.NAME.xxxx.tmp``: what an atomic write of one of packbed's files leaves if it is killed."""
-    return name.startswith(".") and name.endswith(".tmp") and any(name.startswith(f".{own}.") for own in owned)
+    """``.NAME.xxxxxxxx.tmp`` exactly: what an atomic write of one of packbed's files leaves if it is killed."""
+    match = _TEMPORARY.fullmatch(name)
+    return match is not None and match.group("own") in owned
+
+
+def is_temporary_of(name: str, own: str) -> bool:
+    """``name`` is what an atomic write of ``own`` leaves behind (and nothing a user named like it)."""
+    return _is_own_temporary(name, {own})
+
+
+def _names(value: Any) -> set[str] | None:
+    if not isinstance(value, list) or not all(isinstance(name, str) for name in value):
+        return None
+    return {name for name in value if name and "/" not in name and name not in (".", "..")}
+
+
+def _read(run_dir: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads((run_dir / MANIFEST_NAME).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 def read_manifest(run_dir: Path) -> set[str] | None:
-    """The names packbed recorded as its own in ``run_dir``; None where there is no readable manifest."""
-    try:
-        data = json.loads((run_dir / MANIFEST_NAME).read_text())
-        files = data["files"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    if not isinstance(files, list) or not all(isinstance(name, str) for name in files):
-        return None
-    return {name for name in files if name and "/" not in name and name not in (".", "..")}
+    """The names of the files packbed recorded as its own in ``run_dir``; None where there is no readable manifest."""
+    data = _read(run_dir)
+    return None if data is None else _names(data.get("files"))
 
 
-def record(run_dir: Path, *names: str) -> None:
-    """Add ``names`` (files directly in ``run_dir``) to its manifest, creating the manifest if need be."""
+def read_folders(run_dir: Path) -> set[str]:
+    """The names of the folders packbed wrote in ``run_dir`` (each with its own :data:`FOLDER_RECORD`)."""
+    data = _read(run_dir)
+    return (_names(data.get("folders", [])) or set()) if data is not None else set()
+
+
+def record(run_dir: Path, *names: str, folders: tuple[str, ...] = ()) -> None:
+    """Add ``names`` (files directly in ``run_dir``) and ``folders`` to its manifest, creating it if need be."""
     from packbed.solids.bed import atomic_write_text
 
     known = read_manifest(run_dir) or set()
-    wanted = known | set(names)
-    if wanted != known or not (run_dir / MANIFEST_NAME).is_file():
-        atomic_write_text(run_dir / MANIFEST_NAME, json.dumps({"written_by": "packbed", "files": sorted(wanted)}, indent=1))
+    known_folders = read_folders(run_dir)
+    # a name is one thing: a file recorded again as a folder (or back) is that from now on
+    wanted = (known - set(folders)) | set(names)
+    wanted_folders = (known_folders - set(names)) | set(folders)
+    if wanted != known or wanted_folders != known_folders or not (run_dir / MANIFEST_NAME).is_file():
+        data: dict[str, Any] = {"written_by": "packbed", "files": sorted(wanted)}
+        if wanted_folders:
+            data["folders"] = sorted(wanted_folders)
+        atomic_write_text(run_dir / MANIFEST_NAME, json.dumps(data, indent=1))
 
 
-def record_if_run_dir(path: Path) -> None:
-    """Note ``path`` in its directory's manifest if that directory is a packbed run directory."""
+def record_if_run_dir(path: Path, *, folder: bool = False) -> None:
+    """Note ``path`` (a file, or a ``folder`` packbed writes whole) in its directory's manifest, if it has one."""
     if (path.parent / MANIFEST_NAME).is_file():
         with contextlib.suppress(OSError):
-            record(path.parent, path.name)
+            if folder:
+                record(path.parent, folders=(path.name,))
+            else:
+                record(path.parent, path.name)
+
+
+# ---- folders packbed writes whole ------------------------------------------
+
+def read_folder_record(folder: Path) -> set[str] | None:
+    """The relative paths of the files packbed wrote in ``folder``; None where it has no readable record."""
+    try:
+        files = json.loads((folder / FOLDER_RECORD).read_text()).get("files")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not isinstance(files, list) or not all(isinstance(name, str) for name in files):
+        return None
+    return {name for name in files if name and not name.startswith("/") and ".." not in name.split("/")}
+
+
+def write_folder_record(folder: Path, files: set[str]) -> None:
+    from packbed.solids.bed import atomic_write_text
+
+    atomic_write_text(folder / FOLDER_RECORD, json.dumps({"written_by": "packbed", "files": sorted(files)}, indent=1))
+
+
+def _is_plain_file(path: Path) -> bool:
+    return path.is_file() and not path.is_symlink()
+
+
+def _is_plain_dir(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink()
+
+
+def folder_foreign(folder: Path) -> list[str]:
+    """What in ``folder`` packbed did not write (relative paths; a folder holding only user files as one name/)."""
+    recorded = read_folder_record(folder)
+    if recorded is None:
+        return sorted(entry.name + ("/" if _is_plain_dir(entry) else "") for entry in folder.iterdir())
+    out = []
+    for root, dirs, files in os.walk(folder):  # a link to a folder is listed, never followed
+        rel = os.path.relpath(root, folder)
+        for name in files + [d for d in dirs if (Path(root) / d).is_symlink()]:
+            path = name if rel == "." else f"{rel}/{name}"
+            if path == FOLDER_RECORD and rel == ".":
+                continue
+            if path in recorded and _is_plain_file(Path(root) / name):
+                continue
+            if rel == "." and is_temporary_of(name, FOLDER_RECORD):
+                continue
+            out.append(path)
+    return sorted(out)
+
+
+def clear_folder(folder: Path) -> None:
+    """Remove the files packbed recorded in ``folder``, then the folders left empty (never anything else)."""
+    recorded = read_folder_record(folder) or set()
+    for name in sorted(recorded):
+        path = folder / name
+        if _is_plain_file(path) and os.path.realpath(path).startswith(os.path.realpath(folder) + os.sep):
+            path.unlink()
+    (folder / FOLDER_RECORD).unlink(missing_ok=True)
+    for root, dirs, files in os.walk(folder, topdown=False):
+        if not os.listdir(root) and not Path(root).is_symlink():
+            os.rmdir(root)
 
 
 def foreign_entries(run_dir: Path) -> list[str]:
@@ -82,14 +188,18 @@ def foreign_entries(run_dir: Path) -> list[str]:
     if owned is None:
         return sorted(entry.name for entry in run_dir.iterdir())
     ours = owned | {MANIFEST_NAME, LOCK_NAME}
+    folders = read_folders(run_dir)
     out = []
     for entry in run_dir.iterdir():
         name = entry.name
-        if name in ours:  # a file, or a folder packbed wrote whole (an OpenFOAM case export)
+        if name in ours and _is_plain_file(entry):  # packbed's by name *and* kind: a folder bed.csv/ is the user's
             continue
-        if _is_own_temporary(name, ours) and entry.is_file():
+        if name in folders and _is_plain_dir(entry):  # a folder packbed wrote whole: ours but for what was added
+            out.extend(f"{name}/{inner}" for inner in folder_foreign(entry))
             continue
-        out.append(name + ("/" if entry.is_dir() and not entry.is_symlink() else ""))
+        if _is_own_temporary(name, ours) and _is_plain_file(entry):
+            continue
+        out.append(name + ("/" if _is_plain_dir(entry) else ""))
     return sorted(out)
 
 
@@ -175,15 +285,18 @@ def is_locked_here(run_dir: Path) -> bool:
 def clear(run_dir: Path) -> None:
     """Remove packbed's own files from ``run_dir`` (the caller holds its lock and checked nothing else is there)."""
     owned = read_manifest(run_dir) or set()
+    folders = read_folders(run_dir)
     for entry in run_dir.iterdir():
         name = entry.name
-        if name == LOCK_NAME:
+        if name == LOCK_NAME or name == MANIFEST_NAME:
             continue
-        if name in owned or name == MANIFEST_NAME or _is_own_temporary(name, owned | {MANIFEST_NAME}):
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)  # a folder packbed wrote whole
-            else:
-                entry.unlink()
+        if name in folders and _is_plain_dir(entry):
+            clear_folder(entry)  # only the files packbed recorded in it, then what is left empty
+        elif (name in owned or _is_own_temporary(name, owned | {MANIFEST_NAME})) and _is_plain_file(entry):
+            entry.unlink()
+    # the manifest last: a clear cut short leaves a directory --force still knows as packbed's
+    with contextlib.suppress(FileNotFoundError):
+        (run_dir / MANIFEST_NAME).unlink()
 
 
 def prepare(out: Path, force: bool) -> None:
@@ -239,3 +352,74 @@ def failure(run_dir: Path) -> str | None:
 def is_run_dir(path: Path) -> bool:
     """A directory holding nothing but files packbed wrote there (its manifest lists them): ``--force`` may replace it."""
     return path.is_dir() and read_manifest(path) is not None and not foreign_entries(path)
+
+
+# ---- outputs: never over an input, never over a file packbed did not write --------------------------------
+
+def _refuse_input(path: Path) -> None:
+    """Refuse ``path`` as an output's target if it is (or resolves to) a run directory's input or own file."""
+    for candidate in {Path(os.path.realpath(path.parent)) / path.name, Path(os.path.realpath(path))}:
+        name, parent = candidate.name, candidate.parent
+        if name in (MANIFEST_NAME, LOCK_NAME, FOLDER_RECORD):
+            raise PackbedError(f"{path}: is packbed's own record ({name}); write the output elsewhere")
+        if name in RUN_INPUTS and (parent / MANIFEST_NAME).is_file():
+            raise PackbedError(f"{path}: is the run's own {name}; packbed never writes an output over a run's "
+                               "input (give --out another name)")
+
+
+def is_ours(path: Path, *, folder: bool = False) -> bool:
+    """``path`` is recorded as packbed's in its directory's manifest, as the kind of thing it is."""
+    if folder:
+        return path.name in read_folders(path.parent) and _is_plain_dir(path)
+    return path.name in (read_manifest(path.parent) or set()) and _is_plain_file(path)
+
+
+def claim_output(path: Path, *, folder: bool = False, adopt: bool = False) -> None:
+    """Before packbed writes ``path`` (a file, or a ``folder`` it writes whole): refuse it where it would replace
+    a run's input, or, in a directory with a manifest (any directory where ``adopt``), something packbed did not
+    write there; else record it as packbed's, the name first and the file after (so --force may replace it and
+    nothing else). Outside such directories an existing file is replaced, as ``--out`` says."""
+    path = Path(path)
+    _refuse_input(path)
+    managed = (path.parent / MANIFEST_NAME).is_file()
+    if not (managed or adopt):
+        return
+    if (path.exists() or path.is_symlink()) and not is_ours(path, folder=folder):
+        kind = "folder" if _is_plain_dir(path) else "file"
+        raise PackbedError(f"{path}: a {kind} packbed did not write is there; packbed replaces only its own "
+                           "outputs: move it away or give another --out")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if folder:
+            record(path.parent, folders=(path.name,))
+        else:
+            record(path.parent, path.name)
+    except OSError as exc:
+        raise PackbedError(f"{path.parent}: cannot record the outputs ({exc.strerror or exc})") from None
+
+
+@contextlib.contextmanager
+def placed_outputs(target: Path) -> Iterator[Path]:
+    """A staging folder inside ``target``: what is written there is moved into ``target`` when the block ends,
+    every name first checked as :func:`claim_output` (``adopt``: ``target`` gets a manifest) so that nothing
+    is written when one name is refused. Yields the staging folder; the caller lists what it wrote."""
+    target = Path(target)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".packbed-outputs.", suffix=".tmp", dir=target))
+    except OSError as exc:
+        raise PackbedError(f"{target}: cannot write the outputs ({exc.strerror or exc})") from None
+    try:
+        yield staging
+        names = sorted(entry.name for entry in staging.iterdir())
+        for name in names:
+            path = target / name
+            _refuse_input(path)
+            if (path.exists() or path.is_symlink()) and not is_ours(path):
+                raise PackbedError(f"{path}: a file packbed did not write is there; packbed replaces only its own "
+                                   "outputs: move it away or give another --out")
+        record(target, *names)
+        for name in names:
+            os.replace(staging / name, target / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

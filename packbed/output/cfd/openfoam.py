@@ -471,8 +471,19 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     case = Path(case)
     if case.exists() and not case.is_dir():
         raise PackbedError(f"{case}: exists and is not a directory; give --out a case directory")
-    if case.is_dir() and any(case.iterdir()) and not _ours(case):
+    from packbed.runs import rundir
+
+    previous = rundir.read_folder_record(case) if case.is_dir() else set()
+    if previous is None:  # no record: a case of an older packbed (its README says so) or none of packbed's
+        previous = set(files) if _ours(case) else None
+    if case.is_dir() and any(case.iterdir()) and previous is None:
         raise PackbedError(f"{case}: a directory that is no packbed OpenFOAM case; give --out a new or packbed-written one")
+    previous = previous or set()
+    # a re-export replaces the files packbed wrote and only those: the user's notes and results (100/U) stay
+    clash = sorted(name for name in files if (case / name).exists() and name not in previous)
+    if clash:
+        raise PackbedError(f"{case}: {rundir.listed(clash)} not written by packbed; a re-export replaces only "
+                           "packbed's own files: move them away first")
     case.parent.mkdir(parents=True, exist_ok=True)
     build = Path(tempfile.mkdtemp(prefix=f".{case.name}.", dir=case.parent))
     try:
@@ -483,12 +494,21 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
         for script in ("Allrun", "Allmesh"):
             os.chmod(build / script, 0o755)
         os.chmod(build, 0o755)
-        if case.exists():
-            shutil.rmtree(case)
-        os.replace(build, case)
-    except BaseException:
+        if not case.exists():
+            rundir.write_folder_record(build, set(files))
+            os.replace(build, case)  # a new case appears whole
+        else:
+            # the record first, naming old and new: a re-export cut short leaves nothing packbed cannot clear
+            rundir.write_folder_record(case, previous | set(files))
+            for name in files:
+                (case / name).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(build / name, case / name)
+            for name in sorted(previous - set(files)):  # what an earlier export wrote and this one does not
+                if (case / name).is_file() and not (case / name).is_symlink():
+                    (case / name).unlink()
+            rundir.write_folder_record(case, set(files))
+    finally:
         shutil.rmtree(build, ignore_errors=True)
-        raise
     info["faces"] = len(surface.faces)
     info["patches"] = list(surface.names)
     return info

@@ -1,0 +1,201 @@
+"""Issue 30, hostile inputs and plugins that clash: each class of defect a hostile user found, reproduced.
+
+Classes: data loss (packbed replaces only what it wrote, recorded by exact name and kind, and never writes an
+output over an input), silent change of input (digests), hangs (bounded before the work starts), exit 1 and
+nonsense with exit 0 (one line, exit 2), unclear refusals, and plugin shapes whose names clash. The CLI runs
+in-process (click's CliRunner) on beds of a few elements; one test uses a real process where a signal or a
+socket is what is tested.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import SMALL, merged, write_yaml
+from packbed.cli import main
+from packbed.runs import rundir
+
+QUICK = merged(SMALL, name="quick", stop={"max_elements": 3, "fill_height": None}, analysers=["geometric"],
+               particles=[{"shape": "cylinder", "diameter": 1.0, "height": 1.0, "markers": 200}])
+HYPOTHESIS = settings(max_examples=25, deadline=None, derandomize=True,
+                      suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+
+
+def cli(*args: str):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def assert_refused(result, *fragments: str) -> str:
+    """Exit 2 and one line on stderr, ``packbed: error: ...``, holding every fragment."""
+    assert result.exit_code == 2, (result.exit_code, result.stderr, result.stdout, result.exception)
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("packbed: error: "), result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+    return lines[0]
+
+
+def tree(path: Path) -> dict[str, bytes | None]:
+    return {str(p.relative_to(path)): (p.read_bytes() if p.is_file() else None) for p in sorted(path.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    """A finished run of three cylinders, copied by the tests that change it."""
+    root = tmp_path_factory.mktemp("finished")
+    out = root / "run"
+    result = cli("run", write_yaml(root / "quick.yaml", QUICK), "--out", out, "--quiet")
+    assert result.exit_code == 0, result.stderr
+    return out
+
+
+@pytest.fixture
+def run_dir(finished, tmp_path) -> Path:
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(finished, out)
+    (out / rundir.LOCK_NAME).unlink(missing_ok=True)
+    return out
+
+
+# ---- data loss: never an output over an input --------------------------------------------------------------
+
+def test_the_run_inputs_are_all_protected():
+    from packbed.runs.runner import RUN_FILES
+
+    assert set(RUN_FILES) <= rundir.RUN_INPUTS
+
+
+@pytest.mark.parametrize("name", sorted(rundir.RUN_INPUTS | {rundir.FAILED_NAME}))
+def test_export_out_onto_the_runs_own_files_is_refused(run_dir, name):
+    """The issue: --out onto bed.npz or report.json broke the run; onto the lock it let a --force in."""
+    (run_dir / rundir.FAILED_NAME).write_text("{}") if name == rundir.FAILED_NAME else None
+    before = tree(run_dir)
+    line = assert_refused(cli("export", run_dir, "--format", "stl", "--out", run_dir / name), name)
+    assert "packbed's own" in line or "the run's own" in line
+    assert tree(run_dir) == before
+
+
+def test_export_out_through_a_link_onto_the_bed_is_refused(run_dir, tmp_path):
+    link = tmp_path / "elsewhere.stl"
+    link.symlink_to(run_dir / "bed.npz")
+    before = tree(run_dir)
+    assert_refused(cli("export", run_dir, "--format", "stl", "--out", link), "bed.npz")
+    assert tree(run_dir) == before
+
+
+def test_export_over_a_users_file_in_a_run_dir_is_refused_and_not_recorded(run_dir):
+    (run_dir / "bed.stl").write_text("my own mesh")
+    assert_refused(cli("export", run_dir, "--format", "stl"), "bed.stl", "did not write")
+    assert (run_dir / "bed.stl").read_text() == "my own mesh"
+    assert "bed.stl" not in rundir.read_manifest(run_dir)
+    (run_dir / "bed.stl").unlink()
+    assert cli("export", run_dir, "--format", "stl").exit_code == 0
+    assert cli("export", run_dir, "--format", "stl").exit_code == 0  # its own file: replaced
+    assert "bed.stl" in rundir.read_manifest(run_dir)
+
+
+@pytest.mark.parametrize("where", ["run", "out"])
+def test_report_never_writes_over_a_users_files(run_dir, tmp_path, where):
+    target = run_dir if where == "run" else tmp_path / "plots"
+    target.mkdir(exist_ok=True)
+    (target / "porosity_height.csv").write_text("my data")
+    (target / "porosity_height.png").write_text("my figure")
+    extra = ["--out", target] if where == "out" else []
+    assert_refused(cli("report", run_dir, *extra), "porosity_height", "did not write")
+    assert (target / "porosity_height.csv").read_text() == "my data"
+    assert (target / "porosity_height.png").read_text() == "my figure"
+    assert "porosity_height.csv" not in (rundir.read_manifest(target) or set())  # so --force never deletes it
+    assert not [p for p in target.iterdir() if p.name.startswith(".packbed-outputs.")]  # no staging left
+
+
+def test_report_replaces_its_own_outputs(run_dir, tmp_path):
+    for _ in range(2):
+        result = cli("report", run_dir, "--out", tmp_path / "plots")
+        assert result.exit_code == 0, result.stderr
+    assert "porosity_height.csv" in rundir.read_manifest(tmp_path / "plots")
+
+
+def test_force_keeps_a_users_folder_named_like_a_packbed_file(run_dir, tmp_path):
+    quick = write_yaml(tmp_path / "quick.yaml", QUICK)
+    for name in ("bed.csv", "checkpoint.pbk"):
+        (run_dir / name).unlink(missing_ok=True)
+        (run_dir / name).mkdir()
+        (run_dir / name / "thesis.tex").write_text("work")
+        before = tree(run_dir)
+        assert_refused(cli("run", quick, "--out", run_dir, "--force", "--quiet"), f"{name}/", "did not write")
+        assert tree(run_dir) == before
+        import shutil
+
+        shutil.rmtree(run_dir / name)
+
+
+@pytest.mark.parametrize("name", [".bed.npz.mine.tmp", ".checkpoint.pbk.notes.tmp", ".report.json.x.tmp"])
+def test_force_and_resume_keep_user_files_that_look_like_temporaries(run_dir, tmp_path, name):
+    quick = write_yaml(tmp_path / "quick.yaml", QUICK)
+    (run_dir / name).write_text("mine")
+    assert_refused(cli("run", quick, "--out", run_dir, "--force", "--quiet"), name)
+    assert (run_dir / name).read_text() == "mine"
+    from packbed.runs.checkpoint import remove_stale_temporaries
+
+    remove_stale_temporaries(run_dir)
+    assert (run_dir / name).read_text() == "mine"
+
+
+def test_a_killed_writes_own_temporary_is_still_packbeds():
+    assert rundir.is_temporary_of(".bed.npz.ab3_x9zq.tmp", "bed.npz")
+    assert not rundir.is_temporary_of(".bed.npz.mine.tmp", "bed.npz")
+    assert not rundir.is_temporary_of(".bed.npz.ab3_x9zq.tmp.old", "bed.npz")
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.text(alphabet="abcdefghijklmnopqrstuvwxyz0123456789_.-ABC", min_size=0, max_size=12))
+def test_only_exact_temporaries_count_as_packbeds(middle):
+    name = f".bed.npz.{middle}.tmp"
+    exact = len(middle) == 8 and all(c in "abcdefghijklmnopqrstuvwxyz0123456789_" for c in middle)
+    assert rundir.is_temporary_of(name, "bed.npz") == exact
+
+
+def test_openfoam_reexport_and_force_keep_the_users_files_in_the_case(run_dir, tmp_path):
+    quick = write_yaml(tmp_path / "quick.yaml", QUICK)
+    result = cli("export", run_dir, "--format", "openfoam", "--cells-per-dp", "2")
+    assert result.exit_code == 0, result.stderr
+    case = run_dir / "openfoam"
+    assert "openfoam" in rundir.read_folders(run_dir)
+    (case / "notes.txt").write_text("my notes")
+    (case / "100").mkdir()
+    (case / "100" / "U").write_text("my results")
+    result = cli("export", run_dir, "--format", "openfoam", "--cells-per-dp", "2")
+    assert result.exit_code == 0, result.stderr
+    assert (case / "notes.txt").read_text() == "my notes" and (case / "100" / "U").read_text() == "my results"
+    assert (case / "system" / "controlDict").is_file()
+    before = tree(run_dir)
+    assert_refused(cli("run", quick, "--out", run_dir, "--force", "--quiet"), "openfoam/100/U", "openfoam/notes.txt")
+    assert tree(run_dir) == before
+    (case / "notes.txt").unlink()
+    import shutil
+
+    shutil.rmtree(case / "100")
+    forced = cli("run", quick, "--out", run_dir, "--force", "--quiet")
+    assert forced.exit_code == 0, forced.stderr
+    assert not case.exists()  # packbed's own case, nothing else in it: replaced with the run
+
+
+def test_openfoam_export_refuses_a_users_file_where_it_writes_one(run_dir, tmp_path):
+    case = tmp_path / "case"
+    assert cli("export", run_dir, "--format", "openfoam", "--cells-per-dp", "2", "--out", case).exit_code == 0
+    (case / "system" / "controlDict").unlink()
+    record = rundir.read_folder_record(case)
+    rundir.write_folder_record(case, record - {"system/controlDict"})
+    (case / "system" / "controlDict").write_text("mine")
+    assert_refused(cli("export", run_dir, "--format", "openfoam", "--cells-per-dp", "2", "--out", case),
+                   "system/controlDict", "not written by packbed")
+    assert (case / "system" / "controlDict").read_text() == "mine"
