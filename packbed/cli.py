@@ -395,11 +395,15 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
     volume()), the bounding radius and the surface kernel (docs/plugins.md).
     Prints each failure on one line and exits 2 if any check fails.
     """
-    import yaml
+    import math
 
+    from packbed.config.yamlio import parse_value
     from packbed.plugin.manager import get_plugins
     from packbed.plugin.registry import UnknownName
     from packbed.plugin.testing import CHECKS, check_shape as run_checks, plugin_of
+
+    if not math.isfinite(rim_density):  # click's FloatRange lets nan through (nan >= 1 is no comparison it fails)
+        fail(f"--rim-density: must be a finite number >= 1, got {rim_density}")
 
     plugins = get_plugins()
     try:
@@ -411,16 +415,16 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
         key, sep, text = item.partition("=")
         if not sep or not key:
             fail(f"parameter {item!r}: write KEY=VALUE (known keys of {name}: {', '.join(cls.params) or 'none'})")
-        try:
-            given[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            fail(f"parameter {key}: {text!r} is not a YAML value")
+        given[key] = parse_value(text, f"parameter {key}")  # as a pipeline file reads it: 1e-3 is a number
     from packbed.config.schema import check_params
+    from packbed.pipeline import not_a_file
 
     checked = check_params(cls.params, given, name)
     for key, param in cls.params.items():
         if param.type is Path and checked.get(key) is not None:
             checked[key] = str(Path(checked[key]).expanduser().resolve())
+            if not Path(checked[key]).is_file():  # before the shape opens it: a FIFO would block, /dev/zero not end
+                fail(f"parameter {key}: {not_a_file(Path(checked[key]))}")
     try:
         shape = cls(**checked)
     except ValueError as exc:
@@ -514,7 +518,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
 
 def parse_options(items: tuple[str, ...]) -> dict:
     """``KEY=VALUE`` items as a mapping, each value read as YAML (as check-shape reads its parameters)."""
-    import yaml
+    from packbed.config.yamlio import parse_value
 
     given: dict = {}
     for item in items:
@@ -524,10 +528,7 @@ def parse_options(items: tuple[str, ...]) -> dict:
             fail(f"--option {item!r}: write KEY=VALUE (see 'packbed plugins' for each format's options)")
         if key in given:
             fail(f"--option {key}: given twice")
-        try:
-            given[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            fail(f"--option {key}: {text!r} is not a YAML value")
+        given[key] = parse_value(text, f"--option {key}")
     return given
 
 

@@ -104,6 +104,9 @@ class Pipeline:
     #: ``packbed run --preset NAME``: the preset that replaced the file's own (its keys the file set included)
     command_preset: str | None = None
     contact: Any = None  # a packbed.plugin.contact_model.ContactModel; None: the markers alone
+    #: The files the pipeline names (``Param(Path)``: a mesh shape's ``file``), absolute: the run records their
+    #: digests and a resume or export refuses them changed (issue 30)
+    input_files: tuple[str, ...] = ()
 
     @property
     def column_diameter(self) -> float:
@@ -217,8 +220,9 @@ class _Loader:
             if param.type is Path and values.get(name) is not None:
                 path = Path(getattr(self, "files_base", Path(self.file).parent)) / Path(values[name]).expanduser()
                 if not path.is_file():
-                    raise self.error(f"{key}.{name}", f"no such file: {path}")
+                    raise self.error(f"{key}.{name}", not_a_file(path))
                 values[name] = str(path.resolve())
+                self.input_files = (*getattr(self, "input_files", ()), values[name])
         return values
 
     def instantiate(self, cls, given, key, reserved=()):
@@ -376,6 +380,24 @@ def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | 
     if data is None:  # an empty or comments-only file is more likely a mistake than a wish for every default
         raise PipelineError("empty: no pipeline in this file (write '{}' to run with every default)", file=file)
     return build_pipeline(data, file, locate, plugins, seed, preset=preset)
+
+
+def not_a_file(path: Path) -> str:
+    """Why ``path`` cannot be read as a file a pipeline names: missing, a folder, a FIFO, a device..."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return f"no such file: {path}"
+    except OSError as exc:
+        return f"{path}: cannot be read ({exc.strerror})"
+    for test, what in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return f"{path}: is {what}, not a regular file"
+    return f"{path}: not a regular file"
 
 
 def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | None = None,
@@ -540,6 +562,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             before = particles[:index]
             load.at_corners(particle, f"particles[{index}]", lambda p: limits([*before, p]))
     return Pipeline(
+        input_files=tuple(dict.fromkeys(getattr(load, "input_files", ()))),
         file=file,
         name=name,
         seed=seed_value,

@@ -199,3 +199,94 @@ def test_openfoam_export_refuses_a_users_file_where_it_writes_one(run_dir, tmp_p
     assert_refused(cli("export", run_dir, "--format", "openfoam", "--cells-per-dp", "2", "--out", case),
                    "system/controlDict", "not written by packbed")
     assert (case / "system" / "controlDict").read_text() == "mine"
+
+
+# ---- silent change of input: a run records the digests of the files its pipeline names ----------------------
+
+MESH_STL = Path(__file__).resolve().parents[1] / "configs" / "examples" / "meshes" / "cylinder.stl"
+
+
+def mesh_pipeline(tmp_path: Path) -> Path:
+    (tmp_path / "part.stl").write_bytes(MESH_STL.read_bytes())
+    data = merged(QUICK, name="meshed", particles=[{"shape": "mesh", "file": "part.stl", "diameter": 1.0,
+                                                    "markers": 200}], run={"checkpoint_every": 1})
+    return write_yaml(tmp_path / "meshed.yaml", data)
+
+
+def interrupted_mesh_run(tmp_path: Path, plugins) -> Path:
+    """A run of the mesh pipeline stopped as SIGINT stops it, after its second element."""
+    import signal
+
+    from packbed.pipeline import load_pipeline
+    from packbed.runs import interrupt
+    from packbed.runs.runner import Interrupted, execute
+
+    def stop(run):
+        if run.geometry.n >= 2:
+            raise interrupt.Stop(signal.SIGINT)
+
+    out = tmp_path / "run"
+    with pytest.raises(Interrupted):
+        execute(load_pipeline(mesh_pipeline(tmp_path), plugins), plugins, out, progress=stop)
+    return out
+
+
+def test_resume_refuses_a_mesh_file_changed_since_the_interrupt(tmp_path, plugins):
+    out = interrupted_mesh_run(tmp_path, plugins)
+    mesh = tmp_path / "part.stl"
+    original = mesh.read_bytes()
+    mesh.write_bytes(original[:-1] + bytes([original[-1] ^ 1]))  # one bit: the same size, another file
+    assert_refused(cli("run", "--resume", out, "--quiet"), str(mesh.resolve()), "changed", "resuming")
+    mesh.write_bytes(original)
+    resumed = cli("run", "--resume", out, "--quiet")
+    assert resumed.exit_code == 0, resumed.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert list(report["inputs"]) == [str(mesh.resolve())]
+    mesh.write_bytes(original + b"\n")
+    assert_refused(cli("export", out, "--format", "stl"), str(mesh.resolve()), "changed", "exporting")
+    assert not (out / "bed.stl").exists()
+    mesh.unlink()
+    assert_refused(cli("export", out, "--format", "stl"), str(mesh.resolve()), "gone")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "directory", "device"])
+def test_a_mesh_file_that_is_no_regular_file_is_named_as_what_it_is(tmp_path, kind):
+    import os
+
+    data = merged(QUICK, particles=[{"shape": "mesh", "file": "part.stl", "diameter": 1.0}])
+    if kind == "fifo":
+        os.mkfifo(tmp_path / "part.stl")
+    elif kind == "directory":
+        (tmp_path / "part.stl").mkdir()
+    else:
+        data["particles"][0]["file"] = "/dev/zero"
+    pipeline = write_yaml(tmp_path / "p.yaml", data)
+    words = {"fifo": "a FIFO", "directory": "a directory", "device": "a character device"}[kind]
+    assert_refused(cli("run", pipeline, "--out", tmp_path / "out", "--quiet"), "particles[0].file", words)
+    path = "/dev/zero" if kind == "device" else str(tmp_path / "part.stl")
+    assert_refused(cli("check-shape", "mesh", f"file={path}"), "parameter file", words)
+
+
+# ---- check-shape's KEY=VALUE is read as a pipeline file's values are ---------------------------------------
+
+def test_check_shape_reads_numbers_as_a_pipeline_does():
+    from packbed.config.yamlio import parse_value
+
+    assert parse_value("1e-3", "x") == 1e-3 and parse_value("5e-1", "x") == 0.5 and parse_value("2", "x") == 2
+    result = cli("check-shape", "cylinder", "height=5e-1", "--markers", "200")
+    assert result.exit_code == 0, result.stderr
+    assert "passed" in result.stdout
+
+
+def test_an_alias_bomb_as_a_parameter_is_refused_at_once():
+    levels = ["&a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"] + [
+        f"&{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 10)}]" for i in range(8)]
+    bomb = "[" + ", ".join(levels) + "]"
+    for args in (("check-shape", "cylinder", f"height={bomb}"),
+                 ("export", "nowhere", "--format", "stl", "--option", f"column_height={bomb}")):
+        assert_refused(cli(*args), "more than", "values after expanding aliases")
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_check_shape_refuses_a_rim_density_that_is_no_number(value):
+    assert_refused(cli("check-shape", "cylinder", "--rim-density", value), "--rim-density")

@@ -179,3 +179,16 @@ def parse_yaml(text: str, file: str) -> tuple[Any, Callable[[str], int | None]]:
 def load_yaml(path: str | Path) -> tuple[Any, Callable[[str], int | None]]:
     """Read ``path`` with the safe loader; return the data and a ``locate(dotted_key) -> line`` function."""
     return parse_yaml(read_text(path), str(path))
+
+
+def parse_value(text: str, what: str) -> Any:
+    """One ``KEY=VALUE`` value of the command line (check-shape's parameters, export's --option), read as a
+    pipeline file's values are: numbers as a person writes them (``1e-3``), only plain YAML, and bounded (an
+    alias bomb or a deep nesting ends in one line naming ``what``, never a hang)."""
+    if len(text) > MAX_FILE_BYTES:
+        raise PipelineError(f"{len(text)} characters; a value is at most {MAX_FILE_BYTES}", key=what)
+    try:
+        data, _ = parse_yaml(text, "")
+    except PipelineError as exc:
+        raise PipelineError(exc.reason, key=what) from None
+    return data

@@ -326,10 +326,6 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     exporter = find_exporter(plugins, fmt, out)
     options = check_options(exporter, options)
     bed = Bed.load(run_dir / BED_NAME)
-    try:
-        shapes = bed.shapes(plugins)
-    except (KeyError, ValueError, TypeError) as exc:
-        raise PackbedError(f"{run_dir / BED_NAME}: kind table does not match the installed shapes ({exc})") from None
     report = None
     report_path = run_dir / REPORT_NAME
     if report_path.is_file():
@@ -339,6 +335,14 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
             report = None  # per-element extras only; the bed itself is complete without them
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
+    from packbed.runs.provenance import refuse_changed_inputs
+
+    # the shapes are rebuilt from the files the pipeline named (a mesh): changed since, they are not the bed's
+    refuse_changed_inputs(report.get("inputs") if isinstance(report, dict) else None, "exporting")
+    try:
+        shapes = bed.shapes(plugins)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise PackbedError(f"{run_dir / BED_NAME}: kind table does not match the installed shapes ({exc})") from None
     out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
     from packbed.runs.rundir import claim_output
 

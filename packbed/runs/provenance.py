@@ -33,3 +33,45 @@ def source_revision(package: Path = PACKAGE) -> str | None:
     status = _git(package, "status", "--porcelain", "--untracked-files=no")
     changed = status is not None and bool(status.stdout.strip())
     return head.stdout.strip() + ("+changes" if changed else "")
+
+
+# ---- which inputs a run read: the files its pipeline names, by digest ---------------------------------------
+
+def file_digest(path: str | Path) -> str | None:
+    """The SHA-256 of the file at ``path``; None where it cannot be read as a regular file (gone, a FIFO...)."""
+    import hashlib
+    import stat
+
+    try:
+        if not stat.S_ISREG(Path(path).stat().st_mode):
+            return None  # a FIFO would block the check, a device never end it
+        digest = hashlib.sha256()
+        with open(path, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return None
+    return digest.hexdigest()
+
+
+def input_digests(files: tuple[str, ...] | list[str]) -> dict[str, str | None]:
+    """``{path: sha256}`` of the files a pipeline names (a mesh shape's ``file``), as a run records them."""
+    return {str(path): file_digest(path) for path in files}
+
+
+def changed_inputs(recorded: object) -> list[str]:
+    """The files of a run's record (:func:`input_digests`) that are not what they were; [] for no record."""
+    if not isinstance(recorded, dict):
+        return []
+    return [str(path) for path, digest in recorded.items() if file_digest(path) != digest]
+
+
+def refuse_changed_inputs(recorded: object, what: str) -> None:
+    """Refuse ``what`` (a resume, an export) with one line naming the first input that changed since the run."""
+    from packbed.errors import PackbedError
+    from packbed.runs.rundir import listed
+
+    changed = changed_inputs(recorded)
+    if changed:
+        raise PackbedError(f"{listed(changed)}: changed (or gone) since the run read it; {what} would use another "
+                           "input than the run did: restore the file, or start the run again with --force")

@@ -35,7 +35,7 @@ from packbed.runs import interrupt, rundir
 from packbed.errors import PackbedError, PluginError, RunFailed
 from packbed.pipeline import Pipeline, build_pipeline, one_line
 from packbed.config.presets import replaced_by, with_preset
-from packbed.runs.provenance import source_revision
+from packbed.runs.provenance import input_digests, refuse_changed_inputs, source_revision
 from packbed.runs.report import REPORT_NAME
 from packbed.runs.rundir import PIPELINE_NAME
 from packbed.config.schema import shown
@@ -158,7 +158,7 @@ def blame(exc: BaseException, plugins: Any) -> str | None:
     return None
 
 
-def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
+def finish(run: Run, out: Path, fill_seconds: float, inputs: dict[str, Any] | None = None) -> dict[str, Any]:
     """Save the bed, run the analysers and write ``report.json`` last (its presence marks a whole run)."""
     pipeline = run.pipeline
     bed = run.bed()
@@ -188,6 +188,8 @@ def finish(run: Run, out: Path, fill_seconds: float) -> dict[str, Any]:
         "timings": {"fill": fill_seconds, **run.timings, "analysis": analyser_seconds, "analysis_total": analysis_total},
         "analysers": results,
     }
+    if inputs:  # the digests of the files the pipeline names, as the run read them: export refuses them changed
+        report["inputs"] = inputs
     run.plugins.hook.packbed_run_finished(run=run, report=report)
     atomic_write_text(out / REPORT_NAME, json.dumps(report, indent=1))
     return report
@@ -218,7 +220,7 @@ def _complete(run: Run, keeper: Checkpointer, out: Path, progress: Callable[[Run
                 run.fill(progress=progress, checkpoint=between_elements)
                 keeper.refresh()
                 keeper.write()  # finished: a resume from here only analyses
-                report = finish(run, out, keeper.mark["fill_seconds"])
+                report = finish(run, out, keeper.mark["fill_seconds"], keeper.meta.get("inputs"))
             except BaseException as exc:
                 signum = exc.signum if isinstance(exc, interrupt.Stop) else interrupt.received()
                 if signum is None or isinstance(exc, (SystemExit, KeyboardInterrupt)):
@@ -273,6 +275,8 @@ def execute(
             "seed": pipeline.seed,
             "pipeline_file": pipeline.file,
             "pipeline_sha256": hashlib.sha256(text.encode()).hexdigest(),
+            # the files the pipeline names (a mesh): a resume or export refuses them changed
+            "inputs": input_digests(pipeline.input_files),
         }
         keeper = Checkpointer(run, out / CHECKPOINT_NAME, every=pipeline.run.checkpoint_every,
                               seconds=pipeline.run.checkpoint_seconds, meta=meta)
@@ -300,6 +304,7 @@ def load_resumable(run_dir: Path, plugins: Any) -> tuple[Pipeline, Any]:
         raise PackbedError(f"{run_dir}: this run failed and cannot be resumed ({failed}); change the pipeline and "
                            "start it again with --force")
     checkpoint = read(run_dir / CHECKPOINT_NAME)
+    refuse_changed_inputs(checkpoint.state.get("inputs"), "resuming")  # before a file it names is read again
     file = run_dir / PIPELINE_NAME
     text = read_text(file)
     if hashlib.sha256(text.encode()).hexdigest() != checkpoint.state.get("pipeline_sha256"):
@@ -346,6 +351,8 @@ def _resume(run_dir: Path, plugins: Any, progress: Callable[[Run], None] | None,
         raise PackbedError(f"{run_dir / CHECKPOINT_NAME}: does not fit the pipeline ({one_line(exc)})") from None
     remove_stale_temporaries(run_dir)
     meta = {key: checkpoint.state[key] for key in ("seed", "pipeline_file", "pipeline_sha256")}
+    if "inputs" in checkpoint.state:
+        meta["inputs"] = checkpoint.state["inputs"]
     keeper = Checkpointer(run, run_dir / CHECKPOINT_NAME, every=pipeline.run.checkpoint_every,
                           seconds=pipeline.run.checkpoint_seconds, meta=meta,
                           fill_seconds=float(checkpoint.state.get("fill_seconds", 0.0)))
