@@ -287,6 +287,10 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
     from packbed.plugin.manager import get_plugins
     from packbed.sweep.spec import load_sweep
 
+    if scheduler is not None:  # '' too: Dask would start a local cluster for it, not connect to the one asked for
+        from packbed.sweep.run import check_scheduler_address
+
+        scheduler = check_scheduler_address(scheduler)
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     loaded = load_sweep(sweep_file, get_plugins())  # every member checked, before a cluster or a file
@@ -590,6 +594,10 @@ def study(sweep_file: Path | None, runs: Path, docs: Path, preset: str | None, c
     bad = [name for name in names if not re.fullmatch(r"[A-Za-z0-9_.+-]+", name) or name.startswith(".")]
     if bad:
         fail(f"--cases: {bad[0]!r} is not a case name (a pipeline file's stem, such as c1)")
+    if scheduler is not None:  # as for 'packbed sweep'
+        from packbed.sweep.run import check_scheduler_address
+
+        scheduler = check_scheduler_address(scheduler)
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     if report_only:

@@ -290,3 +290,92 @@ def test_an_alias_bomb_as_a_parameter_is_refused_at_once():
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
 def test_check_shape_refuses_a_rim_density_that_is_no_number(value):
     assert_refused(cli("check-shape", "cylinder", "--rim-density", value), "--rim-density")
+
+
+# ---- hangs: bounded before the work starts ------------------------------------------------------------------
+
+def sweep_file(tmp_path: Path, matrix=None, **extra) -> Path:
+    write_yaml(tmp_path / "base.yaml", QUICK)
+    data = {"name": "s", "pipeline": "base.yaml", "seeds": [1], **extra}
+    if matrix is not None:
+        data["matrix"] = matrix
+    return write_yaml(tmp_path / "sweep.yaml", data)
+
+
+@pytest.mark.parametrize("lengths", [(50, 1000), (1000, 1000), (10, 10, 10, 10, 10, 10)],
+                         ids=["5e4", "1e6", "1e6-six-keys"])
+def test_a_huge_sweep_matrix_is_refused_before_it_is_expanded(tmp_path, lengths, monkeypatch):
+    from packbed.sweep import spec
+
+    def no_check(*args, **kwargs):  # the cap comes before any member is checked or even laid out
+        raise AssertionError("a member was checked")
+
+    monkeypatch.setattr(spec, "_check_member", no_check)
+    keys = ["column.diameter", "particles[0].markers", "stop.max_elements", "particles[0].height",
+            "particles[0].diameter", "settle.max_steps"]
+    matrix = {key: list(range(1, n + 1)) for key, n in zip(keys, lengths)}
+    import math
+
+    line = assert_refused(cli("sweep", sweep_file(tmp_path, matrix), "--check"),
+                          f"expands to {math.prod(lengths)} groups", f"at most {spec.MAX_GROUPS}")
+    assert "matrix" in line
+
+
+def test_a_sweep_under_the_caps_is_still_checked(tmp_path):
+    result = cli("sweep", sweep_file(tmp_path, {"column.diameter": [3, 4]}), "--check")
+    assert result.exit_code == 0, result.stderr
+    assert "2 groups" in result.stdout
+
+
+def test_too_many_members_by_seeds_is_refused_before_expanding(tmp_path):
+    from packbed.sweep import spec
+
+    path = sweep_file(tmp_path, {"column.diameter": [3, 4]}, seeds={"start": 1, "count": spec.MAX_MEMBERS})
+    assert_refused(cli("sweep", path, "--check"), f"more than {spec.MAX_MEMBERS}")
+
+
+@pytest.mark.parametrize("address, words", [("", "empty"), ("   ", "empty"),
+                                            ("tls://127.0.0.1:8786", "needs a TLS context"),
+                                            ("wss://127.0.0.1:8786", "needs a TLS context"),
+                                            ("carrier-pigeon://127.0.0.1:1", "unknown scheme")])
+def test_a_scheduler_address_that_cannot_work_is_refused_up_front(tmp_path, address, words):
+    path = sweep_file(tmp_path)
+    for command in (["sweep", path, "--out", tmp_path / "out"], ["study", "--sweep", path, "--runs", tmp_path / "r"]):
+        assert_refused(cli(*command, "--scheduler", address), "--scheduler", words)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scheduler_port_that_accepts_and_stays_silent_times_out(tmp_path, monkeypatch):
+    """A server on 127.0.0.1 that accepts every connection and never writes a byte: refused in bounded time."""
+    import socket
+    import threading
+
+    from packbed.sweep import run as sweep_run
+
+    monkeypatch.setattr(sweep_run, "SCHEDULER_TIMEOUT", 1.0)
+    server = socket.create_server(("127.0.0.1", 0))
+    accepted: list[socket.socket] = []
+    stop = threading.Event()
+
+    def serve():
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                accepted.append(server.accept()[0])
+            except OSError:  # the accept timed out: look at stop again
+                pass
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        result = cli("sweep", sweep_file(tmp_path), "--out", tmp_path / "out", "--scheduler", address)
+        assert_refused(result, address, "no Dask scheduler answered within 1 s")
+        assert accepted  # it did connect: the silence is what was refused
+        assert not (tmp_path / "out").exists()
+    finally:
+        stop.set()
+        thread.join(5)
+        for conn in accepted:
+            conn.close()
+        server.close()

@@ -127,6 +127,71 @@ def local_environment(workers: int) -> dict[str, str]:
     return env
 
 
+#: Seconds a scheduler address has to accept a connection and answer Dask's handshake (a port that accepts and
+#: stays silent would otherwise hold ``Client()`` forever, whatever its own timeout says).
+SCHEDULER_TIMEOUT = 20.0
+#: Address schemes that need a TLS context (certificates), which an address on the command line cannot carry.
+TLS_SCHEMES = ("tls", "wss")
+
+
+def check_scheduler_address(address: str) -> str:
+    """``--scheduler``'s address checked before anything connects: not empty (an empty address makes Dask start a
+    local cluster, not the one asked for), a scheme Dask speaks, and for tls:// a TLS context in Dask's config."""
+    from distributed.comm.addressing import parse_address
+    from distributed.comm.registry import backends
+
+    text = address.strip()
+    if not text:
+        raise PackbedError("--scheduler: empty; give a scheduler's address such as tcp://host:8786, or leave "
+                           "--scheduler out to run on a local cluster")
+    try:
+        scheme, location = parse_address(text)
+    except ValueError as exc:
+        raise PackbedError(f"--scheduler {address}: not a scheduler address ({exc})") from None
+    if scheme not in backends:
+        raise PackbedError(f"--scheduler {address}: unknown scheme '{scheme}://'; Dask speaks "
+                           f"{', '.join(s + '://' for s in backends)}")
+    if not location.strip(":/"):
+        raise PackbedError(f"--scheduler {address}: no host; give one such as tcp://host:8786")
+    if scheme in TLS_SCHEMES and security_args(scheme).get("ssl_context") is None:
+        raise PackbedError(f"--scheduler {address}: {scheme}:// needs a TLS context, and none is configured: set "
+                           "Dask's distributed.comm.tls (ca-file, client cert and key), or pass a Client with its "
+                           "Security from Python")
+    return text
+
+
+def security_args(scheme: str) -> dict[str, Any]:
+    from distributed.security import Security
+
+    try:
+        return Security().get_connection_args("client")
+    except Exception:  # a broken TLS configuration: there is no usable context
+        return {}
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> None:
+    """Connect to ``address`` and complete Dask's handshake within ``timeout`` seconds, or refuse it in one line."""
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address
+
+    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
+    scheme, _ = parse_address(address)
+
+    async def attempt() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout, **security_args(scheme)), timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(attempt())
+    except (asyncio.TimeoutError, TimeoutError):
+        raise PackbedError(f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s (the address "
+                           "does not answer, or what answers is not a scheduler)") from None
+    except (OSError, ValueError, TypeError) as exc:
+        raise PackbedError(f"--scheduler {address}: cannot connect ({' '.join(str(exc).split()) or type(exc).__name__})") from None
+
+
 class Cluster:
     """A ``distributed.Client`` on a fresh LocalCluster, or on ``scheduler`` (an address, a cluster object or a
     Client); closes what it started."""
@@ -144,8 +209,12 @@ class Cluster:
         try:
             if isinstance(scheduler, Client):
                 self.client, self.own_client = scheduler, False
+            elif isinstance(scheduler, str):
+                address = check_scheduler_address(scheduler)
+                probe_scheduler(address)  # bounded: Client() itself waits forever on a port that stays silent
+                self.client = Client(address, timeout=f"{SCHEDULER_TIMEOUT:g}s")
             elif scheduler is not None:
-                self.client = Client(scheduler, timeout="20s")  # an address, or a cluster object (dask-jobqueue)
+                self.client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")  # a cluster object (dask-jobqueue)
             else:
                 count = workers or host_cores()
                 # for the cluster's life, put back on close: a worker the nanny restarts gets the same
@@ -231,6 +300,9 @@ def run_sweep(sweep: Sweep, out: Path, *, scheduler: Any = None, workers: int | 
     on Ctrl-C or SIGTERM, once the running members have checkpointed.
     """
     cluster = None
+    if isinstance(scheduler, str):  # an address that cannot work is refused before a directory is written
+        scheduler = check_scheduler_address(scheduler)
+        probe_scheduler(scheduler)
     try:
         jobs = prepare(sweep, out)
         outcome = Outcome(skipped=len(sweep.members) - len(jobs))

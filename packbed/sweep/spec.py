@@ -42,6 +42,10 @@ SWEEP_KEYS = ("name", "pipeline", "seeds", "matrix", "set", "unset")
 SWEEP_NAME = "sweep.json"
 #: Most members one sweep file may expand to: a typo in a matrix should not submit a million runs.
 MAX_MEMBERS = 100_000
+#: Most groups (matrix combinations) one sweep file may expand to: every group's pipeline is checked before
+#: anything runs (some 10 ms each, so about half a minute at this cap), and a matrix is counted against this
+#: before it is expanded, so a typo that makes 10^6 combinations is refused at once instead of hanging --check.
+MAX_GROUPS = 2_000
 #: A list entry given as a bare name becomes this mapping key when a sweep sets one of its keys.
 SELECTORS = {"particles": "shape", "analysers": "analyser", "forces": "force", "contact": "model"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
@@ -255,7 +259,18 @@ def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] 
         raise read.error("pipeline", "missing: name the base pipeline file (relative to the sweep file)")
     default_base = read.pipeline_file(data["pipeline"], "pipeline") if "pipeline" in data else None
 
+    import math
+
+    seeds_raw = data.get("seeds")
+    combinations = sum(math.prod(len(options) for options in values.values()) for _, values in matrices)
+    if combinations > MAX_GROUPS:  # counted, not expanded: the product of the list lengths, summed over sub-matrices
+        raise read.error("matrix", f"expands to {combinations} groups; a sweep has at most {MAX_GROUPS} "
+                                   "(each group's pipeline is checked before anything runs): split it into several")
+    seed_count = len(read.seeds(seeds_raw)) if seeds_raw is not None else 1
+    if combinations * seed_count > MAX_MEMBERS:
+        raise read.error("seeds", f"the sweep expands to {combinations * seed_count} members, more than {MAX_MEMBERS}")
     groups: list[Group] = []
+    taken: set[str] = set()
     keys: list[str] = []
     for where, values in matrices:
         names = list(values)
@@ -271,7 +286,6 @@ def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] 
             # named by its values, not its position, so adding values to a list keeps finished members' directories
             slug = "_".join(_slug(v) if k == "pipeline" else f"{parse_path(k)[-1]}-{_slug(v)}"
                             for k, v in chosen.items()) or "base"
-            taken = {g.dir for g in groups}
             unique, count = slug, 1
             while unique in taken:
                 count += 1
@@ -279,7 +293,7 @@ def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] 
             group = Group(len(groups), unique, base, chosen, {k: f"{where}.{k}" for k in chosen})
             if only is None or only(group):
                 groups.append(group)
-    seeds_raw = data.get("seeds")
+                taken.add(unique)
     if len(groups) * (len(seeds_raw) if isinstance(seeds_raw, list) else 1) > MAX_MEMBERS:
         raise read.error("matrix", f"expands to more than {MAX_MEMBERS} members")
 
