@@ -379,3 +379,55 @@ def test_a_scheduler_port_that_accepts_and_stays_silent_times_out(tmp_path, monk
         for conn in accepted:
             conn.close()
         server.close()
+
+
+# ---- exit 1 becomes one line and exit 2 ---------------------------------------------------------------------
+
+def test_histogram_weights_whose_sum_overflows_are_refused(tmp_path):
+    data = merged(QUICK, particles=[{"shape": "cylinder", "diameter": 1.0, "markers": 200, "height": {
+        "distribution": "histogram", "values": [0.8, 1.0], "weights": [1e308, 1e308]}}])
+    assert_refused(cli("run", write_yaml(tmp_path / "p.yaml", data), "--out", tmp_path / "out", "--quiet"),
+                   "particles[0].height.weights", "finite")
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(st.lists(st.floats(min_value=0, max_value=1.7e308, allow_nan=False), min_size=1, max_size=4))
+def test_any_finite_histogram_weights_build_or_refuse_in_one_line(weights):
+    """Property: finite non-negative weights either give a distribution whose cumulative ends at 1, or refuse."""
+    from packbed.config.distributions import parse
+    from packbed.config.schema import Param
+    from packbed.errors import PackbedError
+
+    spec = {"distribution": "histogram", "values": [0.5 + 0.1 * i for i in range(len(weights))], "weights": weights}
+    try:
+        dist = parse(spec, Param(float, 1.0, gt=0), "height", lambda key, message: PackbedError(f"{key}: {message}"))
+    except PackbedError as exc:
+        assert "weights" in str(exc)
+        return
+    assert abs(dist.cumulative[-1] - 1.0) < 1e-9
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--treat", "shrink:1e-320"], "--treat: shrink:1e-320 is out of range"),
+    (["--treat", "caps:1e-300"], "out of range"),
+    (["--treat", "bridges:5e-324"], "out of range"),
+    (["--region", "fluid", "--inlet-length", "1e300"], "inlet_length"),
+    (["--region", "fluid", "--outlet-length", "1e300"], "outlet_length"),
+    (["--region", "fluid", "--contact-tol", "1e300"], "contact_tolerance"),
+])
+def test_extreme_export_numbers_are_refused_in_one_line(run_dir, tmp_path, args, words):
+    assert_refused(cli("export", run_dir, "--format", "stl", "--out", tmp_path / "x.stl", *args), words)
+    assert not (tmp_path / "x.stl").exists()
+
+
+@pytest.mark.parametrize("description, words", [
+    ({"sweep": True, "name": "s", "members": "abc"}, "'groups' must be a list"),
+    ({"sweep": True, "name": "s", "groups": "x", "members": []}, "'groups' must be a list"),
+    ({"sweep": True, "name": "s", "groups": [{"dir": "g", "values": {}}], "members": "abc"}, "'members' must be a list"),
+    ({"sweep": True, "name": "s", "groups": [{"dir": "g", "values": {}}], "members": [{"group": "g"}]}, "members[0]"),
+    ({"sweep": True, "name": "s", "groups": [{"dir": "../..", "values": {}}], "members": []}, "groups[0]"),
+    ({"sweep": True, "groups": [], "members": []}, "'name'"),
+])
+def test_a_damaged_sweep_json_is_refused_in_one_line(tmp_path, description, words):
+    (tmp_path / "sweep.json").write_text(json.dumps(description))
+    assert_refused(cli("report", tmp_path), "sweep.json", "damaged sweep description", words)

@@ -231,7 +231,10 @@ def parse(value: Mapping[str, Any], param: Param, key: str, fail: Fail) -> Distr
             weights.append(Param(float, ge=0).check(raw))
         except ValueError as exc:
             raise fail(f"{key}.weights[{i}]", str(exc)) from None
-    total = math.fsum(weights)
+    try:
+        total = math.fsum(weights)
+    except OverflowError:  # weights each finite, their sum not (1e308 + 1e308)
+        total = math.inf
     if not (math.isfinite(total) and total > 0):
         raise fail(f"{key}.weights", "must add up to a finite number above 0")
     cumulative = tuple(float(c) for c in np.cumsum(np.array(weights) / total))

@@ -190,5 +190,8 @@ def parse_value(text: str, what: str) -> Any:
     try:
         data, _ = parse_yaml(text, "")
     except PipelineError as exc:
-        raise PipelineError(exc.reason, key=what) from None
+        reason = exc.reason
+        if reason.startswith("invalid YAML: "):
+            reason = f"{shown(text[:80])} is not a YAML value ({reason[len('invalid YAML: '):]})"
+        raise PipelineError(reason, key=what) from None
     return data

@@ -397,7 +397,43 @@ def load_description(sweep_dir: Path) -> dict[str, Any]:
         raise PackbedError(f"{path}: unreadable ({exc})") from None
     if not isinstance(data, dict) or not data.get("sweep"):
         raise PackbedError(f"{path}: not a packbed sweep description")
+    problem = _description_problem(data)
+    if problem:  # damaged or hand-edited: one line naming the key, never a KeyError half-way through a report
+        raise PackbedError(f"{path}: damaged sweep description: {problem}; rerun 'packbed sweep' on the sweep "
+                           "file to rewrite it")
     return data
+
+
+def _relative_dir(value: Any) -> bool:
+    """A folder name inside the sweep directory (never absolute, never climbing out with ..)."""
+    return (isinstance(value, str) and bool(value) and not value.startswith("/")
+            and ".." not in value.split("/") and "\0" not in value)
+
+
+def _description_problem(data: dict[str, Any]) -> str | None:
+    """What in a ``sweep.json`` does not have the shape :func:`describe` writes, or None."""
+    if not isinstance(data.get("name"), str):
+        return f"'name' must be a string, got {shown(data.get('name'))}"
+    keys = data.get("keys", [])
+    if not isinstance(keys, list) or not all(isinstance(k, str) for k in keys):
+        return f"'keys' must be a list of pipeline keys, got {shown(keys)}"
+    groups, members = data.get("groups"), data.get("members")
+    if not isinstance(groups, list):
+        return f"'groups' must be a list, got {shown(groups)}"
+    if not isinstance(members, list):
+        return f"'members' must be a list, got {shown(members)}"
+    dirs = set()
+    for index, group in enumerate(groups):
+        if not isinstance(group, dict) or not _relative_dir(group.get("dir")) or not isinstance(group.get("values", {}), dict):
+            return f"groups[{index}] must be a mapping with a relative 'dir' and a mapping 'values', got {shown(group)}"
+        dirs.add(group["dir"])
+    for index, member in enumerate(members):
+        if (not isinstance(member, dict) or not isinstance(member.get("id"), str) or member.get("group") not in dirs
+                or not _relative_dir(member.get("dir")) or not isinstance(member.get("seed"), int)
+                or isinstance(member.get("seed"), bool)):
+            return (f"members[{index}] must be a mapping with 'id', 'group' (one of the groups' dirs), a relative "
+                    f"'dir' and an integer 'seed', got {shown(member)}")
+    return None
 
 
 def is_sweep_dir(path: Path) -> bool:

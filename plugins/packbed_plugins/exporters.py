@@ -35,14 +35,19 @@ COLUMN_PARAMS = {
                            help="height of the column wall, in Dp (default: the bed top rounded up to a whole Dp)"),
     "wall_thickness": Param(float, WALL_THICKNESS, gt=0, help="thickness of the column wall and base, in Dp"),
 }
+#: Longest inlet or outlet section of a fluid region, in Dp.
+MAX_LENGTH = 1000.0
 REGION_PARAMS = {
     "treat": Param(str, None, optional=True, help="contact treatment: shrink:F, caps:GAP, bridges:R or none"),
     "region": Param(str, None, optional=True, choices=("solid", "fluid"),
                     help="write one treated region: the particles united (solid) or the column interior minus them (fluid)"),
-    "inlet_length": Param(float, None, optional=True, help="fluid: empty column below the base, in Dp (default 1)"),
-    "outlet_length": Param(float, None, optional=True,
+    # bounded above: a length of 1e300 Dp broke the mesh arithmetic (exit 1); a CFD inlet or
+    # outlet is a few Dp to a few hundred, and a contact is closer than half a Dp
+    "inlet_length": Param(float, None, optional=True, le=MAX_LENGTH,
+                          help="fluid: empty column below the base, in Dp (default 1)"),
+    "outlet_length": Param(float, None, optional=True, le=MAX_LENGTH,
                            help="fluid: empty column above the highest particle point, in Dp (default 1)"),
-    "contact_tolerance": Param(float, None, optional=True,
+    "contact_tolerance": Param(float, None, optional=True, le=0.5,
                                help="surfaces closer than this (Dp) are a contact (default 0.01)"),
 }
 OPTIONS = (*COLUMN_PARAMS, "report")

@@ -16,7 +16,11 @@ from dataclasses import dataclass
 from packbed.errors import PackbedError
 
 KINDS = ("none", "shrink", "caps", "bridges")
-ALLOWED = "none, shrink:F (0 < F < 1), caps:GAP (0 < GAP < 0.5 Dp) or bridges:R (0 < R < 1, diameter / Dp)"
+#: Smallest value of each treatment: below it the geometry degenerates (shrink:1e-320 made zero-size bodies and
+#: failed with exit 1) and no mesher could use the result anyway.
+SMALLEST = {"shrink": 0.1, "caps": 1e-4, "bridges": 1e-3}
+ALLOWED = ("none, shrink:F (0.1 <= F < 1), caps:GAP (1e-4 <= GAP < 0.5 Dp) or bridges:R (1e-3 <= R < 1, "
+           "diameter / Dp)")
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,6 @@ def parse_treatment(spec: str | None) -> Treatment:
     except ValueError:
         raise PackbedError(f"--treat: {kind} needs a number after ':', got {text!r}; allowed: {ALLOWED}") from None
     limit = {"shrink": 1.0, "caps": 0.5, "bridges": 1.0}[kind]
-    if not (math.isfinite(value) and 0.0 < value < limit):
+    if not (math.isfinite(value) and SMALLEST[kind] <= value < limit):
         raise PackbedError(f"--treat: {kind}:{text} is out of range; allowed: {ALLOWED}")
     return Treatment(kind, value)
