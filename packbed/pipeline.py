@@ -346,6 +346,33 @@ class _Loader:
         self.array(force, "kernel_params", key, (None,))  # any length
 
 
+def pulls_down(stage: Stage, column_radius: float) -> bool | None:
+    """Whether the stage's forces pull an element down: the summed vertical force, averaged over points across
+    the column (field forces evaluated there, an element at rest and unrotated for state fields), is negative.
+    None where a field cannot be evaluated here: then the stage is not judged."""
+    import numpy as np
+
+    total = 0.0
+    radii, angles, heights = (0.0, 0.5, 0.95), np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False), (0.5, 5.0, 25.0)
+    points = [(r * column_radius * math.cos(a), r * column_radius * math.sin(a), z)
+              for r in radii for a in angles for z in heights]
+    for force in stage.forces:
+        try:
+            if force.uniform:
+                total += float(np.asarray(force.total(), dtype=float)[2])
+                continue
+            params = np.ascontiguousarray(force.kernel_params(), dtype=np.float64)
+            kernel = type(force).field_kernel
+            if getattr(force, "state", False):
+                values = [kernel(x, y, z, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, params)[2] for x, y, z in points]
+            else:
+                values = [kernel(x, y, z, params)[2] for x, y, z in points]
+            total += float(np.mean(values))
+        except Exception:  # not callable from Python, or it fails here: the run will say so, not this check
+            return None
+    return total < 0.0 if math.isfinite(total) else None
+
+
 def plugin_label(obj: Any) -> str:
     """``shape 'cylinder' (packbed_shapes.cylinder.Cylinder)``: how errors name a plugin class."""
     cls = type(obj)
@@ -512,6 +539,14 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         if not isinstance(stage_name, str):
             raise load.error(f"{key}.name", f"must be a string, got {shown(stage_name)}")
         stages.append(Stage(stage_name, tuple(forces)))
+    for index in sorted({0, len(stages) - 1}):
+        if pulls_down(stages[index], 0.5 * column["diameter"]) is False:
+            which = "first" if index == 0 else "last"
+            raise load.error(f"stages[{index}].forces",
+                             f"the {which} stage has no force pulling the element down (its forces' vertical "
+                             "component is nowhere negative): an element spawned above the bed would come to rest "
+                             "in mid-air and be frozen there (SPEC 2: every element settles under gravity; the "
+                             "dense filling is gravity, gravity + centrifugal, gravity); add gravity to it")
 
     settle_schema = {"preset": SCHEMA["preset"], **_with_defaults(SETTLE, preset)}
     contact_raw = settle_raw.get("contact", preset.get("contact", "markers")) if isinstance(settle_raw, dict) else "markers"

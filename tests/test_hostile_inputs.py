@@ -431,3 +431,55 @@ def test_extreme_export_numbers_are_refused_in_one_line(run_dir, tmp_path, args,
 def test_a_damaged_sweep_json_is_refused_in_one_line(tmp_path, description, words):
     (tmp_path / "sweep.json").write_text(json.dumps(description))
     assert_refused(cli("report", tmp_path), "sweep.json", "damaged sweep description", words)
+
+
+# ---- nonsense that used to exit 0 ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("stages, index", [
+    ([{"forces": [{"force": "centrifugal", "magnitude": 1.0}]}], 0),
+    ([{"forces": [{"force": "centrifugal", "magnitude": 1.0}]}, {"forces": ["gravity"]}], 0),
+    ([{"forces": ["gravity"]}, {"forces": [{"force": "centrifugal", "magnitude": 1.0}]}], 1),
+])
+def test_a_stage_list_that_would_freeze_elements_in_mid_air_is_refused(tmp_path, stages, index):
+    data = merged(QUICK, stages=stages)
+    assert_refused(cli("run", write_yaml(tmp_path / "p.yaml", data), "--out", tmp_path / "out", "--quiet"),
+                   f"stages[{index}].forces", "no force pulling the element down")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_dense_stage_lists_are_still_accepted(build):
+    dense = [{"forces": ["gravity"]}, {"forces": ["gravity", {"force": "centrifugal", "magnitude": 1.0}]},
+             {"forces": ["gravity"]}]
+    assert len(build(merged(QUICK, stages=dense)).stages) == 3
+    assert len(build(merged(QUICK, stages=[{"forces": [{"force": "gravity", "magnitude": 0.5}]}])).stages) == 1
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.lists(st.floats(min_value=-1e308, max_value=1e308, allow_nan=False, allow_subnormal=True),
+                min_size=3, max_size=3).filter(lambda v: max(abs(x) for x in v) > 0),
+       st.sampled_from([1e-300, 1.0, 1e150, 1e300]))
+def test_a_composite_axis_keeps_its_direction_whatever_its_length(direction, scale):
+    """Property: the rotation takes z onto the axis's direction, for an axis of any finite non-zero length."""
+    import numpy as np
+
+    from packbed_shapes.composite import _rotation_to
+
+    axis = np.array(direction, dtype=float)
+    unit = axis / np.abs(axis).max()
+    unit /= np.linalg.norm(unit)
+    with np.errstate(over="ignore", under="ignore"):
+        scaled = axis * scale
+    if not (np.isfinite(scaled).all() and np.abs(scaled).max() > 0):
+        return
+    rotation = _rotation_to(scaled)
+    assert np.allclose(rotation @ [0.0, 0.0, 1.0], unit, atol=1e-9)
+    assert np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9)
+
+
+def test_a_composite_with_an_overflowing_axis_norm_is_not_read_as_z(plugins):
+    import numpy as np
+
+    shape = plugins.shapes.get("composite")(parts=[{"type": "cylinder", "diameter": 0.5, "height": 1.0,
+                                                    "axis": [1e200, 1e200, 0.0]}])
+    extent = np.ptp(shape.mesh().vertices, axis=0)
+    assert extent[2] < 0.6 and extent[0] > 0.7  # lying along x = y, not standing along z

@@ -145,7 +145,14 @@ def composite_surface(x, y, z, params):
 
 def _rotation_to(axis: np.ndarray) -> np.ndarray:
     """The rotation taking z onto ``axis`` by the shortest turn (identity for z itself)."""
-    axis = axis / np.linalg.norm(axis)
+    norm = np.linalg.norm(axis)
+    if not (math.isfinite(norm) and norm > 1e-150):
+        # the norm of [1e200, 1e200, 0] overflows to inf (and a tiny one's squares underflow): dividing by it made
+        # the axis zeros, silently read as -z. Scaled by its largest component first, any finite non-zero vector
+        # keeps its direction; ordinary axes skip this, so their rotation keeps its bits
+        axis = axis / np.abs(axis).max()
+        norm = np.linalg.norm(axis)
+    axis = axis / norm
     z = np.array([0.0, 0.0, 1.0])
     v = np.cross(z, axis)
     s, c = np.linalg.norm(v), float(np.dot(z, axis))
@@ -198,7 +205,7 @@ class Composite(Shape):
                                           f"{', '.join(sorted(allowed))}")
             centre = _vector(part.get("centre", [0.0, 0.0, 0.0]), f"{where}.centre")
             axis = _vector(part.get("axis", [0.0, 0.0, 1.0]), f"{where}.axis")
-            if not np.linalg.norm(axis) > 0:
+            if not np.abs(axis).max() > 0:
                 raise ParamError("parts", f"{where}.axis must not be zero")
             if part["type"] == "sphere":
                 sizes = [0.5 * _positive(part, "diameter", where), 0.0, 0.0]
