@@ -321,8 +321,10 @@ class _Loader:
                 where = f"{key}.{param}" if param else key
                 if param in corner:
                     where += ".min" if corner[param] == ordered[param].lo else ".max"
-                raise self.error(where, f"{exc} (a drawn {dist.corner_text(corner)} makes no valid "
-                                        f"{getattr(cls, 'name', cls.__name__)})") from None
+                # the drawn values only where something is drawn: a plain particle's refusal is the shape's own
+                drawn = (f" (a drawn {dist.corner_text(corner)} makes no valid {getattr(cls, 'name', cls.__name__)})"
+                         if corner else "")
+                raise self.error(where, f"{exc}{drawn}") from None
             except Exception as exc:
                 raise self.error(key, f"plugin class {cls.__module__}.{cls.__qualname__} failed: {one_line(exc)}") from None
         nominal = {**fixed, **{name: law.typical() for name, law in ordered.items()}}
@@ -335,6 +337,8 @@ class _Loader:
             try:
                 results.append(check(replace(particle, shape=shape, distributions={}, corner_shapes=())))
             except PipelineError as exc:
+                if not corner:
+                    raise
                 raise PipelineError(f"{exc.reason} (at the drawn {dist.corner_text(corner)})", file=exc.file,
                                     line=exc.line, key=exc.key) from None
         return results

@@ -483,3 +483,26 @@ def test_a_composite_with_an_overflowing_axis_norm_is_not_read_as_z(plugins):
                                                     "axis": [1e200, 1e200, 0.0]}])
     extent = np.ptp(shape.mesh().vertices, axis=0)
     assert extent[2] < 0.6 and extent[0] > 0.7  # lying along x = y, not standing along z
+
+
+# ---- unclear refusals -----------------------------------------------------------------------------------------
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.sampled_from([("cylinder", "height", -1.0), ("cylinder", "diameter", 0.0), ("raschig_ring", "inner_diameter", 2.0),
+                        ("cylinder", "height", 1e300), ("sphere", "diameter", -3.0)]))
+def test_a_plain_particles_refusal_never_mentions_drawn_values(build, case):
+    """Property over shapes and bad values: a pipeline without distributions is refused in the shape's own words."""
+    from packbed.errors import PipelineError
+
+    shape, key, value = case
+    with pytest.raises(PipelineError) as caught:
+        build(merged(QUICK, particles=[{"shape": shape, key: value}]))
+    assert "drawn" not in str(caught.value) and "  " not in str(caught.value), str(caught.value)
+
+
+def test_a_drawn_particles_refusal_still_names_the_drawn_values(build):
+    from packbed.errors import PipelineError
+
+    with pytest.raises(PipelineError, match=r"a drawn inner_diameter = 1\.5 makes no valid raschig_ring"):
+        build(merged(QUICK, particles=[{"shape": "raschig_ring", "diameter": 1.0, "height": 1.0, "inner_diameter": {
+            "distribution": "uniform", "min": 0.3, "max": 1.5}}]))
