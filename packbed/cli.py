@@ -359,6 +359,8 @@ def plugins() -> None:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
     for failed in loaded.failed:
         click.echo(f"{failed.name:<32} {failed.source:<24} FAILED: {terminal_safe(failed.error)}")
+    for line in loaded.warnings:  # a name two plugins registered: the later one's is set aside
+        click.echo(f"CLASH: {terminal_safe(line)}")
     for kind, registry in (("export", loaded.exporters), ("analyser", loaded.analysers)):
         for name in registry:
             lines = describe_plugin(kind, registry.get(name))

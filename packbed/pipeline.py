@@ -188,6 +188,10 @@ class _Loader:
         self.file, self.locate, self.plugins = file, locate, plugins
 
     def error(self, key: str, message: str) -> PipelineError:
+        for entry, note in getattr(self, "notes", {}).items():  # a name whose other plugin was set aside: say so
+            if key == entry or key.startswith((entry + ".", entry + "[")):
+                message = f"{message} {note}"
+                break
         return PipelineError(message, file=self.file, line=self.locate(key), key=key)
 
     def params(self, schema, given, key, reserved=()):
@@ -212,6 +216,9 @@ class _Loader:
             cls = registry.get(name)
         except UnknownName as exc:
             raise self.error(f"{key}.{selector}" if isinstance(entry, dict) else key, str(exc)) from None
+        note = registry.clash_note(name) if hasattr(registry, "clash_note") else ""
+        if note:
+            self.notes = {**getattr(self, "notes", {}), key: note}
         return cls, given
 
     def resolve_files(self, cls, values: dict, key: str) -> dict:

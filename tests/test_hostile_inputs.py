@@ -506,3 +506,69 @@ def test_a_drawn_particles_refusal_still_names_the_drawn_values(build):
     with pytest.raises(PipelineError, match=r"a drawn inner_diameter = 1\.5 makes no valid raschig_ring"):
         build(merged(QUICK, particles=[{"shape": "raschig_ring", "diameter": 1.0, "height": 1.0, "inner_diameter": {
             "distribution": "uniform", "min": 0.3, "max": 1.5}}]))
+
+
+# ---- plugins that clash -------------------------------------------------------------------------------------
+
+@pytest.fixture
+def clashing(tmp_path, monkeypatch):
+    """An installed plugin 'clash_plugin' whose shapes are 'cylinder' (the built-in's name) and 'fixture_clash_cube'."""
+    import importlib
+    import shutil
+    import sys
+
+    from conftest import FIXTURES_DIR, install_fixture
+
+    root = tmp_path / "site"
+    root.mkdir()
+    install_fixture(root, "fixture_clash", "clash_plugin")
+    shutil.copy(FIXTURES_DIR / "fixture_cube.py", root / "fixture_cube.py")
+    monkeypatch.syspath_prepend(str(root))
+    for module in ("fixture_clash", "fixture_cube"):
+        monkeypatch.delitem(sys.modules, module, raising=False)
+    importlib.invalidate_caches()
+    from packbed.plugin.manager import load_plugins
+
+    return load_plugins()
+
+
+def test_a_clashing_shape_sets_aside_only_that_shape(clashing):
+    from packbed_shapes.cylinder import Cylinder
+
+    assert clashing.shapes.get("cylinder") is Cylinder  # the built-in keeps its name
+    assert clashing.shapes.source("fixture_clash_cube") == "clash_plugin"  # the plugin's other shape stays usable
+    assert "clash_plugin" in {info.name for info in clashing.loaded}
+    assert not clashing.failed
+    (line,) = clashing.warnings
+    assert "shape 'cylinder'" in line and "'clash_plugin'" in line and "'packbed_shapes.cylinder'" in line
+    assert "prefix" in line
+
+
+def test_a_pipeline_naming_the_clashed_shape_is_told_why(clashing, tmp_path):
+    from packbed.errors import PipelineError
+    from packbed.pipeline import build_pipeline
+
+    data = merged(QUICK, particles=[{"shape": "cylinder", "half": 0.3}])
+    with pytest.raises(PipelineError) as caught:
+        build_pipeline(data, "p.yaml", lambda key: None, clashing)
+    assert "half" in str(caught.value) and "'clash_plugin' was set aside" in str(caught.value)
+    data = merged(QUICK, particles=[{"shape": "fixture_clash_cube", "half": 0.3, "markers": 200}])
+    assert build_pipeline(data, "p.yaml", lambda key: None, clashing).particles[0].shape.name == "fixture_clash_cube"
+
+
+def test_code_passed_in_by_the_caller_still_raises_on_a_clash():
+    from packbed.errors import PluginError
+    from packbed.plugin import hookimpl
+    from packbed.plugin.manager import load_plugins
+    from packbed_shapes.cylinder import Cylinder
+
+    class Impostor(Cylinder):
+        name = "cylinder"
+
+    class Plugin:
+        @hookimpl
+        def packbed_register_shapes(self, registry):
+            registry.add(Impostor)
+
+    with pytest.raises(PluginError, match="clashes"):
+        load_plugins(extra=(Plugin(),), entry_points=False)

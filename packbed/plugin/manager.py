@@ -81,6 +81,8 @@ class Plugins:
     contact_models: Registry = field(default_factory=lambda: Registry("contact model"))
     loaded: list[PluginInfo] = field(default_factory=list)
     failed: list[FailedPlugin] = field(default_factory=list)
+    #: one line per name two plugins registered (the later one's set aside, the rest of that plugin kept)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def registries(self) -> tuple[Registry, ...]:
@@ -177,6 +179,8 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
             if any(failed.name == impl.plugin_name for failed in plugins.failed):
                 continue
             registry.current_source = impl.plugin_name
+            # a name clash sets aside that one name of an installed plugin, not the whole plugin
+            registry.lenient = impl.plugin_name in sources and not _debug()
             try:
                 impl.function(registry)
             except Exception as exc:
@@ -190,6 +194,12 @@ def load_plugins(extra: tuple[Any, ...] = (), *, entry_points: bool = True) -> P
                           message.removeprefix(f"plugin '{impl.plugin_name}' "))
                 for other in plugins.registries:  # what it registered before it failed goes too
                     other.remove_source(impl.plugin_name)
+            finally:
+                registry.lenient = False
+    failed_names = {f.name for f in plugins.failed}
+    for registry in plugins.registries:
+        registry.clashes = [c for c in registry.clashes if c[2] not in failed_names]  # said as a failure instead
+        plugins.warnings += registry.clash_warnings()
     if plugins.failed:
         note = "; ".join(f"'{f.name}' ({f.error})" for f in plugins.failed)
         for registry in plugins.registries:
@@ -210,4 +220,6 @@ def get_plugins() -> Plugins:
     global _cached
     if _cached is None:
         _cached = load_plugins()
+        for line in _cached.warnings:  # once per process, where a user sees it (packbed plugins lists them too)
+            print(f"packbed: warning: {line}", file=sys.stderr)
     return _cached
