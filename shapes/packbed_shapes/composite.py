@@ -145,7 +145,8 @@ def composite_surface(x, y, z, params):
 
 def _rotation_to(axis: np.ndarray) -> np.ndarray:
     """The rotation taking z onto ``axis`` by the shortest turn (identity for z itself)."""
-    norm = np.linalg.norm(axis)
+    with np.errstate(over="ignore", under="ignore"):  # handled below, never a warning line for the user
+        norm = np.linalg.norm(axis)
     if not (math.isfinite(norm) and norm > 1e-150):
         # the norm of [1e200, 1e200, 0] overflows to inf (and a tiny one's squares underflow): dividing by it made
         # the axis zeros, silently read as -z. Scaled by its largest component first, any finite non-zero vector
