@@ -572,3 +572,25 @@ def test_code_passed_in_by_the_caller_still_raises_on_a_clash():
 
     with pytest.raises(PluginError, match="clashes"):
         load_plugins(extra=(Plugin(),), entry_points=False)
+
+
+def test_sweep_dir_and_rundir_constants_agree():
+    from packbed.sweep.run import STATUS_NAME
+    from packbed.sweep.spec import SWEEP_NAME
+
+    assert rundir.SWEEP_FILES == (SWEEP_NAME, STATUS_NAME)
+
+
+def test_export_never_writes_over_the_files_the_run_read(tmp_path, plugins):
+    """The pipeline file a run began from and the mesh it names are inputs too, wherever they are."""
+    out = interrupted_mesh_run(tmp_path, plugins)
+    assert cli("run", "--resume", out, "--quiet").exit_code == 0
+    for victim in (tmp_path / "meshed.yaml", tmp_path / "part.stl"):
+        before = victim.read_bytes()
+        assert_refused(cli("export", out, "--format", "stl", "--out", victim), "is an input of this run")
+        assert victim.read_bytes() == before
+    assert "meshed.yaml" not in rundir.read_manifest(out)
+    sweep_dir = tmp_path / "sweep"
+    sweep_dir.mkdir()
+    (sweep_dir / "sweep.json").write_text("{}")
+    assert_refused(cli("export", out, "--format", "stl", "--out", sweep_dir / "sweep.json"), "the sweep's own")

@@ -344,10 +344,15 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     except (KeyError, ValueError, TypeError) as exc:
         raise PackbedError(f"{run_dir / BED_NAME}: kind table does not match the installed shapes ({exc})") from None
     out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
-    from packbed.runs.rundir import claim_output
+    from packbed.runs.rundir import claim_output, refuse_onto_inputs
 
     # never over the run's own files (the bed read above, its report, pipeline, lock...), and in a run directory
     # only over packbed's own outputs; recorded before it is written, so --force may replace it and nothing else
+    if isinstance(report, dict):  # nor over the files the run read: its pipeline file, the meshes it names
+        pipeline = report.get("pipeline")
+        named = [pipeline.get("file")] if isinstance(pipeline, dict) else []
+        inputs = report.get("inputs")
+        refuse_onto_inputs(out, named + (list(inputs) if isinstance(inputs, dict) else []))
     claim_output(out, folder=not exporter.suffix)
     try:
         info = exporter(bed, shapes, out, report=report, **options) or {}

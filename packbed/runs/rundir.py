@@ -46,6 +46,8 @@ FOLDER_RECORD = ".packbed-files.json"
 #: (runner.RUN_FILES; tests/test_hostile_inputs.py checks they are all here) plus the directory's own files.
 RUN_INPUTS = frozenset({PIPELINE_NAME, CHECKPOINT_NAME, "bed.npz", "bed.csv", "report.json", MANIFEST_NAME,
                         LOCK_NAME, FAILED_NAME})
+#: A sweep directory's own files (packbed.sweep: SWEEP_NAME, STATUS_NAME), never an output's target either.
+SWEEP_FILES = ("sweep.json", "sweep_status.json")
 #: What an atomic write leaves if it is killed: ``.NAME.`` + mkstemp's 8 characters + ``.tmp``, exactly;
 #: a user's ``.bed.npz.mine.tmp`` is not one.
 _TEMPORARY = re.compile(r"\.(?P<own>.+)\.[a-z0-9_]{8}\.tmp")
@@ -365,6 +367,18 @@ def _refuse_input(path: Path) -> None:
         if name in RUN_INPUTS and (parent / MANIFEST_NAME).is_file():
             raise PackbedError(f"{path}: is the run's own {name}; packbed never writes an output over a run's "
                                "input (give --out another name)")
+        if name in SWEEP_FILES and (parent / SWEEP_FILES[0]).is_file():
+            raise PackbedError(f"{path}: is the sweep's own {name}; packbed never writes an output over it "
+                               "(give --out another name)")
+
+
+def refuse_onto_inputs(path: Path, inputs: Any) -> None:
+    """Refuse ``path`` as an output's target where it is one of the files a run read (its pipeline file, a mesh)."""
+    target = os.path.realpath(path)
+    for name in inputs or ():
+        if isinstance(name, str) and name and os.path.realpath(name) == target:
+            raise PackbedError(f"{path}: is an input of this run ({name}); packbed never writes an output over "
+                               "an input (give --out another name)")
 
 
 def is_ours(path: Path, *, folder: bool = False) -> bool:
