@@ -594,3 +594,18 @@ def test_export_never_writes_over_the_files_the_run_read(tmp_path, plugins):
     sweep_dir.mkdir()
     (sweep_dir / "sweep.json").write_text("{}")
     assert_refused(cli("export", out, "--format", "stl", "--out", sweep_dir / "sweep.json"), "the sweep's own")
+
+
+# ---- crashes: composite parts far out of float64's reach ----------------------------------------------------
+
+@pytest.mark.parametrize("part, words", [
+    ({"type": "sphere", "centre": [1e16, 0, 0], "diameter": 1.0}, "centre must lie within"),
+    ({"type": "sphere", "centre": [0, 0, -1e12], "diameter": 1.0}, "centre must lie within"),
+    ({"type": "sphere", "centre": [0, 0, 0], "diameter": 1e300}, "diameter must be between"),
+    ({"type": "cylinder", "centre": [0, 0, 0], "diameter": 1.0, "height": 1e-300}, "height must be between"),
+    ({"type": "box", "centre": [0, 0, 0], "size": [1.0, 1.0, 1e20]}, "size must be three numbers between"),
+])
+def test_a_composite_part_out_of_reach_is_refused_not_crashed(part, words):
+    """Parts at 1e16 made the mesh boolean crash with SIGSEGV (run and check-shape): refused in one line now."""
+    parts = [part, {"type": "sphere", "centre": [0, 0, 0.3], "diameter": 1.0}]
+    assert_refused(cli("check-shape", "composite", f"parts={json.dumps(parts)}"), "parts", words)

@@ -174,9 +174,16 @@ def _positive(part: dict, key: str, where: str) -> float:
     value = part.get(key)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
         raise ParamError("parts", f"{where}.{key} must be a finite number > 0, got {value!r}")
+    if not MIN_SIZE <= value <= MAX_EXTENT:
+        raise ParamError("parts", f"{where}.{key} must be between {MIN_SIZE:g} and {MAX_EXTENT:g} Dp, got {value!r}")
     return float(value)
 
 
+#: Largest coordinate or size of a part, in Dp: parts placed at 1e16 crashed the mesh boolean (SIGSEGV) and at
+#: 1e12 left it a float spacing of 1e-4 for a part of size 1; no column holds a particle this large anyway.
+MAX_EXTENT = 1e3
+#: Smallest size of a part, in Dp, against MAX_EXTENT: the union's mesh needs both within float64's reach.
+MIN_SIZE = 1e-6
 KEYS = {"sphere": {"diameter"}, "cylinder": {"diameter", "height"}, "box": {"size"}}
 DEFAULT_PARTS = [{"type": "sphere", "centre": [0.0, 0.0, -0.25], "diameter": 0.6},
                  {"type": "sphere", "centre": [0.0, 0.0, 0.25], "diameter": 0.6}]
@@ -205,6 +212,9 @@ class Composite(Shape):
                 raise ParamError("parts", f"{where}: unknown key {extra[0]!r} for a {part['type']}; allowed: "
                                           f"{', '.join(sorted(allowed))}")
             centre = _vector(part.get("centre", [0.0, 0.0, 0.0]), f"{where}.centre")
+            if np.abs(centre).max() > MAX_EXTENT:
+                raise ParamError("parts", f"{where}.centre must lie within {MAX_EXTENT:g} Dp of the origin in each "
+                                          f"coordinate, got {part.get('centre')!r}")
             axis = _vector(part.get("axis", [0.0, 0.0, 1.0]), f"{where}.axis")
             if not np.abs(axis).max() > 0:
                 raise ParamError("parts", f"{where}.axis must not be zero")
@@ -216,8 +226,9 @@ class Composite(Shape):
                 kind = CYLINDER
             else:
                 size = _vector(part.get("size"), f"{where}.size")
-                if not (size > 0).all():
-                    raise ParamError("parts", f"{where}.size must be three numbers > 0, got {part.get('size')!r}")
+                if not ((size >= MIN_SIZE) & (size <= MAX_EXTENT)).all():
+                    raise ParamError("parts", f"{where}.size must be three numbers between {MIN_SIZE:g} and "
+                                              f"{MAX_EXTENT:g} Dp, got {part.get('size')!r}")
                 sizes = list(0.5 * size)
                 kind = BOX
             rows.append(np.concatenate([[kind], centre, _rotation_to(axis).ravel(), sizes]))
