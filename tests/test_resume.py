@@ -270,7 +270,8 @@ def test_half_written_temporary_is_ignored(workdir, reference, interrupted):
     run_dir = workdir / "half-written"
     shutil.copytree(interrupted, run_dir)
     data = (run_dir / CHECKPOINT_NAME).read_bytes()
-    (run_dir / f".{CHECKPOINT_NAME}.x1y2z3.tmp").write_bytes(data[: len(data) // 3])
+    # named as mkstemp names it (8 characters): only that is packbed's own, a user's .checkpoint.pbk.x.tmp is not
+    (run_dir / f".{CHECKPOINT_NAME}.x1y2z3ab.tmp").write_bytes(data[: len(data) // 3])
     resumed = run("run", "--resume", str(run_dir), "--quiet", cwd=workdir)
     assert resumed.returncode == 0, resumed.stderr
     assert_same_bed(load_bed(reference), load_bed(run_dir))
