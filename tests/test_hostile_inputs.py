@@ -609,3 +609,14 @@ def test_a_composite_part_out_of_reach_is_refused_not_crashed(part, words):
     """Parts at 1e16 made the mesh boolean crash with SIGSEGV (run and check-shape): refused in one line now."""
     parts = [part, {"type": "sphere", "centre": [0, 0, 0.3], "diameter": 1.0}]
     assert_refused(cli("check-shape", "composite", f"parts={json.dumps(parts)}"), "parts", words)
+
+
+@pytest.mark.parametrize("outline, words", [
+    ([[0, 0], [1e-9, 0], [0, 1e-9]], "is below 1e-12 Dp^2"),
+    ([[0, 0], [1e300, 0], [0, 1e300]], "must lie within 1000 Dp"),
+    ([[1e16, 0], [1e16 + 4, 0], [1e16, 4]], "must lie within 1000 Dp"),
+])
+def test_an_extrusion_profile_out_of_reach_is_refused_in_plain_words(outline, words):
+    """A 1e-9 Dp profile failed with ZeroDivisionError, a 1e300 one with 'volume() returned inf'."""
+    line = assert_refused(cli("check-shape", "extrusion", f"outline={json.dumps(outline)}"), "outline", words)
+    assert "raised" not in line and "returned inf" not in line

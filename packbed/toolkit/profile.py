@@ -31,6 +31,12 @@ LINE, ARC = 0.0, 1.0
 CHORD_ANGLE = 2.0 * math.pi / 500
 
 
+#: Farthest point of a profile from the axis, in Dp, and its smallest area: outside these the extrusion's mesh
+#: and distances lose float64's precision (issue 30: 1e-9 Dp profiles failed with ZeroDivisionError).
+MAX_EXTENT = 1e3
+MIN_AREA = 1e-12
+
+
 @dataclass(frozen=True)
 class Line:
     start: tuple[float, float]
@@ -272,8 +278,15 @@ class Profile:
             for other_name, other in zip(names[1:], polygons[1:]):
                 if other is not polygon and _point_in_polygon(polygon[0], other):
                     raise ValueError(f"{name} lies inside {other_name}")
+        reach = max(float(np.abs(np.asarray(p, dtype=float)).max()) for p in polygons)
+        if not reach <= MAX_EXTENT:  # inf and nan too
+            raise ValueError(f"the profile reaches {reach:.3g} Dp from the axis; its points must lie within "
+                             f"{MAX_EXTENT:g} Dp (float64 cannot resolve a particle of size 1 farther out)")
         if not self.area() > 0:
             raise ValueError("the profile has no area")
+        if not self.area() >= MIN_AREA:
+            raise ValueError(f"the profile's area {self.area():.3g} Dp^2 is below {MIN_AREA:g} Dp^2: too small "
+                             "for any marker spacing to resolve")
 
     def area(self) -> float:
         return sum(loop.signed_area() for loop in self.loops)  # holes run clockwise: they subtract
