@@ -620,3 +620,14 @@ def test_an_extrusion_profile_out_of_reach_is_refused_in_plain_words(outline, wo
     """A 1e-9 Dp profile failed with ZeroDivisionError, a 1e300 one with 'volume() returned inf'."""
     line = assert_refused(cli("check-shape", "extrusion", f"outline={json.dumps(outline)}"), "outline", words)
     assert "raised" not in line and "returned inf" not in line
+
+
+def test_an_export_the_machine_cannot_hold_is_refused_before_it_starts(run_dir, tmp_path, monkeypatch):
+    from packbed.output import export
+
+    monkeypatch.setattr(export, "available_memory", lambda: 1000)  # a machine with 1000 bytes to spare
+    assert_refused(cli("export", run_dir, "--format", "stl", "--out", tmp_path / "x.stl"),
+                   "GiB", "triangles", "available")
+    assert not (tmp_path / "x.stl").exists()
+    monkeypatch.setattr(export, "available_memory", lambda: None)  # a machine that does not say: not refused
+    assert cli("export", run_dir, "--format", "stl", "--out", tmp_path / "x.stl").exit_code == 0

@@ -92,6 +92,37 @@ def element_groups(bed: Any, shapes: Sequence[Any]) -> tuple[list[Any], np.ndarr
     return groups, group
 
 
+#: Bytes the export holds per placed vertex and per face, with room for a writer's copy: the world vertices and
+#: their per-kind einsum block (2 x 24), faces and their block (2 x 24), the face owner (8), and a writer's own
+#: arrays of about as much again.
+BYTES_PER_VERTEX = 2 * 48
+BYTES_PER_FACE = 2 * (48 + 8)
+
+
+def available_memory() -> int | None:
+    """Bytes the machine can give now (MemAvailable), or None where it does not say."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(vertices: int, faces: int, what: str = "the export") -> None:
+    """Refuse, before anything is allocated, an export whose arrays the machine cannot hold."""
+    need = vertices * BYTES_PER_VERTEX + faces * BYTES_PER_FACE
+    have = available_memory()
+    if have is not None and need > have:
+        raise PackbedError(f"{what} needs about {need / 2**30:.3g} GiB ({faces} triangles) and this machine has "
+                           f"{have / 2**30:.3g} GiB available; export fewer elements or coarser shape meshes")
+
+
 def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
     """Place every element's mesh (its own, for drawn shapes); vectorised per distinct shape, in element order."""
     groups, kinds = element_groups(bed, shapes)
@@ -99,6 +130,7 @@ def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
     n = len(bed)
     nv = np.array([len(m.vertices) for m in meshes], dtype=np.int64)
     nf = np.array([len(m.faces) for m in meshes], dtype=np.int64)
+    check_memory(int(nv[kinds].sum()), int(nf[kinds].sum()))  # estimated before it starts, not OOM-killed
     v_off = np.concatenate([[0], np.cumsum(nv[kinds])]).astype(np.int64)
     f_off = np.concatenate([[0], np.cumsum(nf[kinds])]).astype(np.int64)
     vertices = np.empty((v_off[-1], 3))
