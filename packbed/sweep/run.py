@@ -184,6 +184,11 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
         await comm.close()
 
     try:
+        asyncio.get_running_loop()
+        return  # called from async code (a notebook): asyncio.run cannot nest, and Client's own timeout applies
+    except RuntimeError:
+        pass
+    try:
         asyncio.run(attempt())
     except (asyncio.TimeoutError, TimeoutError):
         raise PackbedError(f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s (the address "
