@@ -372,8 +372,12 @@ def pulls_down(stage: Stage, column_radius: float) -> bool | None:
             if force.uniform:
                 total += float(np.asarray(force.total(), dtype=float)[2])
                 continue
+            from packbed.kernels.numba_compat import can_compile, is_dispatcher
+
             params = np.ascontiguousarray(force.kernel_params(), dtype=np.float64)
             kernel = type(force).field_kernel
+            if is_dispatcher(kernel) and can_compile(kernel):  # a lazy kernel: its Python code, nothing compiled
+                kernel = kernel.py_func  # here for the engine to type differently later
             if getattr(force, "state", False):
                 values = [kernel(x, y, z, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, params)[2] for x, y, z in points]
             else:
