@@ -233,15 +233,15 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     if not plots:
         return
     from packbed.output.plots import run_labels, write_outputs
-    from packbed.runs.rundir import record_if_run_dir
+    from packbed.runs.rundir import placed_outputs
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
     for target, runs in groups:
         try:
-            written = write_outputs(runs, target)
-            for path in written:
-                record_if_run_dir(path)  # plots in a run directory are packbed's: --force may replace them
+            # written aside, then moved in: never over a file packbed did not write, and each recorded as packbed's
+            with placed_outputs(target) as staging:
+                written = [target / path.name for path in write_outputs(runs, staging)]
         except OSError as exc:
             raise PackbedError(f"{target}: cannot write the plots ({exc.strerror or exc})") from None
         pngs = sum(1 for path in written if path.suffix == ".png")
@@ -295,6 +295,10 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
     from packbed.plugin.manager import get_plugins
     from packbed.sweep.spec import load_sweep
 
+    if scheduler is not None:  # '' too: Dask would start a local cluster for it, not connect to the one asked for
+        from packbed.sweep.run import check_scheduler_address
+
+        scheduler = check_scheduler_address(scheduler)
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     loaded = load_sweep(sweep_file, get_plugins())  # every member checked, before a cluster or a file
@@ -336,9 +340,12 @@ def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
         fail(f"{sweep_dir}: no member has finished yet; run 'packbed sweep' on it first")
     if not plots:
         return
+    from packbed.runs.rundir import placed_outputs
+
     target = out or sweep_dir / "report"
     try:
-        written = write_outputs(description, groups, target)
+        with placed_outputs(target) as staging:  # as a run's plots: never over a file packbed did not write
+            written = [target / path.name for path in write_outputs(description, groups, staging)]
     except OSError as exc:
         raise PackbedError(f"{target}: cannot write the report ({exc.strerror or exc})") from None
     pngs = sum(1 for path in written if path.suffix == ".png")
@@ -360,6 +367,8 @@ def plugins() -> None:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
     for failed in loaded.failed:
         click.echo(f"{failed.name:<32} {failed.source:<24} FAILED: {terminal_safe(failed.error)}")
+    for line in loaded.warnings:  # a name two plugins registered: the later one's is set aside
+        click.echo(f"CLASH: {terminal_safe(line)}")
     for kind, registry in (("export", loaded.exporters), ("analyser", loaded.analysers)):
         for name in registry:
             lines = describe_plugin(kind, registry.get(name))
@@ -475,11 +484,15 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
     volume()), the bounding radius and the surface kernel (docs/plugins.md).
     Prints each failure on one line and exits 2 if any check fails.
     """
-    import yaml
+    import math
 
+    from packbed.config.yamlio import parse_value
     from packbed.plugin.manager import get_plugins
     from packbed.plugin.registry import UnknownName
     from packbed.plugin.testing import CHECKS, check_shape as run_checks, plugin_of
+
+    if not math.isfinite(rim_density):  # click's FloatRange lets nan through (nan >= 1 is no comparison it fails)
+        fail(f"--rim-density: must be a finite number >= 1, got {rim_density}")
 
     plugins = get_plugins()
     try:
@@ -491,16 +504,16 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
         key, sep, text = item.partition("=")
         if not sep or not key:
             fail(f"parameter {item!r}: write KEY=VALUE (known keys of {name}: {', '.join(cls.params) or 'none'})")
-        try:
-            given[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            fail(f"parameter {key}: {text!r} is not a YAML value")
+        given[key] = parse_value(text, f"parameter {key}")  # as a pipeline file reads it: 1e-3 is a number
     from packbed.config.schema import check_params
+    from packbed.pipeline import not_a_file
 
     checked = check_params(cls.params, given, name)
     for key, param in cls.params.items():
         if param.type is Path and checked.get(key) is not None:
             checked[key] = str(Path(checked[key]).expanduser().resolve())
+            if not Path(checked[key]).is_file():  # before the shape opens it: a FIFO would block, /dev/zero not end
+                fail(f"parameter {key}: {not_a_file(Path(checked[key]))}")
     try:
         shape = cls(**checked)
     except ValueError as exc:
@@ -594,7 +607,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
 
 def parse_options(items: tuple[str, ...]) -> dict:
     """``KEY=VALUE`` items as a mapping, each value read as YAML (as check-shape reads its parameters)."""
-    import yaml
+    from packbed.config.yamlio import parse_value
 
     given: dict = {}
     for item in items:
@@ -604,10 +617,7 @@ def parse_options(items: tuple[str, ...]) -> dict:
             fail(f"--option {item!r}: write KEY=VALUE (see 'packbed plugins' for each format's options)")
         if key in given:
             fail(f"--option {key}: given twice")
-        try:
-            given[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            fail(f"--option {key}: {text!r} is not a YAML value")
+        given[key] = parse_value(text, f"--option {key}")
     return given
 
 
@@ -669,6 +679,10 @@ def study(sweep_file: Path | None, runs: Path, docs: Path, preset: str | None, c
     bad = [name for name in names if not re.fullmatch(r"[A-Za-z0-9_.+-]+", name) or name.startswith(".")]
     if bad:
         fail(f"--cases: {bad[0]!r} is not a case name (a pipeline file's stem, such as c1)")
+    if scheduler is not None:  # as for 'packbed sweep'
+        from packbed.sweep.run import check_scheduler_address
+
+        scheduler = check_scheduler_address(scheduler)
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     if report_only:

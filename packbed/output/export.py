@@ -92,6 +92,37 @@ def element_groups(bed: Any, shapes: Sequence[Any]) -> tuple[list[Any], np.ndarr
     return groups, group
 
 
+#: Bytes the export holds per placed vertex and per face, with room for a writer's copy: the world vertices and
+#: their per-kind einsum block (2 x 24), faces and their block (2 x 24), the face owner (8), and a writer's own
+#: arrays of about as much again.
+BYTES_PER_VERTEX = 2 * 48
+BYTES_PER_FACE = 2 * (48 + 8)
+
+
+def available_memory() -> int | None:
+    """Bytes the machine can give now (MemAvailable), or None where it does not say."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(vertices: int, faces: int, what: str = "the export") -> None:
+    """Refuse, before anything is allocated, an export whose arrays the machine cannot hold."""
+    need = vertices * BYTES_PER_VERTEX + faces * BYTES_PER_FACE
+    have = available_memory()
+    if have is not None and need > have:
+        raise PackbedError(f"{what} needs about {need / 2**30:.3g} GiB ({faces} triangles) and this machine has "
+                           f"{have / 2**30:.3g} GiB available; export fewer elements or coarser shape meshes")
+
+
 def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
     """Place every element's mesh (its own, for drawn shapes); vectorised per distinct shape, in element order."""
     groups, kinds = element_groups(bed, shapes)
@@ -99,6 +130,7 @@ def bed_mesh(bed: Any, shapes: Sequence[Any]) -> BedMesh:
     n = len(bed)
     nv = np.array([len(m.vertices) for m in meshes], dtype=np.int64)
     nf = np.array([len(m.faces) for m in meshes], dtype=np.int64)
+    check_memory(int(nv[kinds].sum()), int(nf[kinds].sum()))  # estimated before it starts, not OOM-killed
     v_off = np.concatenate([[0], np.cumsum(nv[kinds])]).astype(np.int64)
     f_off = np.concatenate([[0], np.cumsum(nf[kinds])]).astype(np.int64)
     vertices = np.empty((v_off[-1], 3))
@@ -326,10 +358,6 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
     exporter = find_exporter(plugins, fmt, out)
     options = check_options(exporter, options)
     bed = Bed.load(run_dir / BED_NAME)
-    try:
-        shapes = bed.shapes(plugins)
-    except (KeyError, ValueError, TypeError) as exc:
-        raise PackbedError(f"{run_dir / BED_NAME}: kind table does not match the installed shapes ({exc})") from None
     report = None
     report_path = run_dir / REPORT_NAME
     if report_path.is_file():
@@ -339,10 +367,25 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
             report = None  # per-element extras only; the bed itself is complete without them
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
-    out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
-    from packbed.runs.rundir import record_if_run_dir
+    from packbed.runs.provenance import refuse_changed_inputs
 
-    record_if_run_dir(out)  # a file (or case folder) packbed writes into a run directory is one --force may replace
+    # the shapes are rebuilt from the files the pipeline named (a mesh): changed since, they are not the bed's
+    refuse_changed_inputs(report.get("inputs") if isinstance(report, dict) else None, "exporting")
+    try:
+        shapes = bed.shapes(plugins)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise PackbedError(f"{run_dir / BED_NAME}: kind table does not match the installed shapes ({exc})") from None
+    out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
+    from packbed.runs.rundir import claim_output, refuse_onto_inputs
+
+    # never over the run's own files (the bed read above, its report, pipeline, lock...), and in a run directory
+    # only over packbed's own outputs; recorded before it is written, so --force may replace it and nothing else
+    if isinstance(report, dict):  # nor over the files the run read: its pipeline file, the meshes it names
+        pipeline = report.get("pipeline")
+        named = [pipeline.get("file")] if isinstance(pipeline, dict) else []
+        inputs = report.get("inputs")
+        refuse_onto_inputs(out, named + (list(inputs) if isinstance(inputs, dict) else []))
+    claim_output(out, folder=not exporter.suffix)
     try:
         info = exporter(bed, shapes, out, report=report, **options) or {}
     except OSError as exc:

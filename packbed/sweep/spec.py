@@ -42,6 +42,10 @@ SWEEP_KEYS = ("name", "pipeline", "seeds", "matrix", "set", "unset")
 SWEEP_NAME = "sweep.json"
 #: Most members one sweep file may expand to: a typo in a matrix should not submit a million runs.
 MAX_MEMBERS = 100_000
+#: Most groups (matrix combinations) one sweep file may expand to: every group's pipeline is checked before
+#: anything runs (some 10 ms each, so about half a minute at this cap), and a matrix is counted against this
+#: before it is expanded, so a typo that makes 10^6 combinations is refused at once instead of hanging --check.
+MAX_GROUPS = 2_000
 #: A list entry given as a bare name becomes this mapping key when a sweep sets one of its keys.
 SELECTORS = {"particles": "shape", "analysers": "analyser", "forces": "force", "contact": "model"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
@@ -255,7 +259,18 @@ def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] 
         raise read.error("pipeline", "missing: name the base pipeline file (relative to the sweep file)")
     default_base = read.pipeline_file(data["pipeline"], "pipeline") if "pipeline" in data else None
 
+    import math
+
+    seeds_raw = data.get("seeds")
+    combinations = sum(math.prod(len(options) for options in values.values()) for _, values in matrices)
+    if combinations > MAX_GROUPS:  # counted, not expanded: the product of the list lengths, summed over sub-matrices
+        raise read.error("matrix", f"expands to {combinations} groups; a sweep has at most {MAX_GROUPS} "
+                                   "(each group's pipeline is checked before anything runs): split it into several")
+    seed_count = len(read.seeds(seeds_raw)) if seeds_raw is not None else 1
+    if combinations * seed_count > MAX_MEMBERS:
+        raise read.error("seeds", f"the sweep expands to {combinations * seed_count} members, more than {MAX_MEMBERS}")
     groups: list[Group] = []
+    taken: set[str] = set()
     keys: list[str] = []
     for where, values in matrices:
         names = list(values)
@@ -271,7 +286,6 @@ def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] 
             # named by its values, not its position, so adding values to a list keeps finished members' directories
             slug = "_".join(_slug(v) if k == "pipeline" else f"{parse_path(k)[-1]}-{_slug(v)}"
                             for k, v in chosen.items()) or "base"
-            taken = {g.dir for g in groups}
             unique, count = slug, 1
             while unique in taken:
                 count += 1
@@ -279,7 +293,7 @@ def load_sweep(path: str | Path, plugins: Any, *, only: Callable[[Group], bool] 
             group = Group(len(groups), unique, base, chosen, {k: f"{where}.{k}" for k in chosen})
             if only is None or only(group):
                 groups.append(group)
-    seeds_raw = data.get("seeds")
+                taken.add(unique)
     if len(groups) * (len(seeds_raw) if isinstance(seeds_raw, list) else 1) > MAX_MEMBERS:
         raise read.error("matrix", f"expands to more than {MAX_MEMBERS} members")
 
@@ -383,7 +397,43 @@ def load_description(sweep_dir: Path) -> dict[str, Any]:
         raise PackbedError(f"{path}: unreadable ({exc})") from None
     if not isinstance(data, dict) or not data.get("sweep"):
         raise PackbedError(f"{path}: not a packbed sweep description")
+    problem = _description_problem(data)
+    if problem:  # damaged or hand-edited: one line naming the key, never a KeyError half-way through a report
+        raise PackbedError(f"{path}: damaged sweep description: {problem}; rerun 'packbed sweep' on the sweep "
+                           "file to rewrite it")
     return data
+
+
+def _relative_dir(value: Any) -> bool:
+    """A folder name inside the sweep directory (never absolute, never climbing out with ..)."""
+    return (isinstance(value, str) and bool(value) and not value.startswith("/")
+            and ".." not in value.split("/") and "\0" not in value)
+
+
+def _description_problem(data: dict[str, Any]) -> str | None:
+    """What in a ``sweep.json`` does not have the shape :func:`describe` writes, or None."""
+    if not isinstance(data.get("name"), str):
+        return f"'name' must be a string, got {shown(data.get('name'))}"
+    keys = data.get("keys", [])
+    if not isinstance(keys, list) or not all(isinstance(k, str) for k in keys):
+        return f"'keys' must be a list of pipeline keys, got {shown(keys)}"
+    groups, members = data.get("groups"), data.get("members")
+    if not isinstance(groups, list):
+        return f"'groups' must be a list, got {shown(groups)}"
+    if not isinstance(members, list):
+        return f"'members' must be a list, got {shown(members)}"
+    dirs = set()
+    for index, group in enumerate(groups):
+        if not isinstance(group, dict) or not _relative_dir(group.get("dir")) or not isinstance(group.get("values", {}), dict):
+            return f"groups[{index}] must be a mapping with a relative 'dir' and a mapping 'values', got {shown(group)}"
+        dirs.add(group["dir"])
+    for index, member in enumerate(members):
+        if (not isinstance(member, dict) or not isinstance(member.get("id"), str) or member.get("group") not in dirs
+                or not _relative_dir(member.get("dir")) or not isinstance(member.get("seed"), int)
+                or isinstance(member.get("seed"), bool)):
+            return (f"members[{index}] must be a mapping with 'id', 'group' (one of the groups' dirs), a relative "
+                    f"'dir' and an integer 'seed', got {shown(member)}")
+    return None
 
 
 def is_sweep_dir(path: Path) -> bool:
