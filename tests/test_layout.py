@@ -30,6 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("packbed.output",),  # what a run is turned into
     ("packbed.study", "packbed.sweep"),  # many runs
     ("packbed.public",),  # the public Python API: one run's life, on the layers below
+    ("packbed.calibrate",),  # pilot beds through the public API: a pipeline at a target porosity
     ("packbed.cli",),  # the command line, built on the API
     ("packbed",),  # the package root: the API's face (its names load lazily from packbed.public)
 )
