@@ -100,6 +100,7 @@ class Calibration:
     pilot_height: float
     inserted: bool  # the published dense stages were added to a pipeline without a press
     monotone: bool
+    preset: str | None = None  # the pilot beds ran with this settle preset (packbed run --preset)
     notes: list[str] = field(default_factory=list)
     data: dict[str, Any] = field(default_factory=dict, repr=False)
 
@@ -111,7 +112,8 @@ class Calibration:
         return (f"{self.force}.{self.param} = {_fmt(self.value)} (95 % interval {_fmt(self.low)}-{_fmt(self.high)}) "
                 f"gives interior Monte Carlo porosity {self.trial.mean:.4f} ± {self.trial.half_width():.4f} "
                 f"(target {self.target:g} ± {self.tolerance:g}) on pilot beds filled to {self.pilot_height:g} Dp, "
-                f"seeds {', '.join(map(str, self.seeds))}")
+                f"seeds {', '.join(map(str, self.seeds))}"
+                + (f", settle preset {self.preset} (run it with --preset {self.preset})" if self.preset else ""))
 
 
 def _fmt(value: float) -> str:
@@ -158,7 +160,8 @@ def with_value(data: dict[str, Any], targets: list[tuple[int, int]], param: str,
 class _Pilots:
     """Fills and measures pilot beds of one pipeline at a given value (the trials are kept)."""
 
-    def __init__(self, data, file, locate, plugins, targets, param, seeds, pilot_height, points, log):
+    def __init__(self, data, file, locate, plugins, targets, param, seeds, pilot_height, points, log, preset=None):
+        self.preset = preset
         self.data, self.file, self.locate, self.plugins = data, file, locate, plugins
         self.targets, self.param, self.seeds = targets, param, seeds
         self.pilot_height, self.points, self.log = pilot_height, points, log
@@ -171,7 +174,8 @@ class _Pilots:
         # a pilot bed: the same particles, column, stages and settle, filled to the pilot height only
         data["stop"] = {"fill_height": self.pilot_height}
         data["analysers"] = []
-        return build_pipeline(data, self.file, self.locate, self.plugins, seed, files_from=self.file)
+        return build_pipeline(data, self.file, self.locate, self.plugins, seed, files_from=self.file,
+                              preset=self.preset)
 
     def __call__(self, value: float) -> Trial:
         from packbed.public import analyse, fill
@@ -224,12 +228,14 @@ def largest_allowed(pilots: _Pilots, high: float, low: float, log) -> float:
 def calibrate(path: str | Path, porosity: float, *, tolerance: float = 0.005, seeds: int = 3,
               force: str | None = None, param: str | None = None, pilot_height: float = PILOT_HEIGHT,
               max_value: float = MAX_VALUE, points: int = PILOT_POINTS, max_trials: int = MAX_TRIALS,
-              log: Callable[[str], None] | None = None, plugins: Any = None) -> Calibration:
+              preset: str | None = None, log: Callable[[str], None] | None = None,
+              plugins: Any = None) -> Calibration:
     """Find the value of ``force``'s ``param`` (default: centrifugal magnitude) giving interior porosity ``porosity``.
 
     Raises :class:`CalibrationError` when the target lies outside what the bracket ends [0, ``max_value``]
     reach (the message gives the reachable range and the nearest reachable porosity), or when no trial
-    comes within ``tolerance`` in ``max_trials`` trials.
+    comes within ``tolerance`` in ``max_trials`` trials. ``preset``: the pilot beds run with this settle
+    preset, as ``packbed run --preset`` would run the calibrated pipeline.
     """
     from packbed.config.yamlio import load_yaml
     from packbed.pipeline import load_pipeline
@@ -250,7 +256,7 @@ def calibrate(path: str | Path, porosity: float, *, tolerance: float = 0.005, se
         raise CalibrationError(f"--pilot-height must be >= {HEADLINE_MIN_WINDOW + 4:g} Dp (a Monte Carlo window of "
                                f"{HEADLINE_MIN_WINDOW:g} Dp between 2 Dp off the base and 2 Dp under the top), "
                                f"got {pilot_height:g}")
-    whole = load_pipeline(path, plugins)  # the input must be a pipeline that runs, before any pilot bed
+    whole = load_pipeline(path, plugins, preset=preset)  # the input must be a pipeline that runs, before any pilot bed
     data, locate = load_yaml(path)
     force = force or DEFAULT_FORCE
     if param is None:
@@ -274,25 +280,46 @@ def calibrate(path: str | Path, porosity: float, *, tolerance: float = 0.005, se
         log(f"calibrate: {notes[-1]}")
     where = [f"stages[{s}].forces[{f}].{param}" for s, f in targets]
     seed_list = [whole.seed + i for i in range(seeds)]
-    pilots = _Pilots(data, file, locate, plugins, targets, param, seed_list, pilot_height, points, log)
+    pilots = _Pilots(data, file, locate, plugins, targets, param, seed_list, pilot_height, points, log,
+                     preset)
     log(f"calibrate: {', '.join(where)} in [0, {_fmt(max_value)}], target interior ε {porosity:g} ± {tolerance:g}; "
-        f"pilot beds filled to {pilot_height:g} Dp, seeds {', '.join(map(str, seed_list))}")
+        f"pilot beds filled to {pilot_height:g} Dp, seeds {', '.join(map(str, seed_list))}"
+        + (f", settle preset {preset}" if preset else ""))
     high = largest_allowed(pilots, _rounded(max_value), 0.0, log)
 
     a, b = pilots(0.0), pilots(high)
-    lo_end, hi_end = sorted((a, b), key=lambda t: t.mean)
     monotone = True
     if a.mean < b.mean:
         monotone = False
         notes.append(f"porosity rises with {param}: {a.mean:.4f} at 0, {b.mean:.4f} at {_fmt(high)}")
-    reach = (f"on pilot beds {force}.{param} from 0 to {_fmt(high)} reaches interior ε {lo_end.mean:.4f} "
-             f"({param} {_fmt(lo_end.value)}) to {hi_end.mean:.4f} ({param} {_fmt(hi_end.value)}), measured at "
-             f"those ends")
-    if porosity < lo_end.mean - tolerance or porosity > hi_end.mean + tolerance:
-        nearest = lo_end if porosity < lo_end.mean else hi_end
-        raise CalibrationError(f"target porosity {porosity:g} is outside what the method reaches: {reach}; the nearest "
-                               f"reachable value is {nearest.mean:.4f} ({param} {_fmt(nearest.value)})")
     found = next((t for t in (a, b) if abs(t.mean - porosity) <= tolerance), None)
+    lo_end, hi_end = sorted((a, b), key=lambda t: t.mean)
+    if found is None and not lo_end.mean <= porosity <= hi_end.mean:
+        # outside the ends: a strong press can loosen the bed again (measured on spheres at Dc/Dp 10), so the
+        # middle is measured once before refusing
+        mid = pilots(0.5 * high)
+        if not lo_end.mean <= mid.mean <= hi_end.mean:
+            monotone = False
+            notes.append(f"not monotone: {param} {_fmt(mid.value)} gives {mid.mean:.4f}, outside the ends' "
+                         f"{lo_end.mean:.4f}-{hi_end.mean:.4f}")
+            log(f"calibrate: {notes[-1]}")
+        measured = sorted((a, mid, b), key=lambda t: t.value)
+        pair = next(((x, y) for x, y in zip(measured, measured[1:])
+                     if (x.mean - porosity) * (y.mean - porosity) < 0), None)
+        if abs(mid.mean - porosity) <= tolerance:
+            found = mid
+        elif pair is None:
+            lo, hi = min(measured, key=lambda t: t.mean), max(measured, key=lambda t: t.mean)
+            nearest = min(measured, key=lambda t: abs(t.mean - porosity))
+            raise CalibrationError(
+                f"target porosity {porosity:g} is outside what the method reaches: on pilot beds {force}.{param} "
+                f"from 0 to {_fmt(high)} reaches interior ε {lo.mean:.4f} ({param} {_fmt(lo.value)}) to "
+                f"{hi.mean:.4f} ({param} {_fmt(hi.value)}), measured at {param} "
+                f"{', '.join(_fmt(t.value) for t in measured)}; the nearest reachable value is {nearest.mean:.4f} "
+                f"({param} {_fmt(nearest.value)})")
+        else:
+            a, b = pair
+        lo_end, hi_end = min(measured, key=lambda t: t.mean), max(measured, key=lambda t: t.mean)
     # false position on F(v) = mean(v) - target, Illinois: an end kept twice has its F halved so the bracket shrinks
     fa, fb = a.mean - porosity, b.mean - porosity
     side = 0
@@ -337,7 +364,7 @@ def calibrate(path: str | Path, porosity: float, *, tolerance: float = 0.005, se
         log("calibrate: porosity is not monotone in the value on these pilot beds; the value found is one that "
             "gives the target, maybe not the only one")
     return Calibration(porosity, tolerance, where, force, param, found, low, high_ci, list(pilots.trials.values()),
-                       seed_list, pilot_height, inserted, monotone, notes, calibrated)
+                       seed_list, pilot_height, inserted, monotone, preset, notes, calibrated)
 
 
 def interval(found: Trial, trials: list[Trial], lowest: float, highest: float) -> tuple[float, float]:
@@ -404,5 +431,5 @@ def write(path: str | Path, calibration: Calibration, out: str | Path, plugins: 
         out.write_text(text)
     except OSError as exc:
         raise PackbedError(f"{out}: cannot write the calibrated pipeline ({exc.strerror or exc})") from None
-    load_pipeline(out, plugins)
+    load_pipeline(out, plugins, preset=calibration.preset)
     return out

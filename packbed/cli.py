@@ -746,10 +746,12 @@ def cache_clear() -> None:
               help="the largest value tried (the pipeline's own checks may allow less)")
 @click.option("--points", type=click.IntRange(min=1000), default=200_000, show_default=True,
               help="Monte Carlo points per pilot bed")
+@click.option("--preset", type=click.Choice(list(PRESETS)), default=None,
+              help="run the pilot beds with this settle preset, as 'packbed run --preset' runs the pipeline written")
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="write the calibrated pipeline here (default: print it)")
 def calibrate(pipeline_file: Path, porosity: float, tolerance: float, seeds: int, force_name: str | None,
-              param: str | None, pilot_height: float, max_value: float, points: int, out: Path | None) -> None:
+              param: str | None, pilot_height: float, max_value: float, points: int, preset: str | None, out: Path | None) -> None:
     """Find the strength of the densifying stage that gives a target interior porosity, and write the pipeline.
 
     Fills small pilot beds (PIPELINE_FILE's column, particles, stages and settle, filled to --pilot-height)
@@ -764,7 +766,8 @@ def calibrate(pipeline_file: Path, porosity: float, tolerance: float, seeds: int
 
     plugins = get_plugins()
     found = find(pipeline_file, porosity, tolerance=tolerance, seeds=seeds, force=force_name, param=param,
-                 pilot_height=pilot_height, max_value=max_value, points=points, plugins=plugins)
+                 pilot_height=pilot_height, max_value=max_value, points=points, preset=preset,
+                 plugins=plugins)
     for note in found.notes:
         click.echo(f"packbed: note: {note}", err=True)
     click.echo(f"packbed: calibrated: {found.summary()}", err=True)

@@ -74,9 +74,11 @@ def test_target_outside_is_refused_with_the_nearest_reachable_value(ends):
     assert "\n" not in message
     loose, dense = _mean_at(lines, "0"), _mean_at(lines, "2")
     assert dense < loose, "the press should make the tiny bed denser"
-    nearest = min(loose, dense)
-    assert f"nearest reachable value is {nearest:.4f}" in message
-    assert f"{min(loose, dense):.4f}" in message and f"{max(loose, dense):.4f}" in message
+    # the bracket ends and the middle, measured before refusing (the press need not be monotone)
+    means = [_mean_at(lines, value) for value in ("0", "1", "2")]
+    assert f"measured at magnitude 0, 1, 2" in message
+    assert f"interior ε {min(means):.4f}" in message and f"to {max(means):.4f}" in message
+    assert message.endswith(f"the nearest reachable value is {min(means):.4f} (magnitude {('0', '1', '2')[means.index(min(means))]})")
 
 
 def test_target_inside_is_reached_within_the_tolerance(tiny, ends, tmp_path):
