@@ -369,7 +369,10 @@ def calibrate(path: str | Path, porosity: float, *, tolerance: float = 0.005, se
 
 def interval(found: Trial, trials: list[Trial], lowest: float, highest: float) -> tuple[float, float]:
     """The 95 % interval of the value: the mean's half-width (Student t over the seeds) divided by the slope
-    of the mean porosity against the value, from the nearest trials on either side (or the nearest two)."""
+    of the mean porosity against the value, from the nearest trials on either side (or the nearest two).
+
+    The half-width uses the seeds' standard deviation pooled over every trial: three seeds at one value can
+    agree by chance (C4 at magnitude 1.29 gave a half-width of 0.0048 beside 0.013 at its neighbours)."""
     others = sorted((t for t in trials if t.value != found.value), key=lambda t: abs(t.value - found.value))
     below = [t for t in others if t.value < found.value]
     above = [t for t in others if t.value > found.value]
@@ -377,7 +380,11 @@ def interval(found: Trial, trials: list[Trial], lowest: float, highest: float) -
     slope = math.nan
     if len(pair) == 2 and pair[0].value != pair[1].value:
         slope = (pair[1].mean - pair[0].mean) / (pair[1].value - pair[0].value)
-    width = found.half_width()
+    from packbed.sweep.ensemble import t_quantile
+
+    n = len(found.porosities)
+    pooled = math.sqrt(float(np.mean([t.sd ** 2 for t in trials]))) if n > 1 else math.nan
+    width = t_quantile(n) * pooled / math.sqrt(n) if n > 1 else math.nan
     if not math.isfinite(slope) or slope == 0.0 or not math.isfinite(width):
         return lowest, highest  # no slope to go through: all the bracket is the interval
     delta = width / abs(slope)
