@@ -132,3 +132,38 @@ def test_bad_input_is_one_line_exit_2(tiny):
         assert expected in done.stderr and done.stderr.count("\n") == 1, done.stderr
     done = subprocess.run(args + ["0.4", "--stage", "vibration", "--param", "amplitude"], capture_output=True, text=True)
     assert done.returncode == 2 and "no force or stage named 'vibration'" in done.stderr, done.stderr
+
+
+def test_the_press_tried_is_capped_where_the_pipeline_refuses_it(tmp_path):
+    """A thin-walled ring: the stability check (docs/stability.md) refuses magnitude 2, so the bracket's top is
+    the largest magnitude it accepts (to the written digits), not the pipeline's refusal."""
+    from packbed.calibrate import _Pilots, largest_allowed
+    from packbed.errors import PipelineError
+
+    path = tmp_path / "ring.yaml"
+    path.write_text(TINY.replace("shape: sphere", "shape: raschig_ring\n    inner_diameter: 0.96")
+                    .replace("markers: 200", "markers: 20000"))
+    data, locate = load_yaml(path)
+    lines: list[str] = []
+    pilots = _Pilots(data, str(path), locate, get_plugins(), find_targets(data, "centrifugal", "magnitude"),
+                     "magnitude", [7], 8.0, 1000, lines.append)
+    top = largest_allowed(pilots, 2.0, 0.0, lines.append)
+    assert 0.0 < top < 2.0
+    pilots.pipeline(top, 7)  # accepted
+    with pytest.raises(PipelineError, match="magnitude"):
+        pilots.pipeline(top * 1.01, 7)
+    assert lines == [f"calibrate: the pipeline's checks refuse magnitude = 2; the largest accepted is {top:.3g}"]
+
+
+def test_stage_named_by_its_name_or_its_force():
+    data, _ = load_yaml_text(TINY)
+    assert find_targets(data, "centrifugal", "magnitude") == [(1, 1)]
+    assert find_targets(data, "gravity+centrifugal", "magnitude") == [(1, 1)]  # a stage's name: its forces with KEY
+    assert find_targets(data, "gravity+centrifugal", "amplitude") == []
+    assert find_targets(data, "vibration", "amplitude") == []
+
+
+def load_yaml_text(text: str):
+    from packbed.config.yamlio import parse_yaml
+
+    return parse_yaml(text, "tiny.yaml")
