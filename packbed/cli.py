@@ -758,8 +758,8 @@ def calibrate(pipeline_file: Path, porosity: float, tolerance: float, seeds: int
     at trial values of the centrifugal magnitude (or --stage NAME --param KEY) from 0 to --max-value, and
     searches the bracket for the value whose mean interior porosity over --seeds seeds is within
     --tolerance of --porosity. A pipeline without a centrifugal stage gets the published dense stages.
-    A target outside the range the bracket ends reach is refused with that range (exit 2).
-    Progress goes to stderr.
+    A target outside the range measured (the bracket ends and its middle) is refused with that range
+    and the nearest reachable porosity (exit 2). Progress goes to stderr.
     """
     from packbed.calibrate import calibrated_text, calibrate as find, write
     from packbed.plugin.manager import get_plugins
