@@ -1,3 +1,4 @@
+# A full-size dense bed (kept out of configs/examples, whose pipelines are small enough for the tests to run)
 # Dense spheres (D = 1) in a column of Dc/Dp = 10, filled to 20 Dp: the dense procedure of the published
 # cases C4-C6 (gravity, gravity + centrifugal F_CF = 1.0, gravity again) with the fast preset. The sphere
 # counterpart of configs/paper/c4.yaml, for `packbed calibrate` (README, "A bed at a target porosity").
