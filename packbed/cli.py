@@ -542,12 +542,14 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
               help="openfoam: particle Reynolds number Re_p = u·Dp/nu that sets the inlet velocity (default 5)")
 @click.option("--velocity", type=float, default=None,
               help="openfoam: superficial velocity in m/s instead of --reynolds")
+@click.option("--units", type=click.Choice(["mm", "cm", "m"]), default=None,
+              help="write the geometry in this unit, one Dp being the run's units.particle_size (default: Dp)")
 @click.option("--option", "option_items", multiple=True, metavar="KEY=VALUE",
               help="any option of the format, the value in YAML (repeatable); each format's options: 'packbed plugins'")
 def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, treat: str | None,
            region: str | None, inlet_length: float | None, outlet_length: float | None,
            contact_tolerance: float | None, cells_per_dp: float | None, reynolds: float | None,
-           velocity: float | None, option_items: tuple[str, ...]) -> None:
+           velocity: float | None, units: str | None, option_items: tuple[str, ...]) -> None:
     """Write the bed of RUN_DIR as a triangle mesh, a treated solid or fluid region, or an OpenFOAM case.
 
     Without --treat/--region every element is its shape's closed surface,
@@ -583,13 +585,14 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
         if key in options:
             fail(f"--option {key}: given twice (also by its own flag)")
         options[key] = value
-    path, info = export_bed(run_dir, out, fmt, **options)
+    path, info = export_bed(run_dir, out, fmt, units=units, **options)
     if "porosity_exported" in info:
         click.echo(describe_region(path, info))
         return
     extra = f", fields {', '.join(info['fields'])}" if info.get("fields") else ""
     column = " + column" if info.get("column") else ""
-    click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra})")
+    unit = f", coordinates in {units}" if units else ""
+    click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra}{unit})")
 
 
 def parse_options(items: tuple[str, ...]) -> dict:

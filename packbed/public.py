@@ -205,23 +205,24 @@ def load_run(run_dir: str | Path, *, plugins: Any = None) -> Run:
 
 
 def export(run_or_bed: Any, path: str | Path | None = None, format: str | None = None, *, plugins: Any = None,
-           **options: Any) -> tuple[Path, dict[str, Any]]:
+           units: str | None = None, **options: Any) -> tuple[Path, dict[str, Any]]:
     """Write a bed (a Run, a run directory or a Bed) as ``packbed export`` does; returns (path, what was written).
 
     ``format`` is an exporter's name (stl, obj, ply, vtu, openfoam or a plugin's), by default from the
     suffix of ``path``; ``options`` are the format's options (``with_column=True``, ``treat="shrink:0.99"``,
     ...; ``packbed plugins`` lists them). A run's per-element fields (overlap, coordination) come from its
-    report; a bare Bed has none.
+    report; a bare Bed has none. ``units`` ("mm", "cm", "m") writes the geometry in that unit, one Dp being
+    the run's ``units.particle_size`` (a bare Bed has none, so it refuses); the bed stays in Dp.
     """
-    from packbed.output.export import check_options, export_run, find_exporter
+    from packbed.output.export import check_options, export_run, find_exporter, run_particle_size, unit_options
     from packbed.plugin.manager import get_plugins
 
     plugins = plugins or get_plugins()
     out = Path(path) if path is not None else None
     if isinstance(run_or_bed, (str, Path)):
-        return export_run(Path(run_or_bed), format, out, plugins=plugins, **options)
+        return export_run(Path(run_or_bed), format, out, plugins=plugins, units=units, **options)
     if isinstance(run_or_bed, Run) and run_or_bed.dir is not None:
-        return export_run(run_or_bed.dir, format, out, plugins=plugins, **options)
+        return export_run(run_or_bed.dir, format, out, plugins=plugins, units=units, **options)
     bed, report = (run_or_bed.bed, run_or_bed.report) if isinstance(run_or_bed, Run) else (run_or_bed, None)
     if out is None:
         raise PackbedError("export: give the file to write (a bed in memory has no run directory to write into)")
@@ -229,11 +230,13 @@ def export(run_or_bed: Any, path: str | Path | None = None, format: str | None =
     options = check_options(exporter, options)
     if not len(bed):
         raise PackbedError("export: the bed has no elements; nothing to export")
+    options = unit_options(exporter, options, units, run_particle_size(report),
+                           "this run's pipeline" if report is not None else "a bare Bed (no pipeline)")
     try:
         info = exporter(bed, bed.shapes(plugins), out, report=report, **options) or {}
     except OSError as exc:
         raise PackbedError(f"{out}: cannot write the {exporter.name} file ({exc.strerror or exc})") from None
-    return out, info
+    return out, {**info, "units": units} if units is not None else info
 
 
 # ---- analysis ---------------------------------------------------------------------------------------------

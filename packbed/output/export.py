@@ -308,11 +308,47 @@ def check_options(exporter: Any, given: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+#: Units ``packbed export --units`` writes geometry in, in metres (packbed.config.units.LENGTHS' common ones).
+EXPORT_UNITS = ("mm", "cm", "m")
+
+
+def run_particle_size(report: dict[str, Any] | None) -> float | None:
+    """One Dp in metres as a run's report.json records it (``pipeline.units.particle_size_m``), or None."""
+    units = ((report or {}).get("pipeline") or {}).get("units") or {}
+    size = units.get("particle_size_m") if isinstance(units, dict) else None
+    return float(size) if isinstance(size, (int, float)) and not isinstance(size, bool) and size > 0 else None
+
+
+def unit_options(exporter: Any, options: dict[str, Any], units: str | None, particle_size: float | None,
+                 where: str) -> dict[str, Any]:
+    """``options`` with the exporter's ``scale`` set so its geometry measures in ``units`` (None: Dp, unchanged).
+
+    The bed stays in Dp; only the written coordinates are multiplied, by one Dp in ``units``. A run without
+    ``units.particle_size`` has no such factor, and a format that declares no ``scale`` cannot apply one:
+    both refuse with one line rather than write a file in the wrong unit.
+    """
+    if units is None:
+        return options
+    from packbed.config.units import LENGTHS
+
+    if units not in EXPORT_UNITS:
+        raise PackbedError(f"--units: {units!r} is not a unit; allowed: {', '.join(EXPORT_UNITS)}")
+    if particle_size is None:
+        raise PackbedError(f"--units {units}: {where} gives no units.particle_size (add e.g. 'units: "
+                           f"{{particle_size: 3 mm}}' to the pipeline), so one Dp has no length in {units}")
+    if "scale" not in (getattr(exporter, "params", None) or {}):
+        raise PackbedError(f"--units: the {exporter.name} format writes in Dp only (it declares no 'scale' option)")
+    if options.get("scale") not in (None, 1, 1.0):
+        raise PackbedError("--units: not with --option scale (--units sets the scale from units.particle_size)")
+    return {**options, "scale": particle_size / LENGTHS[units]}
+
+
 def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugins: Any = None,
-               **options: Any) -> tuple[Path, dict[str, Any]]:
+               units: str | None = None, **options: Any) -> tuple[Path, dict[str, Any]]:
     """Export ``run_dir``'s bed; returns the file written and what the exporter reported.
 
     ``options`` are checked against the exporter's ``params`` (:func:`check_options`) before anything is read.
+    ``units`` (mm, cm, m) writes the geometry in that unit, from the run's ``units.particle_size``.
     """
     from packbed.solids.bed import Bed
     from packbed.plugin.manager import get_plugins
@@ -339,6 +375,7 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
             report = None  # per-element extras only; the bed itself is complete without them
     if not len(bed):
         raise PackbedError(f"{run_dir / BED_NAME}: the bed has no elements; nothing to export")
+    options = unit_options(exporter, options, units, run_particle_size(report), f"{run_dir / REPORT_NAME}")
     out = out or run_dir / (getattr(exporter, "default_name", None) or f"bed{exporter.suffix}")
     from packbed.runs.rundir import record_if_run_dir
 
@@ -347,4 +384,6 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
         info = exporter(bed, shapes, out, report=report, **options) or {}
     except OSError as exc:
         raise PackbedError(f"{out}: cannot write the {exporter.name} file ({exc.strerror or exc})") from None
+    if units is not None:
+        info = {**info, "units": units}
     return out, info

@@ -18,6 +18,7 @@ Return a dict describing what was written (bodies, faces, fields).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +46,12 @@ REGION_PARAMS = {
     "contact_tolerance": Param(float, None, optional=True,
                                help="surfaces closer than this (Dp) are a contact (default 0.01)"),
 }
-OPTIONS = (*COLUMN_PARAMS, "report")
+# packbed export --units sets it to one Dp in mm, cm or m (packbed.output.export.unit_options); the bed stays in Dp
+SCALE_PARAMS = {
+    "scale": Param(float, 1.0, gt=0, help="multiply every written coordinate by this (--units sets it from "
+                                           "units.particle_size); 1: Dp"),
+}
+OPTIONS = (*COLUMN_PARAMS, *SCALE_PARAMS, "report")
 REGION_OPTIONS = tuple(REGION_PARAMS)
 
 
@@ -86,13 +92,16 @@ class _Exporter:
     name: str
     suffix: str
     description: str
-    params = {**COLUMN_PARAMS, **REGION_PARAMS}
+    params = {**COLUMN_PARAMS, **REGION_PARAMS, **SCALE_PARAMS}
 
     def export_region(self, bed: Any, shapes: Any, path: str | Path, options: dict[str, Any]) -> dict[str, Any]:
         from packbed.output.cfd.writers import WRITERS
 
         self.check(options)
         surface = build_region(bed, shapes, options)
+        scale = float(options.get("scale") or 1.0)
+        if scale != 1.0:  # the region is built and measured in Dp; only what is written is scaled
+            surface = dataclasses.replace(surface, vertices=surface.vertices * scale)
         WRITERS[self.name](surface, Path(path))
         return region_info(bed, surface, options.get("region") or "solid")
 
@@ -109,6 +118,9 @@ class _Exporter:
             mesh = add_column(
                 mesh, bed.column_diameter, options.get("column_height"), options.get("wall_thickness") or WALL_THICKNESS
             )
+        scale = float(options.get("scale") or 1.0)
+        if scale != 1.0:
+            mesh = dataclasses.replace(mesh, vertices=mesh.vertices * scale)
         return mesh
 
     def __repr__(self) -> str:

@@ -1,0 +1,88 @@
+"""``packbed export --units``: the written geometry measures in mm (cm, m), one Dp being units.particle_size."""
+
+from __future__ import annotations
+
+import meshio
+import numpy as np
+import pytest
+import trimesh
+from click.testing import CliRunner
+
+from conftest import SMALL, merged
+from packbed import public
+from packbed.cli import main
+from packbed.errors import PackbedError
+from packbed.pipeline import build_pipeline
+from packbed.plugin.manager import get_plugins
+from packbed.runs.runner import execute
+from packbed.solids.bed import Bed
+
+PLUGINS = get_plugins()
+
+
+def make_run(run_dir, units=None):
+    data = merged(SMALL, name="units-test", seed=3, column={"diameter": 4.0},
+                  particles=[{"shape": "cylinder", "fraction": 0.5}, {"shape": "sphere", "fraction": 0.5}],
+                  stop={"max_elements": 8, "fill_height": None}, **({"units": units} if units else {}))
+    execute(build_pipeline(data, "units-test.yaml", lambda key: None, PLUGINS), PLUGINS, run_dir)
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("units")
+    return make_run(base / "mm3", {"particle_size": "3 mm"}), make_run(base / "bare")
+
+
+def cli(*args):
+    return CliRunner().invoke(main, ["export", *map(str, args)])
+
+
+def test_stl_in_mm_measures_particle_size_times_the_dp_extent(runs, tmp_path):
+    run_dir, _ = runs
+    assert cli(run_dir, "--out", tmp_path / "dp.stl").exit_code == 0
+    result = cli(run_dir, "--out", tmp_path / "mm.stl", "--units", "mm", "--with-column")
+    assert result.exit_code == 0, result.output
+    assert "coordinates in mm" in result.output
+    dp = trimesh.load(tmp_path / "dp.stl", force="mesh")
+    mm = trimesh.load(tmp_path / "mm.stl", force="mesh")
+    # the particles' extent, 3 mm per Dp; with the column cup the radial extent is the column's outer one
+    bed = Bed.load(run_dir / "bed.npz")
+    outer = (bed.column_diameter / 2 + 0.1) * 3.0
+    assert np.allclose(mm.bounds[:, :2], [[-outer, -outer], [outer, outer]], atol=1e-3 * 3)
+    assert mm.bounds[1, 2] >= 3.0 * dp.bounds[1, 2] - 1e-9
+    particles = cli(run_dir, "--out", tmp_path / "mm_only.stl", "--units", "mm")
+    assert particles.exit_code == 0, particles.output
+    only = trimesh.load(tmp_path / "mm_only.stl", force="mesh")
+    np.testing.assert_allclose(only.bounds, 3.0 * dp.bounds, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(only.volume, 27.0 * dp.volume, rtol=1e-6)
+
+
+@pytest.mark.parametrize("unit, factor", [("m", 0.003), ("cm", 0.3)])
+def test_vtu_in_m_and_cm_via_the_api(runs, tmp_path, unit, factor):
+    run_dir, _ = runs
+    public.export(run_dir, tmp_path / "dp.vtu")
+    path, info = public.export(run_dir, tmp_path / f"{unit}.vtu", units=unit)
+    assert info["units"] == unit
+    dp, scaled = meshio.read(tmp_path / "dp.vtu"), meshio.read(path)
+    np.testing.assert_allclose(scaled.points, factor * dp.points, rtol=1e-9, atol=1e-15)
+    assert np.ptp(scaled.points[:, 2]) == pytest.approx(factor * np.ptp(dp.points[:, 2]))
+
+
+def test_a_run_without_units_is_refused_naming_the_key(runs, tmp_path):
+    _, bare = runs
+    result = cli(bare, "--out", tmp_path / "x.stl", "--units", "mm")
+    assert result.exit_code == 2
+    assert "units.particle_size" in result.output and len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "x.stl").exists()
+
+
+def test_a_bare_bed_and_a_format_without_scale_are_refused(runs, tmp_path):
+    run_dir, _ = runs
+    with pytest.raises(PackbedError, match="units.particle_size"):
+        public.export(Bed.load(run_dir / "bed.npz"), tmp_path / "b.stl", units="mm")
+    with pytest.raises(PackbedError, match="openfoam format writes in Dp only"):
+        public.export(run_dir, tmp_path / "case", "openfoam", units="mm")
+    with pytest.raises(PackbedError, match="allowed: mm, cm, m"):
+        public.export(run_dir, tmp_path / "b.stl", units="inch")
+    assert cli(run_dir, "--out", tmp_path / "b.stl", "--units", "inch").exit_code == 2
