@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -28,6 +29,12 @@ from packbed.solids.bed import atomic_write_bytes
 from packbed.output.tables import write_table
 
 DPI = 150
+#: No PNG is larger than this on either side: a figure drawn bigger is saved at a lower DPI (slides, pages).
+MAX_PIXELS = 2000
+#: Series one legend lists inside its axes; more go into a legend beside the axes, in columns, smaller.
+LEGEND_INSIDE = 8
+#: Rows of an outside legend's column before it starts another.
+LEGEND_ROWS = 24
 
 
 @dataclass
@@ -127,9 +134,23 @@ def title(ax, text: str, subtitle: str = "") -> None:
     ax.set_title(text + (f"\n{subtitle}" if subtitle else ""), fontsize=11)
 
 
-def legend(ax, series: list[Series], **kwargs) -> None:
-    if series:
+def legend(ax, series: Sequence[Any], **kwargs) -> None:
+    """The axes' legend: inside for a few series; beside the axes, in columns, for many (a legend inside
+    that is taller than the axes is what collapsed the plot of a 46-group sweep)."""
+    if not series:
+        return
+    if len(series) <= LEGEND_INSIDE:
         ax.legend(fontsize=8, framealpha=0.9, **kwargs)
+        return
+    kwargs.pop("loc", None)
+    ax.legend(fontsize=6, framealpha=0.9, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+              ncol=-(-len(series) // LEGEND_ROWS), **kwargs)
+
+
+def panel_grid(panels: int, max_cols: int = 4) -> tuple[int, int]:
+    """(rows, cols) of a grid of small multiples: as square as it goes, at most ``max_cols`` wide."""
+    cols = min(max_cols, max(1, math.ceil(math.sqrt(panels))))
+    return math.ceil(panels / cols), cols
 
 
 def mark_axis(ax, series: list[Series]) -> None:
@@ -184,7 +205,9 @@ def save_figure(fig, path: Path) -> Path:
 
     FigureCanvasAgg(fig)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
+    width, height = fig.get_size_inches()
+    dpi = min(DPI, MAX_PIXELS / max(width, height))  # a big figure comes out sharper per inch, not wider
+    fig.savefig(buffer, format="png", dpi=dpi)
     atomic_write_bytes(path, buffer.getvalue())
     return path
 

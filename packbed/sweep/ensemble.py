@@ -17,6 +17,7 @@ seed scatter already contains them.
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -302,26 +303,9 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
         if plot is not None:
             written.append(plot)
 
-    fig = Figure(figsize=(max(6.0, 0.9 * len(groups) + 3.0), 4.8), layout="constrained")
-    ax = fig.add_subplot()
-    positions = np.arange(len(groups))
     points = tagged(groups, "porosity")
-    for index, scalar in enumerate(points):
-        offset = 0.24 * (index - 0.5 * (len(points) - 1)) / max(1, len(points) - 1) if len(points) > 1 else 0.0
-        label = scalar.declared.label
-        s = [g.scalars[scalar.key] for g in groups]
-        mean = np.array([v["mean"] for v in s])
-        err = np.array([v["ci_hi"] - v["mean"] if v["n"] > 1 else 0.0 for v in s])
-        if np.isfinite(mean).any():
-            ax.errorbar(positions + offset, mean, yerr=err, fmt="o", capsize=3, label=label)
-    ax.set_xticks(positions, [g.label for g in groups], rotation=30 if len(groups) > 3 else 0, ha="right"
-                  if len(groups) > 3 else "center", fontsize=8)
-    ax.set_ylabel("porosity ε")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"Porosity per group, mean and 95 % confidence interval over seeds\n{windows(groups, 'porosity')}", fontsize=10)
     if points:
-        ax.legend(fontsize=8)
-        written.append(save_figure(fig, out_dir / "porosity.png"))
+        written.append(save_figure(porosity_figure(groups, points), out_dir / "porosity.png"))
 
     for curve in groups[0].curves if groups else []:
         per_group = []
@@ -332,6 +316,67 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
                 per_group.append((g, st))
         if not per_group:
             continue
+        written.append(save_figure(curve_figure(curve, per_group), out_dir / f"{curve.stem}.png"))
+        table_rows = ((g.dir, *row) for g, st in per_group
+                      for row in zip(st["x"].tolist(), st["n"].tolist(), st["mean"].tolist(), st["sd"].tolist(),
+                                     st["ci_lo"].tolist(), st["ci_hi"].tolist()))
+        clean = ([None if isinstance(v, float) and math.isnan(v) else v for v in row] for row in table_rows)
+        written.append(write_table(out_dir / f"{curve.stem}.csv", ("group", "x", "n", "mean", "sd", "ci95_lo", "ci95_hi"),
+                                   clean))
+    return written
+
+
+# ---- figures that scale with the number of groups ------------------------------------------------------
+
+#: Groups one curve plot overlays; more are drawn as small multiples (a 46-group overlay was unreadable).
+OVERLAY_GROUPS = 8
+#: Groups the porosity plot lays out along x; more go down the y axis, one row each, so labels stay legible.
+COLUMN_GROUPS = 12
+
+
+def _shown(key: str, value: Any) -> str:
+    return Path(value).stem if key == "pipeline" else str(value)
+
+
+def _knob(key: str) -> str:
+    from packbed.sweep.spec import parse_path
+
+    return "pipeline" if key == "pipeline" else str(parse_path(key)[-1])
+
+
+def panels(groups: Sequence[GroupResult]) -> list[tuple[str, list[GroupResult], list[str]]]:
+    """Small multiples of many groups: ``(title, groups, short labels)`` per panel.
+
+    Groups that set the same matrix keys share a panel (a one-knob-at-a-time sweep: one panel per knob,
+    its values side by side); keys every group sets (the pipeline of a sensitivity sweep) split nothing and
+    stay in the labels. A panel of more than :data:`OVERLAY_GROUPS` is split in order.
+    """
+    common = set.intersection(*(set(g.values) for g in groups)) if groups else set()
+    by_keys: dict[tuple[str, ...], list[GroupResult]] = {}
+    for g in groups:
+        by_keys.setdefault(tuple(k for k in g.values if k not in common), []).append(g)
+    out = []
+    for keys, members in by_keys.items():
+        if keys or len(by_keys) > 1:
+            name = ", ".join(_knob(k) for k in keys) or "base"
+        else:  # every group sets the same keys (a full matrix): name the panels by the keys that vary
+            name = ", ".join(_knob(k) for k in groups[0].values if k in common and len({repr(g.values[k]) for g in groups}) > 1)
+        chunks = [members[i:i + OVERLAY_GROUPS] for i in range(0, len(members), OVERLAY_GROUPS)]
+        for index, chunk in enumerate(chunks):
+            part = f" ({index + 1}/{len(chunks)})" if len(chunks) > 1 else ""
+            labels = [" ".join(_shown(k, v) for k, v in g.values.items()) or "base" for g in chunk]
+            out.append((name + part, chunk, labels))
+    return out
+
+
+def curve_figure(curve: Any, per_group: list[tuple[GroupResult, dict[str, np.ndarray]]]):
+    """One overlay of the groups' mean curves with their bands; small multiples, shared axes, for many groups."""
+    from matplotlib.figure import Figure
+
+    from packbed.output.plots import legend, panel_grid
+
+    heading = f"{curve.title}\nband: 95 % confidence interval of the mean (Student t)"
+    if len(per_group) <= OVERLAY_GROUPS:
         fig = Figure(figsize=(7.0, 4.8), layout="constrained")
         ax = fig.add_subplot()
         for g, st in per_group:
@@ -341,13 +386,84 @@ def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_di
         ax.set_ylabel(curve.ylabel)
         ax.set_xlim(left=0)
         ax.grid(alpha=0.3)
-        ax.set_title(f"{curve.title}\nband: 95 % confidence interval of the mean (Student t)", fontsize=10)
-        ax.legend(fontsize=8)
-        written.append(save_figure(fig, out_dir / f"{curve.stem}.png"))
-        table_rows = ((g.dir, *row) for g, st in per_group
-                      for row in zip(st["x"].tolist(), st["n"].tolist(), st["mean"].tolist(), st["sd"].tolist(),
-                                     st["ci_lo"].tolist(), st["ci_hi"].tolist()))
-        clean = ([None if isinstance(v, float) and math.isnan(v) else v for v in row] for row in table_rows)
-        written.append(write_table(out_dir / f"{curve.stem}.csv", ("group", "x", "n", "mean", "sd", "ci95_lo", "ci95_hi"),
-                                   clean))
-    return written
+        ax.set_title(heading, fontsize=10)
+        legend(ax, per_group)
+        return fig
+    stats_of = {id(g): st for g, st in per_group}
+    found = panels([g for g, _ in per_group])
+    base = next((members for name, members, _ in found if name == "base"), [])
+    rows, cols = panel_grid(len(found))
+    fig = Figure(figsize=(4.6 * cols, 2.9 * rows + 0.9), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
+    for ax, (name, members, labels) in zip(axes.flat, found):
+        if name != "base":  # the baseline in every panel, so each knob reads against it
+            for g, dashes in zip(base, itertools.cycle(("--", ":", "-."))):
+                st = stats_of[id(g)]
+                ax.plot(st["x"], st["mean"], color="0.35", lw=0.9, ls=dashes,
+                        label=f"base {' '.join(_shown(k, v) for k, v in g.values.items())}".strip())
+        for g, label in zip(members, labels):
+            st = stats_of[id(g)]
+            (line,) = ax.plot(st["x"], st["mean"], lw=1.2, label=f"{label} (n={len(g.reports)})")
+            ax.fill_between(st["x"], st["ci_lo"], st["ci_hi"], color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False)
+    for ax in axes.flat[len(found):]:
+        ax.set_visible(False)
+    for col in range(cols):  # the x axis under each column's lowest panel, which is not the last row's when empty
+        lowest = axes[(len(found) - 1 - col) // cols, col] if col < len(found) else None
+        if lowest is not None:
+            lowest.xaxis.set_tick_params(labelbottom=True)
+            lowest.set_xlabel(curve.xlabel, fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(curve.ylabel, fontsize=8)
+    axes[0][0].set_xlim(left=0)
+    fig.suptitle(f"{heading}; {len(per_group)} groups, one panel per knob (dashed: base)", fontsize=10)
+    return fig
+
+
+def porosity_figure(groups: list[GroupResult], points: list[Any]):
+    """Each group's porosities with their 95 % intervals; many groups go one per row down the y axis."""
+    from matplotlib.figure import Figure
+
+    from packbed.output.plots import legend
+
+    positions = np.arange(len(groups))
+    horizontal = len(groups) > COLUMN_GROUPS
+    size = (7.5, 0.17 * len(groups) + 1.8) if horizontal else (max(6.0, 0.9 * len(groups) + 3.0), 4.8)
+    fig = Figure(figsize=size, layout="constrained")
+    ax = fig.add_subplot()
+    drawn = []
+    for index, scalar in enumerate(points):
+        offset = 0.24 * (index - 0.5 * (len(points) - 1)) / max(1, len(points) - 1) if len(points) > 1 else 0.0
+        s = [g.scalars[scalar.key] for g in groups]
+        mean = np.array([v["mean"] for v in s])
+        err = np.array([v["ci_hi"] - v["mean"] if v["n"] > 1 else 0.0 for v in s])
+        if np.isfinite(mean).any():
+            if horizontal:
+                ax.errorbar(mean, positions + offset, xerr=err, fmt="o", ms=3, capsize=2, label=scalar.declared.label)
+            else:
+                ax.errorbar(positions + offset, mean, yerr=err, fmt="o", capsize=3, label=scalar.declared.label)
+            drawn.append(scalar)
+    labels = [g.label for g in groups]
+    if horizontal:
+        ax.set_yticks(positions, labels, fontsize=6)
+        ax.margins(y=0.01)
+        ax.invert_yaxis()  # the first group on top, as the table lists them
+        ax.set_xlabel("porosity ε")
+        ax.grid(axis="x", alpha=0.3)
+    else:
+        ax.set_xticks(positions, labels, rotation=30 if len(groups) > 3 else 0,
+                      ha="right" if len(groups) > 3 else "center", fontsize=8)
+        ax.set_ylabel("porosity ε")
+        ax.grid(alpha=0.3)
+    ax.set_title(f"Porosity per group, mean and 95 % confidence interval over seeds\n{windows(groups, 'porosity')}",
+                 fontsize=10)
+    if drawn:
+        if horizontal:  # below the title, outside the data: 46 rows leave no free corner
+            ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0 + 0.35 / size[1]), ncol=len(drawn),
+                      frameon=False)
+        else:
+            legend(ax, drawn)
+    return fig
