@@ -585,7 +585,13 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
         if key in options:
             fail(f"--option {key}: given twice (also by its own flag)")
         options[key] = value
-    path, info = export_bed(run_dir, out, fmt, units=units, **options)
+    from packbed.output.progress import reporting
+
+    # the stages of a treated region or case (treatment, union/boolean, porosity check, writing) on stderr,
+    # each with its seconds: C1 takes over a minute; a plain mesh export has none and prints only its summary
+    long = options.get("treat") not in (None, "", "none") or options.get("region") is not None or fmt == "openfoam"
+    with reporting(what="export") if long else contextlib.nullcontext():
+        path, info = export_bed(run_dir, out, fmt, units=units, **options)
     if "porosity_exported" in info:
         click.echo(describe_region(path, info))
         return

@@ -1,8 +1,9 @@
 """What a finished run is turned into: exported meshes and CFD cases, plots and CSV tables.
 
 ``export`` (the exporter registry's front: STL/OBJ/PLY/VTU and OpenFOAM through plugins), ``plots``
-(``packbed report``'s figures), ``tables`` (CSV writing), ``report_check`` (a report read as the table and plots will) and ``cfd`` (the fluid region, its patches
+(``packbed report``'s figures), ``tables`` (CSV writing), ``report_check`` (a report read as the table and plots will), ``progress`` (stage lines with seconds for
+long exports, printed only under the CLI) and ``cfd`` (the fluid region, its patches
 and the OpenFOAM case). Reads runs; nothing below it imports it.
 """
 
-__all__ = ["export", "plots", "tables", "report_check", "cfd"]
+__all__ = ["export", "plots", "tables", "report_check", "progress", "cfd"]

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from packbed.errors import PackbedError
+from packbed.output.progress import stage
 from packbed.output.export import WALL_THICKNESS, add_column, atomic_path, bed_mesh, element_fields, face_fields
 from packbed.plugin import hookimpl
 from packbed.config.schema import Param
@@ -102,7 +103,8 @@ class _Exporter:
         scale = float(options.get("scale") or 1.0)
         if scale != 1.0:  # the region is built and measured in Dp; only what is written is scaled
             surface = dataclasses.replace(surface, vertices=surface.vertices * scale)
-        WRITERS[self.name](surface, Path(path))
+        with stage(f"writing {self.name} ({len(surface.faces)} triangles)"):
+            WRITERS[self.name](surface, Path(path))
         return region_info(bed, surface, options.get("region") or "solid")
 
     def check(self, options: dict[str, Any]) -> None:

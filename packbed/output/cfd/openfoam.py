@@ -29,6 +29,7 @@ import numpy as np
 from packbed.output.cfd.region import PatchedSurface, fluid_region
 from packbed.output.cfd.treatment import Treatment
 from packbed.output.cfd.writers import stl_text
+from packbed.output.progress import stage
 from packbed.errors import PackbedError
 
 SURFACE = "fluid"
@@ -435,6 +436,12 @@ def _ours(case: Path) -> bool:
         return False
 
 
+def _writing(files: dict[str, str]):
+    """``files.items()`` inside a progress stage (silent outside ``packbed export``): the STL is the big one."""
+    with stage(f"writing the case ({len(files)} files)"):
+        yield from files.items()
+
+
 def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment, settings: CaseSettings,
                **region_options: Any) -> dict[str, Any]:
     """Write the case directory ``case`` (whole or not at all: built beside it, then renamed)."""
@@ -442,7 +449,8 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     surface = fluid_region(bed, shapes, treatment, **region_options)
     info = dict(surface.info)
     cell = 1.0 / settings.cells_per_dp
-    location = fluid_point(bed, shapes, surface, cell)
+    with stage("case dictionaries (a point in the fluid, the background mesh)"):
+        location = fluid_point(bed, shapes, surface, cell)
     blocks, block_info = block_mesh_dict(surface, settings)
     z_top = info["porosity_zone"][1]
     margin = min(settings.probe_margin, 0.25 * z_top)
@@ -476,7 +484,7 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     case.parent.mkdir(parents=True, exist_ok=True)
     build = Path(tempfile.mkdtemp(prefix=f".{case.name}.", dir=case.parent))
     try:
-        for name, text in files.items():
+        for name, text in _writing(files):
             path = build / name
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text)

@@ -22,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from packbed.output.cfd.treatment import Treatment
+from packbed.output.progress import stage
 from packbed.errors import PackbedError
 from packbed.output.export import COLUMN_SECTIONS, element_groups, local_meshes
 from packbed.kernels.rotation import matrices
@@ -248,18 +249,20 @@ def fluid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *, inlet
     """The column interior minus the treated particles: one closed manifold, patches inlet, outlet, wall, particles."""
     if inlet_length < 0 or outlet_length < 0:
         raise PackbedError(f"inlet and outlet lengths must be >= 0 Dp, got {inlet_length:g} and {outlet_length:g}")
-    solids, info = treated_particles(bed, shapes, treatment, tolerance)
+    with stage(f"treatment ({treatment}, {len(bed)} elements)"):
+        solids, info = treated_particles(bed, shapes, treatment, tolerance)
     z0, z1 = column_span(bed, shapes, inlet_length, outlet_length)
     rc = 0.5 * bed.column_diameter
     column = _column(rc, z0, z1).as_original()
     column_id = column.original_id()
-    solid = _union(solids)
-    fluid = column - solid
-    if fluid.is_empty():
-        raise PackbedError("the fluid region is empty: the particles fill the column")
-    # decompose() gives every closed shell: the fluid's outer ones (volume > 0) and the surfaces of
-    # particle clusters that touch nothing (volume < 0, holes in the fluid)
-    shells = [part.volume() for part in fluid.decompose()]
+    with stage("union and boolean (column minus particles)"):  # manifold3d is lazy: is_empty() evaluates
+        solid = _union(solids)
+        fluid = column - solid
+        if fluid.is_empty():
+            raise PackbedError("the fluid region is empty: the particles fill the column")
+        # decompose() gives every closed shell: the fluid's outer ones (volume > 0) and the surfaces of
+        # particle clusters that touch nothing (volume < 0, holes in the fluid)
+        shells = [part.volume() for part in fluid.decompose()]
     info["fluid_bodies"] = sum(1 for v in shells if v > 0)
     info["free_particle_clusters"] = sum(1 for v in shells if v < 0)
     info["column"] = {"radius": rc, "z_inlet": z0, "z_outlet": z1, "sections": COLUMN_SECTIONS}
@@ -278,7 +281,8 @@ def fluid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *, inlet
 
     surface = _patched(fluid, PATCHES, classify)
     z_top = z1 - outlet_length
-    _porosity_info(bed, shapes, fluid, _column(rc, z0, z1), z_top, info, fluid=True)
+    with stage("porosity check (exported geometry against Monte Carlo)"):
+        _porosity_info(bed, shapes, fluid, _column(rc, z0, z1), z_top, info, fluid=True)
     info["quality"] = mesh_quality(surface.vertices, surface.faces)
     info["patches"] = {name: int(np.count_nonzero(surface.patch == k)) for k, name in enumerate(PATCHES)}
     info["volume"] = fluid.volume()
@@ -289,14 +293,17 @@ def fluid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *, inlet
 def solid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *,
                  tolerance: float = CONTACT_TOLERANCE) -> PatchedSurface:
     """The treated particles (and bridges) united into one manifold; one patch, ``particles``."""
-    solids, info = treated_particles(bed, shapes, treatment, tolerance)
-    solid = _union(solids)
-    surface = _patched(solid, ("particles",), lambda v, f, o: np.zeros(len(f), dtype=np.int64))
+    with stage(f"treatment ({treatment}, {len(bed)} elements)"):
+        solids, info = treated_particles(bed, shapes, treatment, tolerance)
+    with stage("union (the particles into one solid)"):  # manifold3d is lazy: the mesh read evaluates
+        solid = _union(solids)
+        surface = _patched(solid, ("particles",), lambda v, f, o: np.zeros(len(f), dtype=np.int64))
     rc = 0.5 * bed.column_diameter
     z_top = float(surface.vertices[:, 2].max())
     # the zone is the column's: what of the solid pokes through the wall is not counted
     column = _column(rc, -1.0, z_top + 1.0)
-    _porosity_info(bed, shapes, solid ^ column, column, z_top, info, fluid=False)
+    with stage("porosity check (exported geometry against Monte Carlo)"):
+        _porosity_info(bed, shapes, solid ^ column, column, z_top, info, fluid=False)
     info["solid_bodies"] = sum(1 for part in solid.decompose() if part.volume() > 0)
     info["quality"] = mesh_quality(surface.vertices, surface.faces)
     info["volume"] = solid.volume()

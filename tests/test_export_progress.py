@@ -1,0 +1,62 @@
+"""``packbed export --treat`` says what it is doing: each stage (treatment, union, porosity check, writing)
+on stderr with its seconds, the summary on stdout; the library itself stays silent."""
+
+from __future__ import annotations
+
+import io
+import re
+
+import pytest
+
+from conftest import SMALL, cli_here, merged
+from packbed import public
+from packbed.output.progress import reporting, stage
+
+
+@pytest.fixture(scope="module")
+def run_dir(plugins, tmp_path_factory):
+    from packbed.pipeline import build_pipeline
+    from packbed.runs.runner import execute
+
+    data = merged(SMALL, name="progress", stop={"max_elements": 6}, settle={"preset": "fast"})
+    out = tmp_path_factory.mktemp("progress") / "run"
+    execute(build_pipeline(data, "progress.yaml", lambda key: None, plugins), plugins, out)
+    return out
+
+
+SECONDS = r": \d+\.\d s( in all)?$"
+
+
+def test_a_treated_export_prints_its_stages_with_seconds_on_stderr(run_dir, tmp_path):
+    proc = cli_here("export", str(run_dir), "--treat", "shrink:0.99", "--out", str(tmp_path / "solid.stl"))
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    done = [line.strip() for line in lines if re.search(SECONDS, line)]
+    names = [line.split(":")[0] for line in done]
+    assert [n.split(" (")[0] for n in names] == ["treatment", "union", "porosity check", "writing stl", "export"], lines
+    assert done[-1].endswith("s in all")
+    assert "solid region" in proc.stdout and " ..." not in proc.stdout  # stages on stderr, the summary on stdout
+
+
+def test_a_plain_export_prints_no_stages(run_dir, tmp_path):
+    proc = cli_here("export", str(run_dir), "--out", str(tmp_path / "bed.stl"))
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+
+
+def test_the_api_prints_nothing_unless_asked(run_dir, tmp_path, capsys):
+    public.export(run_dir, tmp_path / "s.stl", treat="shrink:0.99")
+    assert capsys.readouterr().err == ""
+    stream = io.StringIO()
+    with reporting(stream, what="mine"):
+        with stage("one"):
+            pass
+    assert re.fullmatch(r"  one \.\.\.\n  one: \d+\.\d s\nmine: \d+\.\d s in all\n", stream.getvalue())
+
+
+def test_a_failed_stage_prints_no_time_for_it():
+    stream = io.StringIO()
+    with pytest.raises(ValueError):
+        with reporting(stream, what="all"):
+            with stage("bad"):
+                raise ValueError("x")
+    assert stream.getvalue() == "  bad ...\n"
