@@ -197,6 +197,9 @@ class ReportCommand(click.Command):
             for analyser, stems in found:
                 formatter.write_text(f"{analyser}: {', '.join(stems)}")
             formatter.dedent()
+        formatter.write_paragraph()
+        formatter.write_text("drawn_parameters.png (with .csv): a histogram of every particle parameter the run "
+                             "draws per element (a size distribution), read from bed.npz")
         super().format_epilog(ctx, formatter)
 
 
@@ -227,19 +230,23 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         report_sweep(run_dirs[0], plots, out)
         return
     plugins = get_plugins()
-    reports = [load_run(run_dir, plugins=plugins).report for run_dir in run_dirs]  # all checked before a file is written
+    loaded_runs = [load_run(run_dir, plugins=plugins) for run_dir in run_dirs]  # all checked before a file is written
+    reports = [run.report for run in loaded_runs]
     for loaded in reports:
         click.echo(format_table(loaded, plugins))
     if not plots:
         return
-    from packbed.output.plots import run_labels, write_outputs
+    from packbed.output.plots import drawn_histograms, run_labels, write_outputs
     from packbed.runs.rundir import record_if_run_dir
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
+    beds = dict(zip(labels, loaded_runs))
     for target, runs in groups:
         try:
             written = write_outputs(runs, target)
+            # the drawn sizes live in bed.npz, not in report.json: read the beds of runs that draw any
+            written += drawn_histograms([(label, beds[label].bed) for label, _ in runs if draws(beds[label])], target)
             for path in written:
                 record_if_run_dir(path)  # plots in a run directory are packbed's: --force may replace them
         except OSError as exc:
@@ -250,6 +257,14 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         missing = missing_plots(runs)
         if missing:
             click.echo(f"  not plotted, no result of their analyser: {missing} (add it under 'analysers:' to plot it)")
+
+
+def draws(run) -> bool:
+    """Whether a run's pipeline draws a particle parameter per element (a size distribution), read from its
+    report, so that a run without one never reads its bed."""
+    particles = run.report.get("pipeline", {}).get("particles", [])
+    return any(isinstance(v, dict) and "distribution" in v for p in particles if isinstance(p, dict)
+               for v in (p.get("params", p) or {}).values()) and (run.dir / "bed.npz").is_file()
 
 
 def missing_plots(runs) -> str:

@@ -225,3 +225,69 @@ def write_outputs(runs: Sequence[tuple[str, dict[str, Any]]], out_dir: Path, plu
         rows = ((s.label, *row) for s in quantity.series for row in quantity.rows(s.result))
         written.append(write_table(out_dir / f"{quantity.stem}.csv", quantity.columns, rows))
     return written
+
+
+# ---- parameters drawn per element ---------------------------------------------------------------------
+
+#: What :func:`drawn_histograms` writes: one PNG (a panel per drawn parameter of a kind) and its CSV.
+DRAWN_STEM = "drawn_parameters"
+
+
+def drawn_columns(bed: Any) -> list[tuple[str, str, np.ndarray]]:
+    """``(kind's shape, parameter, values)`` per parameter a kind of ``bed`` draws per element (NaN-free)."""
+    found = []
+    drawn = np.asarray(bed.drawn, dtype=float).reshape(len(bed), len(bed.drawn_names))
+    kinds = np.asarray(bed.kinds)
+    for k, entry in enumerate(bed.kind_table):
+        mine = kinds == k
+        for c, name in enumerate(bed.drawn_names):
+            values = drawn[mine, c]
+            values = values[np.isfinite(values)]
+            if len(values):
+                label = str(entry.get("shape", f"kind {k}"))
+                if sum(1 for e in bed.kind_table if e.get("shape") == entry.get("shape")) > 1:
+                    label = f"{label} (kind {k})"  # two kinds of one shape: tell their panels apart
+                found.append((label, name, values))
+    return found
+
+
+def drawn_histograms(beds: Sequence[tuple[str, Any]], out_dir: Path, bins: int | None = None) -> list[Path]:
+    """A histogram of every parameter the runs' beds draw per element (a size distribution's heights,
+    diameters...), one panel each, the runs overlaid on common bins; ``drawn_parameters.png`` and ``.csv``
+    (run, kind, parameter, bin_lo, bin_hi, count). Nothing is written where no bed draws a parameter."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    panels: dict[tuple[str, str], list[tuple[str, np.ndarray]]] = {}
+    for label, bed in beds:
+        for kind, name, values in drawn_columns(bed):
+            panels.setdefault((kind, name), []).append((label, values))
+    if not panels:
+        return []
+    rows, cols = panel_grid(len(panels), max_cols=3)
+    fig = Figure(figsize=(4.6 * cols, 3.4 * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    table = []
+    for ax, ((kind, name), series) in zip(axes.flat, panels.items()):
+        everything = np.concatenate([v for _, v in series])
+        lo, hi = float(everything.min()), float(everything.max())
+        # Rice's rule (2·n^(1/3) bins) unless told: 12 elements get 5 bins, 10,000 get 40 (the cap)
+        count = bins or int(np.clip(np.ceil(2.0 * len(everything) ** (1 / 3)), 5, 40))
+        edges = np.linspace(lo, hi if hi > lo else lo + 1e-9, count + 1)
+        for label, values in series:
+            counts, _ = np.histogram(values, edges)
+            stats = f"n={len(values)}, median {np.median(values):.3g}, {values.min():.3g}–{values.max():.3g}"
+            ax.stairs(counts, edges, fill=len(series) == 1, alpha=0.6 if len(series) == 1 else 1.0,
+                      label=f"{label}: {stats}" if len(series) > 1 else stats)
+            table += [(label, kind, name, float(a), float(b), int(c)) for a, b, c in zip(edges[:-1], edges[1:], counts)]
+        ax.set_xlabel(name)
+        ax.set_ylabel("elements")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts
+        ax.grid(alpha=0.3)
+        title(ax, f"{kind}: {name}, drawn per element")
+        legend(ax, series)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    out_dir = Path(out_dir)
+    return [save_figure(fig, out_dir / f"{DRAWN_STEM}.png"),
+            write_table(out_dir / f"{DRAWN_STEM}.csv", ("run", "kind", "parameter", "bin_lo", "bin_hi", "count"), table)]
