@@ -704,10 +704,13 @@ def study(sweep_file: Path | None, runs: Path, docs: Path, preset: str | None, c
         fail(f"{sweep_file}: no such sweep file (--sweep; run from the checkout for the shipped one)")
     from packbed.sweep.run import SweepStopped
 
+    from packbed.output.progress import reporting
+
     try:
-        path, outcome = run_study(sweep_file, runs, docs, cases=names, seeds=seeds, preset=preset,
-                                  scheduler=scheduler, workers=workers, command=main_command(sys.argv[1:]),
-                                  echo=lambda line: click.echo(terminal_safe(line), err=True))
+        with reporting():  # the sweep prints its own progress lines; the page after it says it is being written
+            path, outcome = run_study(sweep_file, runs, docs, cases=names, seeds=seeds, preset=preset,
+                                      scheduler=scheduler, workers=workers, command=main_command(sys.argv[1:]),
+                                      echo=lambda line: click.echo(terminal_safe(line), err=True))
     except SweepStopped as stop:
         sys.exit(stop.exit_code)
     if path is None:

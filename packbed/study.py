@@ -73,7 +73,11 @@ def run_study(sweep_file: Path, runs: Path, docs: Path, *, cases: tuple[str, ...
     record = {"command": command, "wall_seconds": time.perf_counter() - start, "preset": preset,
               "revision": revision()}
     atomic_write_text(runs / "study.json", json.dumps(record, indent=1))
-    return rewrite_validation(runs, docs, cases=cases), outcome
+    from packbed.output.progress import stage
+
+    with stage("validation page (its figures from the finished runs)"):  # silent outside the CLI
+        page = rewrite_validation(runs, docs, cases=cases)
+    return page, outcome
 
 
 def study_reports(runs: Path, cases: tuple[str, ...]) -> dict[str, dict[str, Any]]:

@@ -60,3 +60,20 @@ def test_a_failed_stage_prints_no_time_for_it():
             with stage("bad"):
                 raise ValueError("x")
     assert stream.getvalue() == "  bad ...\n"
+
+
+def test_the_study_says_it_writes_its_page_after_the_sweep(tmp_path, monkeypatch):
+    import types
+
+    import packbed.study as study
+    import packbed.sweep.run as sweep_run
+
+    monkeypatch.setattr(study, "load_study", lambda *a, **k: None)
+    monkeypatch.setattr(sweep_run, "run_sweep", lambda *a, **k: types.SimpleNamespace(failed=[]))
+    monkeypatch.setattr(study, "rewrite_validation", lambda runs, docs, cases: docs / "validation.md")
+    monkeypatch.setattr(study, "revision", lambda: "x")
+    stream = io.StringIO()
+    with reporting(stream):
+        page, _ = study.run_study(tmp_path / "s.yaml", tmp_path, tmp_path / "docs")
+    assert page == tmp_path / "docs" / "validation.md"
+    assert re.search(r"validation page .*: \d+\.\d s$", stream.getvalue().strip())
