@@ -86,3 +86,24 @@ def test_a_bare_bed_and_a_format_without_scale_are_refused(runs, tmp_path):
     with pytest.raises(PackbedError, match="allowed: mm, cm, m"):
         public.export(run_dir, tmp_path / "b.stl", units="inch")
     assert cli(run_dir, "--out", tmp_path / "b.stl", "--units", "inch").exit_code == 2
+
+
+def test_vtu_height_field_follows_the_unit(runs, tmp_path):
+    run_dir, _ = runs
+    public.export(run_dir, tmp_path / "dp.vtu")
+    public.export(run_dir, tmp_path / "mm.vtu", units="mm")
+    dp, mm = meshio.read(tmp_path / "dp.vtu"), meshio.read(tmp_path / "mm.vtu")
+    np.testing.assert_allclose(mm.cell_data["height"][0], 3.0 * dp.cell_data["height"][0])
+    np.testing.assert_array_equal(mm.cell_data["element_id"][0], dp.cell_data["element_id"][0])
+
+
+def test_a_treated_solid_region_in_mm(runs, tmp_path):
+    run_dir, _ = runs
+    _, dp_info = public.export(run_dir, tmp_path / "dp.stl", treat="shrink:0.99")
+    _, mm_info = public.export(run_dir, tmp_path / "mm.stl", treat="shrink:0.99", units="mm")
+    dp = trimesh.load(tmp_path / "dp.stl", force="mesh")
+    mm = trimesh.load(tmp_path / "mm.stl", force="mesh")
+    np.testing.assert_allclose(mm.bounds, 3.0 * dp.bounds, rtol=1e-9, atol=1e-9)
+    # what the export reports about the region (porosity, edge lengths) stays in Dp, as the bed does
+    assert mm_info["porosity_exported"] == dp_info["porosity_exported"]
+    assert mm_info["quality"]["shortest_edge"] == dp_info["quality"]["shortest_edge"]

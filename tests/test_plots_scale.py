@@ -96,3 +96,20 @@ def test_a_figure_drawn_larger_is_saved_within_the_pixel_limit(tmp_path):
     fig.add_subplot().plot([0, 1], [0, 1])
     path = save_figure(fig, tmp_path / "wide.png")
     assert max(Image.open(path).size) <= MAX_PIXELS + 1
+
+
+def test_a_legend_of_many_runs_goes_beside_the_axes_without_collapsing_them(tmp_path):
+    from packbed.output.plots import legend
+
+    fig = Figure(figsize=(7.0, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    for i in range(40):
+        ax.plot([0, 1], [i, i + 1], label=f"a run with a long label {i}")
+    legend(ax, list(range(40)))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = save_figure(fig, tmp_path / "many.png")
+    assert not [w for w in caught if "collapsed" in str(w.message)]
+    box = ax.get_legend().get_window_extent()
+    assert box.x0 >= ax.get_window_extent().x1  # beside the axes, not over the data
+    assert max(Image.open(path).size) <= MAX_PIXELS + 1

@@ -168,7 +168,10 @@ class VtuExporter(_Exporter):
         if wants_region(options):
             return self.export_region(bed, shapes, path, options)
         mesh = self.mesh(bed, shapes, options)
-        cells = face_fields(mesh, element_fields(bed, options.get("report")))
+        fields = element_fields(bed, options.get("report"))
+        if "height" in fields:  # a length: in the unit the coordinates are written in (--units)
+            fields["height"] = fields["height"] * float(options.get("scale") or 1.0)
+        cells = face_fields(mesh, fields)
         grid = meshio.Mesh(
             mesh.vertices, [("triangle", mesh.faces)], cell_data={key: [values] for key, values in cells.items()}
         )
