@@ -237,18 +237,20 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
     if not plots:
         return
     from packbed.output.plots import drawn_histograms, run_labels, write_outputs
-    from packbed.runs.rundir import record_if_run_dir
+    from packbed.runs.rundir import placed_outputs
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
     beds = dict(zip(labels, loaded_runs))
     for target, runs in groups:
         try:
-            written = write_outputs(runs, target)
-            # the drawn sizes live in bed.npz, not in report.json: read the beds of runs that draw any
-            written += drawn_histograms([(label, beds[label].bed) for label, _ in runs if draws(beds[label])], target)
-            for path in written:
-                record_if_run_dir(path)  # plots in a run directory are packbed's: --force may replace them
+            # written aside, then moved in: never over a file packbed did not write, and each recorded as packbed's
+            with placed_outputs(target) as staging:
+                staged = write_outputs(runs, staging)
+                # the drawn sizes live in bed.npz, not in report.json: read the beds of runs that draw any
+                staged += drawn_histograms([(label, beds[label].bed) for label, _ in runs if draws(beds[label])],
+                                           staging)
+                written = [target / path.name for path in staged]
         except OSError as exc:
             raise PackbedError(f"{target}: cannot write the plots ({exc.strerror or exc})") from None
         pngs = sum(1 for path in written if path.suffix == ".png")
@@ -310,6 +312,10 @@ def sweep(sweep_file: Path, out: Path | None, scheduler: str | None, workers: in
     from packbed.plugin.manager import get_plugins
     from packbed.sweep.spec import load_sweep
 
+    if scheduler is not None:  # '' too: Dask would start a local cluster for it, not connect to the one asked for
+        from packbed.sweep.run import check_scheduler_address
+
+        scheduler = check_scheduler_address(scheduler)
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     loaded = load_sweep(sweep_file, get_plugins())  # every member checked, before a cluster or a file
@@ -351,9 +357,12 @@ def report_sweep(sweep_dir: Path, plots: bool, out: Path | None) -> None:
         fail(f"{sweep_dir}: no member has finished yet; run 'packbed sweep' on it first")
     if not plots:
         return
+    from packbed.runs.rundir import placed_outputs
+
     target = out or sweep_dir / "report"
     try:
-        written = write_outputs(description, groups, target)
+        with placed_outputs(target) as staging:  # as a run's plots: never over a file packbed did not write
+            written = [target / path.name for path in write_outputs(description, groups, staging)]
     except OSError as exc:
         raise PackbedError(f"{target}: cannot write the report ({exc.strerror or exc})") from None
     pngs = sum(1 for path in written if path.suffix == ".png")
@@ -375,6 +384,8 @@ def plugins() -> None:
         click.echo(f"{info.name:<32} {info.source:<24} {', '.join(provided.get(info.name, [])) or '-'}")
     for failed in loaded.failed:
         click.echo(f"{failed.name:<32} {failed.source:<24} FAILED: {terminal_safe(failed.error)}")
+    for line in loaded.warnings:  # a name two plugins registered: the later one's is set aside
+        click.echo(f"CLASH: {terminal_safe(line)}")
     for kind, registry in (("export", loaded.exporters), ("analyser", loaded.analysers)):
         for name in registry:
             lines = describe_plugin(kind, registry.get(name))
@@ -490,11 +501,15 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
     volume()), the bounding radius and the surface kernel (docs/plugins.md).
     Prints each failure on one line and exits 2 if any check fails.
     """
-    import yaml
+    import math
 
+    from packbed.config.yamlio import parse_value
     from packbed.plugin.manager import get_plugins
     from packbed.plugin.registry import UnknownName
     from packbed.plugin.testing import CHECKS, check_shape as run_checks, plugin_of
+
+    if not math.isfinite(rim_density):  # click's FloatRange lets nan through (nan >= 1 is no comparison it fails)
+        fail(f"--rim-density: must be a finite number >= 1, got {rim_density}")
 
     plugins = get_plugins()
     try:
@@ -506,16 +521,16 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
         key, sep, text = item.partition("=")
         if not sep or not key:
             fail(f"parameter {item!r}: write KEY=VALUE (known keys of {name}: {', '.join(cls.params) or 'none'})")
-        try:
-            given[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            fail(f"parameter {key}: {text!r} is not a YAML value")
+        given[key] = parse_value(text, f"parameter {key}")  # as a pipeline file reads it: 1e-3 is a number
     from packbed.config.schema import check_params
+    from packbed.pipeline import not_a_file
 
     checked = check_params(cls.params, given, name)
     for key, param in cls.params.items():
         if param.type is Path and checked.get(key) is not None:
             checked[key] = str(Path(checked[key]).expanduser().resolve())
+            if not Path(checked[key]).is_file():  # before the shape opens it: a FIFO would block, /dev/zero not end
+                fail(f"parameter {key}: {not_a_file(Path(checked[key]))}")
     try:
         shape = cls(**checked)
     except ValueError as exc:
@@ -618,7 +633,7 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
 
 def parse_options(items: tuple[str, ...]) -> dict:
     """``KEY=VALUE`` items as a mapping, each value read as YAML (as check-shape reads its parameters)."""
-    import yaml
+    from packbed.config.yamlio import parse_value
 
     given: dict = {}
     for item in items:
@@ -628,10 +643,7 @@ def parse_options(items: tuple[str, ...]) -> dict:
             fail(f"--option {item!r}: write KEY=VALUE (see 'packbed plugins' for each format's options)")
         if key in given:
             fail(f"--option {key}: given twice")
-        try:
-            given[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            fail(f"--option {key}: {text!r} is not a YAML value")
+        given[key] = parse_value(text, f"--option {key}")
     return given
 
 
@@ -693,6 +705,10 @@ def study(sweep_file: Path | None, runs: Path, docs: Path, preset: str | None, c
     bad = [name for name in names if not re.fullmatch(r"[A-Za-z0-9_.+-]+", name) or name.startswith(".")]
     if bad:
         fail(f"--cases: {bad[0]!r} is not a case name (a pipeline file's stem, such as c1)")
+    if scheduler is not None:  # as for 'packbed sweep'
+        from packbed.sweep.run import check_scheduler_address
+
+        scheduler = check_scheduler_address(scheduler)
     if scheduler and workers:
         fail("--workers sizes the local cluster; a --scheduler has the workers started for it")
     if report_only:
@@ -753,6 +769,56 @@ def cache_clear() -> None:
 
     files, size = clear()
     click.echo(f"removed {files} cache files ({size / 1e6:.1f} MB)")
+
+
+
+@main.command()
+@click.argument("pipeline_file", type=click.Path(path_type=Path))
+@click.option("--porosity", type=click.FloatRange(0, 1, min_open=True, max_open=True), required=True,
+              help="target interior Monte Carlo porosity (the headline rule: a window at least 4 Dp thick)")
+@click.option("--tolerance", type=click.FloatRange(min=0, min_open=True), default=0.005, show_default=True,
+              help="the seeds' mean porosity must come this close to the target")
+@click.option("--seeds", type=click.IntRange(min=2), default=3, show_default=True,
+              help="pilot beds per trial value (the pipeline's seed and the next ones); the interval comes from their spread")
+@click.option("--stage", "force_name", default=None, metavar="NAME",
+              help="the densifying force (or stage) to calibrate, with --param (default: centrifugal)")
+@click.option("--param", default=None, metavar="KEY", help="its parameter to set (default: magnitude)")
+@click.option("--pilot-height", type=click.FloatRange(min=8.0), default=10.0, show_default=True,
+              help="fill height of the pilot beds, in Dp")
+@click.option("--max-value", type=click.FloatRange(min=0, min_open=True), default=2.0, show_default=True,
+              help="the largest value tried (the pipeline's own checks may allow less)")
+@click.option("--points", type=click.IntRange(min=1000), default=200_000, show_default=True,
+              help="Monte Carlo points per pilot bed")
+@click.option("--preset", type=click.Choice(list(PRESETS)), default=None,
+              help="run the pilot beds with this settle preset, as 'packbed run --preset' runs the pipeline written")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="write the calibrated pipeline here (default: print it)")
+def calibrate(pipeline_file: Path, porosity: float, tolerance: float, seeds: int, force_name: str | None,
+              param: str | None, pilot_height: float, max_value: float, points: int, preset: str | None, out: Path | None) -> None:
+    """Find the strength of the densifying stage that gives a target interior porosity, and write the pipeline.
+
+    Fills small pilot beds (PIPELINE_FILE's column, particles, stages and settle, filled to --pilot-height)
+    at trial values of the centrifugal magnitude (or --stage NAME --param KEY) from 0 to --max-value, and
+    searches the bracket for the value whose mean interior porosity over --seeds seeds is within
+    --tolerance of --porosity. A pipeline without a centrifugal stage gets the published dense stages.
+    A target outside the range measured (the bracket ends and its middle) is refused with that range
+    and the nearest reachable porosity (exit 2). Progress goes to stderr.
+    """
+    from packbed.calibrate import calibrated_text, calibrate as find, write
+    from packbed.plugin.manager import get_plugins
+
+    plugins = get_plugins()
+    found = find(pipeline_file, porosity, tolerance=tolerance, seeds=seeds, force=force_name, param=param,
+                 pilot_height=pilot_height, max_value=max_value, points=points, preset=preset,
+                 plugins=plugins)
+    for note in found.notes:
+        click.echo(f"packbed: note: {note}", err=True)
+    click.echo(f"packbed: calibrated: {found.summary()}", err=True)
+    if out is None:
+        click.echo(calibrated_text(pipeline_file, found), nl=False)
+    else:
+        write(pipeline_file, found, out, plugins)
+        click.echo(f"packbed: wrote {shlex.quote(str(out))}", err=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -107,6 +107,9 @@ class Pipeline:
     contact: Any = None  # a packbed.plugin.contact_model.ContactModel; None: the markers alone
     #: the ``units:`` section: what one Dp is in metres, for the analysers that report physical units
     units: Units = field(default_factory=Units)
+    #: The files the pipeline names (``Param(Path)``: a mesh shape's ``file``), absolute: the run records their
+    #: digests and a resume or export refuses them changed (issue 30)
+    input_files: tuple[str, ...] = ()
 
     @property
     def column_diameter(self) -> float:
@@ -191,6 +194,10 @@ class _Loader:
         self.file, self.locate, self.plugins = file, locate, plugins
 
     def error(self, key: str, message: str) -> PipelineError:
+        for entry, note in getattr(self, "notes", {}).items():  # a name whose other plugin was set aside: say so
+            if key == entry or key.startswith((entry + ".", entry + "[")):
+                message = f"{message} {note}"
+                break
         return PipelineError(message, file=self.file, line=self.locate(key), key=key)
 
     def params(self, schema, given, key, reserved=()):
@@ -215,6 +222,9 @@ class _Loader:
             cls = registry.get(name)
         except UnknownName as exc:
             raise self.error(f"{key}.{selector}" if isinstance(entry, dict) else key, str(exc)) from None
+        note = registry.clash_note(name) if hasattr(registry, "clash_note") else ""
+        if note:
+            self.notes = {**getattr(self, "notes", {}), key: note}
         return cls, given
 
     def resolve_files(self, cls, values: dict, key: str) -> dict:
@@ -223,8 +233,9 @@ class _Loader:
             if param.type is Path and values.get(name) is not None:
                 path = Path(getattr(self, "files_base", Path(self.file).parent)) / Path(values[name]).expanduser()
                 if not path.is_file():
-                    raise self.error(f"{key}.{name}", f"no such file: {path}")
+                    raise self.error(f"{key}.{name}", not_a_file(path))
                 values[name] = str(path.resolve())
+                self.input_files = (*getattr(self, "input_files", ()), values[name])
         return values
 
     def instantiate(self, cls, given, key, reserved=()):
@@ -323,8 +334,10 @@ class _Loader:
                 where = f"{key}.{param}" if param else key
                 if param in corner:
                     where += ".min" if corner[param] == ordered[param].lo else ".max"
-                raise self.error(where, f"{exc} (a drawn {dist.corner_text(corner)} makes no valid "
-                                        f"{getattr(cls, 'name', cls.__name__)})") from None
+                # the drawn values only where something is drawn: a plain particle's refusal is the shape's own
+                drawn = (f" (a drawn {dist.corner_text(corner)} makes no valid {getattr(cls, 'name', cls.__name__)})"
+                         if corner else "")
+                raise self.error(where, f"{exc}{drawn}") from None
             except Exception as exc:
                 raise self.error(key, f"plugin class {cls.__module__}.{cls.__qualname__} failed: {one_line(exc)}") from None
         nominal = {**fixed, **{name: law.typical() for name, law in ordered.items()}}
@@ -337,6 +350,8 @@ class _Loader:
             try:
                 results.append(check(replace(particle, shape=shape, distributions={}, corner_shapes=())))
             except PipelineError as exc:
+                if not corner:
+                    raise
                 raise PipelineError(f"{exc.reason} (at the drawn {dist.corner_text(corner)})", file=exc.file,
                                     line=exc.line, key=exc.key) from None
         return results
@@ -346,6 +361,37 @@ class _Loader:
             self.array(force, "total", key, (3,))
             return
         self.array(force, "kernel_params", key, (None,))  # any length
+
+
+def pulls_down(stage: Stage, column_radius: float) -> bool | None:
+    """Whether the stage's forces pull an element down: the summed vertical force, averaged over points across
+    the column (field forces evaluated there, an element at rest and unrotated for state fields), is negative.
+    None where a field cannot be evaluated here: then the stage is not judged."""
+    import numpy as np
+
+    total = 0.0
+    radii, angles, heights = (0.0, 0.5, 0.95), np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False), (0.5, 5.0, 25.0)
+    points = [(r * column_radius * math.cos(a), r * column_radius * math.sin(a), z)
+              for r in radii for a in angles for z in heights]
+    for force in stage.forces:
+        try:
+            if force.uniform:
+                total += float(np.asarray(force.total(), dtype=float)[2])
+                continue
+            from packbed.kernels.numba_compat import can_compile, is_dispatcher
+
+            params = np.ascontiguousarray(force.kernel_params(), dtype=np.float64)
+            kernel = type(force).field_kernel
+            if is_dispatcher(kernel) and can_compile(kernel):  # a lazy kernel: its Python code, nothing compiled
+                kernel = kernel.py_func  # here for the engine to type differently later
+            if getattr(force, "state", False):
+                values = [kernel(x, y, z, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, params)[2] for x, y, z in points]
+            else:
+                values = [kernel(x, y, z, params)[2] for x, y, z in points]
+            total += float(np.mean(values))
+        except Exception:  # not callable from Python, or it fails here: the run will say so, not this check
+            return None
+    return total < 0.0 if math.isfinite(total) else None
 
 
 def plugin_label(obj: Any) -> str:
@@ -382,6 +428,24 @@ def load_pipeline(path: str | Path, plugins: Plugins | None = None, seed: int | 
     if data is None:  # an empty or comments-only file is more likely a mistake than a wish for every default
         raise PipelineError("empty: no pipeline in this file (write '{}' to run with every default)", file=file)
     return build_pipeline(data, file, locate, plugins, seed, preset=preset)
+
+
+def not_a_file(path: Path) -> str:
+    """Why ``path`` cannot be read as a file a pipeline names: missing, a folder, a FIFO, a device..."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return f"no such file: {path}"
+    except OSError as exc:
+        return f"{path}: cannot be read ({exc.strerror})"
+    for test, what in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return f"{path}: is {what}, not a regular file"
+    return f"{path}: not a regular file"
 
 
 def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | None = None,
@@ -496,6 +560,14 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
         if not isinstance(stage_name, str):
             raise load.error(f"{key}.name", f"must be a string, got {shown(stage_name)}")
         stages.append(Stage(stage_name, tuple(forces)))
+    for index in sorted({0, len(stages) - 1}):
+        if pulls_down(stages[index], 0.5 * column["diameter"]) is False:
+            which = "first" if index == 0 else "last"
+            raise load.error(f"stages[{index}].forces",
+                             f"the {which} stage has no force pulling the element down (its forces' vertical "
+                             "component is nowhere negative): an element spawned above the bed would come to rest "
+                             "in mid-air and be frozen there (SPEC 2: every element settles under gravity; the "
+                             "dense filling is gravity, gravity + centrifugal, gravity); add gravity to it")
 
     settle_schema = {"preset": SCHEMA["preset"], **_with_defaults(SETTLE, preset)}
     contact_raw = settle_raw.get("contact", preset.get("contact", "markers")) if isinstance(settle_raw, dict) else "markers"
@@ -553,6 +625,7 @@ def build_pipeline(data: Any, file: str, locate, plugins: Plugins, seed: int | N
             before = particles[:index]
             load.at_corners(particle, f"particles[{index}]", lambda p: limits([*before, p]))
     return Pipeline(
+        input_files=tuple(dict.fromkeys(getattr(load, "input_files", ()))),
         file=file,
         name=name,
         seed=seed_value,

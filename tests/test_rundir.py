@@ -201,17 +201,23 @@ def test_a_failed_run_says_so_and_resume_refuses_it(tmp_path, quick, monkeypatch
 
 
 def test_a_folder_packbed_wrote_whole_is_its_own(tmp_path):
-    """An export that writes a folder (an OpenFOAM case) is listed like a file, and --force may replace it."""
+    """An export that writes a folder (an OpenFOAM case) is recorded as a folder, with the files it wrote in it
+    (issue 30: a user's file added inside it is the user's), and --force may replace what packbed wrote."""
     out = tmp_path / "run"
     out.mkdir()
-    rundir.record(out, "pipeline.yaml", "openfoam")
+    rundir.record(out, "pipeline.yaml", folders=("openfoam",))
     (out / "pipeline.yaml").write_text("{}")
     (out / "openfoam" / "system").mkdir(parents=True)
     (out / "openfoam" / "system" / "controlDict").write_text("x")
+    rundir.write_folder_record(out / "openfoam", {"system/controlDict"})
     assert rundir.foreign_entries(out) == []
     (out / "notes").mkdir()
     assert rundir.foreign_entries(out) == ["notes/"]
     (out / "notes").rmdir()
+    (out / "openfoam" / "100").mkdir()
+    (out / "openfoam" / "100" / "U").write_text("results")
+    assert rundir.foreign_entries(out) == ["openfoam/100/U"]
+    (out / "openfoam" / "100" / "U").unlink()
     rundir.clear(out)
     assert sorted(p.name for p in out.iterdir()) == []
 
