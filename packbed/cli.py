@@ -197,6 +197,9 @@ class ReportCommand(click.Command):
             for analyser, stems in found:
                 formatter.write_text(f"{analyser}: {', '.join(stems)}")
             formatter.dedent()
+        formatter.write_paragraph()
+        formatter.write_text("drawn_parameters.png (with .csv): a histogram of every particle parameter the run "
+                             "draws per element (a size distribution), read from bed.npz")
         super().format_epilog(ctx, formatter)
 
 
@@ -227,21 +230,27 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         report_sweep(run_dirs[0], plots, out)
         return
     plugins = get_plugins()
-    reports = [load_run(run_dir, plugins=plugins).report for run_dir in run_dirs]  # all checked before a file is written
+    loaded_runs = [load_run(run_dir, plugins=plugins) for run_dir in run_dirs]  # all checked before a file is written
+    reports = [run.report for run in loaded_runs]
     for loaded in reports:
         click.echo(format_table(loaded, plugins))
     if not plots:
         return
-    from packbed.output.plots import run_labels, write_outputs
+    from packbed.output.plots import drawn_histograms, run_labels, write_outputs
     from packbed.runs.rundir import placed_outputs
 
     labels = run_labels(reports, run_dirs)
     groups = [(out, list(zip(labels, reports)))] if out else [(d, [(l, r)]) for d, l, r in zip(run_dirs, labels, reports)]
+    beds = dict(zip(labels, loaded_runs))
     for target, runs in groups:
         try:
             # written aside, then moved in: never over a file packbed did not write, and each recorded as packbed's
             with placed_outputs(target) as staging:
-                written = [target / path.name for path in write_outputs(runs, staging)]
+                staged = write_outputs(runs, staging)
+                # the drawn sizes live in bed.npz, not in report.json: read the beds of runs that draw any
+                staged += drawn_histograms([(label, beds[label].bed) for label, _ in runs if draws(beds[label])],
+                                           staging)
+                written = [target / path.name for path in staged]
         except OSError as exc:
             raise PackbedError(f"{target}: cannot write the plots ({exc.strerror or exc})") from None
         pngs = sum(1 for path in written if path.suffix == ".png")
@@ -250,6 +259,14 @@ def report(run_dirs: tuple[Path, ...], plots: bool, out: Path | None) -> None:
         missing = missing_plots(runs)
         if missing:
             click.echo(f"  not plotted, no result of their analyser: {missing} (add it under 'analysers:' to plot it)")
+
+
+def draws(run) -> bool:
+    """Whether a run's pipeline draws a particle parameter per element (a size distribution), read from its
+    report, so that a run without one never reads its bed."""
+    particles = run.report.get("pipeline", {}).get("particles", [])
+    return any(isinstance(v, dict) and "distribution" in v for p in particles if isinstance(p, dict)
+               for v in (p.get("params", p) or {}).values()) and (run.dir / "bed.npz").is_file()
 
 
 def missing_plots(runs) -> str:
@@ -555,12 +572,14 @@ def check_shape(name: str, values: tuple[str, ...], markers: int, rim_density: f
               help="openfoam: particle Reynolds number Re_p = u·Dp/nu that sets the inlet velocity (default 5)")
 @click.option("--velocity", type=float, default=None,
               help="openfoam: superficial velocity in m/s instead of --reynolds")
+@click.option("--units", type=click.Choice(["mm", "cm", "m"]), default=None,
+              help="write the geometry in this unit, one Dp being the run's units.particle_size (default: Dp)")
 @click.option("--option", "option_items", multiple=True, metavar="KEY=VALUE",
               help="any option of the format, the value in YAML (repeatable); each format's options: 'packbed plugins'")
 def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, treat: str | None,
            region: str | None, inlet_length: float | None, outlet_length: float | None,
            contact_tolerance: float | None, cells_per_dp: float | None, reynolds: float | None,
-           velocity: float | None, option_items: tuple[str, ...]) -> None:
+           velocity: float | None, units: str | None, option_items: tuple[str, ...]) -> None:
     """Write the bed of RUN_DIR as a triangle mesh, a treated solid or fluid region, or an OpenFOAM case.
 
     Without --treat/--region every element is its shape's closed surface,
@@ -596,13 +615,20 @@ def export(run_dir: Path, fmt: str | None, out: Path | None, with_column: bool, 
         if key in options:
             fail(f"--option {key}: given twice (also by its own flag)")
         options[key] = value
-    path, info = export_bed(run_dir, out, fmt, **options)
+    from packbed.output.progress import reporting
+
+    # the stages of a treated region or case (treatment, union/boolean, porosity check, writing) on stderr,
+    # each with its seconds: C1 takes over a minute; a plain mesh export has none and prints only its summary
+    long = options.get("treat") not in (None, "", "none") or options.get("region") is not None or fmt == "openfoam"
+    with reporting(what="export") if long else contextlib.nullcontext():
+        path, info = export_bed(run_dir, out, fmt, units=units, **options)
     if "porosity_exported" in info:
         click.echo(describe_region(path, info))
         return
     extra = f", fields {', '.join(info['fields'])}" if info.get("fields") else ""
     column = " + column" if info.get("column") else ""
-    click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra})")
+    unit = f", coordinates in {units}" if units else ""
+    click.echo(f"wrote {path} ({info.get('elements', '?')} elements{column}, {info.get('faces', '?')} faces{extra}{unit})")
 
 
 def parse_options(items: tuple[str, ...]) -> dict:
@@ -694,10 +720,13 @@ def study(sweep_file: Path | None, runs: Path, docs: Path, preset: str | None, c
         fail(f"{sweep_file}: no such sweep file (--sweep; run from the checkout for the shipped one)")
     from packbed.sweep.run import SweepStopped
 
+    from packbed.output.progress import reporting
+
     try:
-        path, outcome = run_study(sweep_file, runs, docs, cases=names, seeds=seeds, preset=preset,
-                                  scheduler=scheduler, workers=workers, command=main_command(sys.argv[1:]),
-                                  echo=lambda line: click.echo(terminal_safe(line), err=True))
+        with reporting():  # the sweep prints its own progress lines; the page after it says it is being written
+            path, outcome = run_study(sweep_file, runs, docs, cases=names, seeds=seeds, preset=preset,
+                                      scheduler=scheduler, workers=workers, command=main_command(sys.argv[1:]),
+                                      echo=lambda line: click.echo(terminal_safe(line), err=True))
     except SweepStopped as stop:
         sys.exit(stop.exit_code)
     if path is None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -28,6 +29,12 @@ from packbed.solids.bed import atomic_write_bytes
 from packbed.output.tables import write_table
 
 DPI = 150
+#: No PNG is larger than this on either side: a figure drawn bigger is saved at a lower DPI (slides, pages).
+MAX_PIXELS = 2000
+#: Series one legend lists inside its axes; more go into a legend beside the axes, in columns, smaller.
+LEGEND_INSIDE = 8
+#: Rows of an outside legend's column before it starts another.
+LEGEND_ROWS = 24
 
 
 @dataclass
@@ -127,9 +134,23 @@ def title(ax, text: str, subtitle: str = "") -> None:
     ax.set_title(text + (f"\n{subtitle}" if subtitle else ""), fontsize=11)
 
 
-def legend(ax, series: list[Series], **kwargs) -> None:
-    if series:
+def legend(ax, series: Sequence[Any], **kwargs) -> None:
+    """The axes' legend: inside for a few series; beside the axes, in columns, for many (a legend inside
+    that is taller than the axes is what collapsed the plot of a 46-group sweep)."""
+    if not series:
+        return
+    if len(series) <= LEGEND_INSIDE:
         ax.legend(fontsize=8, framealpha=0.9, **kwargs)
+        return
+    kwargs.pop("loc", None)
+    ax.legend(fontsize=6, framealpha=0.9, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+              ncol=-(-len(series) // LEGEND_ROWS), **kwargs)
+
+
+def panel_grid(panels: int, max_cols: int = 4) -> tuple[int, int]:
+    """(rows, cols) of a grid of small multiples: as square as it goes, at most ``max_cols`` wide."""
+    cols = min(max_cols, max(1, math.ceil(math.sqrt(panels))))
+    return math.ceil(panels / cols), cols
 
 
 def mark_axis(ax, series: list[Series]) -> None:
@@ -184,7 +205,9 @@ def save_figure(fig, path: Path) -> Path:
 
     FigureCanvasAgg(fig)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
+    width, height = fig.get_size_inches()
+    dpi = min(DPI, MAX_PIXELS / max(width, height))  # a big figure comes out sharper per inch, not wider
+    fig.savefig(buffer, format="png", dpi=dpi)
     atomic_write_bytes(path, buffer.getvalue())
     return path
 
@@ -202,3 +225,69 @@ def write_outputs(runs: Sequence[tuple[str, dict[str, Any]]], out_dir: Path, plu
         rows = ((s.label, *row) for s in quantity.series for row in quantity.rows(s.result))
         written.append(write_table(out_dir / f"{quantity.stem}.csv", quantity.columns, rows))
     return written
+
+
+# ---- parameters drawn per element ---------------------------------------------------------------------
+
+#: What :func:`drawn_histograms` writes: one PNG (a panel per drawn parameter of a kind) and its CSV.
+DRAWN_STEM = "drawn_parameters"
+
+
+def drawn_columns(bed: Any) -> list[tuple[str, str, np.ndarray]]:
+    """``(kind's shape, parameter, values)`` per parameter a kind of ``bed`` draws per element (NaN-free)."""
+    found = []
+    drawn = np.asarray(bed.drawn, dtype=float).reshape(len(bed), len(bed.drawn_names))
+    kinds = np.asarray(bed.kinds)
+    for k, entry in enumerate(bed.kind_table):
+        mine = kinds == k
+        for c, name in enumerate(bed.drawn_names):
+            values = drawn[mine, c]
+            values = values[np.isfinite(values)]
+            if len(values):
+                label = str(entry.get("shape", f"kind {k}"))
+                if sum(1 for e in bed.kind_table if e.get("shape") == entry.get("shape")) > 1:
+                    label = f"{label} (kind {k})"  # two kinds of one shape: tell their panels apart
+                found.append((label, name, values))
+    return found
+
+
+def drawn_histograms(beds: Sequence[tuple[str, Any]], out_dir: Path, bins: int | None = None) -> list[Path]:
+    """A histogram of every parameter the runs' beds draw per element (a size distribution's heights,
+    diameters...), one panel each, the runs overlaid on common bins; ``drawn_parameters.png`` and ``.csv``
+    (run, kind, parameter, bin_lo, bin_hi, count). Nothing is written where no bed draws a parameter."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    panels: dict[tuple[str, str], list[tuple[str, np.ndarray]]] = {}
+    for label, bed in beds:
+        for kind, name, values in drawn_columns(bed):
+            panels.setdefault((kind, name), []).append((label, values))
+    if not panels:
+        return []
+    rows, cols = panel_grid(len(panels), max_cols=3)
+    fig = Figure(figsize=(4.6 * cols, 3.4 * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    table = []
+    for ax, ((kind, name), series) in zip(axes.flat, panels.items()):
+        everything = np.concatenate([v for _, v in series])
+        lo, hi = float(everything.min()), float(everything.max())
+        # Rice's rule (2·n^(1/3) bins) unless told: 12 elements get 5 bins, 10,000 get 40 (the cap)
+        count = bins or int(np.clip(np.ceil(2.0 * len(everything) ** (1 / 3)), 5, 40))
+        edges = np.linspace(lo, hi if hi > lo else lo + 1e-9, count + 1)
+        for label, values in series:
+            counts, _ = np.histogram(values, edges)
+            stats = f"n={len(values)}, median {np.median(values):.3g}, {values.min():.3g}–{values.max():.3g}"
+            ax.stairs(counts, edges, fill=len(series) == 1, alpha=0.6 if len(series) == 1 else 1.0,
+                      label=f"{label}: {stats}" if len(series) > 1 else stats)
+            table += [(label, kind, name, float(a), float(b), int(c)) for a, b, c in zip(edges[:-1], edges[1:], counts)]
+        ax.set_xlabel(name)
+        ax.set_ylabel("elements")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts
+        ax.grid(alpha=0.3)
+        title(ax, f"{kind}: {name}, drawn per element")
+        legend(ax, series)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    out_dir = Path(out_dir)
+    return [save_figure(fig, out_dir / f"{DRAWN_STEM}.png"),
+            write_table(out_dir / f"{DRAWN_STEM}.csv", ("run", "kind", "parameter", "bin_lo", "bin_hi", "count"), table)]

@@ -18,12 +18,14 @@ Return a dict describing what was written (bodies, faces, fields).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from packbed.errors import PackbedError
+from packbed.output.progress import stage
 from packbed.output.export import WALL_THICKNESS, add_column, atomic_path, bed_mesh, element_fields, face_fields
 from packbed.plugin import hookimpl
 from packbed.config.schema import Param
@@ -50,7 +52,12 @@ REGION_PARAMS = {
     "contact_tolerance": Param(float, None, optional=True, le=0.5,
                                help="surfaces closer than this (Dp) are a contact (default 0.01)"),
 }
-OPTIONS = (*COLUMN_PARAMS, "report")
+# packbed export --units sets it to one Dp in mm, cm or m (packbed.output.export.unit_options); the bed stays in Dp
+SCALE_PARAMS = {
+    "scale": Param(float, 1.0, gt=0, help="multiply every written coordinate by this (--units sets it from "
+                                           "units.particle_size); 1: Dp"),
+}
+OPTIONS = (*COLUMN_PARAMS, *SCALE_PARAMS, "report")
 REGION_OPTIONS = tuple(REGION_PARAMS)
 
 
@@ -91,14 +98,18 @@ class _Exporter:
     name: str
     suffix: str
     description: str
-    params = {**COLUMN_PARAMS, **REGION_PARAMS}
+    params = {**COLUMN_PARAMS, **REGION_PARAMS, **SCALE_PARAMS}
 
     def export_region(self, bed: Any, shapes: Any, path: str | Path, options: dict[str, Any]) -> dict[str, Any]:
         from packbed.output.cfd.writers import WRITERS
 
         self.check(options)
         surface = build_region(bed, shapes, options)
-        WRITERS[self.name](surface, Path(path))
+        scale = float(options.get("scale") or 1.0)
+        if scale != 1.0:  # the region is built and measured in Dp; only what is written is scaled
+            surface = dataclasses.replace(surface, vertices=surface.vertices * scale)
+        with stage(f"writing {self.name} ({len(surface.faces)} triangles)"):
+            WRITERS[self.name](surface, Path(path))
         return region_info(bed, surface, options.get("region") or "solid")
 
     def check(self, options: dict[str, Any]) -> None:
@@ -114,6 +125,9 @@ class _Exporter:
             mesh = add_column(
                 mesh, bed.column_diameter, options.get("column_height"), options.get("wall_thickness") or WALL_THICKNESS
             )
+        scale = float(options.get("scale") or 1.0)
+        if scale != 1.0:
+            mesh = dataclasses.replace(mesh, vertices=mesh.vertices * scale)
         return mesh
 
     def __repr__(self) -> str:
@@ -159,7 +173,10 @@ class VtuExporter(_Exporter):
         if wants_region(options):
             return self.export_region(bed, shapes, path, options)
         mesh = self.mesh(bed, shapes, options)
-        cells = face_fields(mesh, element_fields(bed, options.get("report")))
+        fields = element_fields(bed, options.get("report"))
+        if "height" in fields:  # a length: in the unit the coordinates are written in (--units)
+            fields["height"] = fields["height"] * float(options.get("scale") or 1.0)
+        cells = face_fields(mesh, fields)
         grid = meshio.Mesh(
             mesh.vertices, [("triangle", mesh.faces)], cell_data={key: [values] for key, values in cells.items()}
         )
