@@ -442,10 +442,43 @@ def _writing(files: dict[str, str]):
         yield from files.items()
 
 
+#: The files of a case that do not depend on the settings (write_case adds the surface and the fields of 0/).
+CASE_FILES = ("system/blockMeshDict", "system/snappyHexMeshDict", "system/meshQualityDict", "system/controlDict",
+              "system/fvSchemes", "system/fvSolution", "constant/transportProperties",
+              "constant/turbulenceProperties", "Allrun", "Allmesh", "README")
+
+
+def case_file_names(settings: CaseSettings) -> list[str]:
+    """Every file :func:`write_case` writes for ``settings``, relative to the case."""
+    return [*CASE_FILES, f"constant/triSurface/{SURFACE}.stl", *(f"0/{name}" for name in initial_fields(settings))]
+
+
+def check_case_target(case: Path, names: Any) -> set[str]:
+    """Refuse ``case`` where writing ``names`` there would replace what packbed did not write; the names an
+    earlier export of packbed's recorded there (none for a new case)."""
+    from packbed.runs import rundir
+
+    if case.exists() and not case.is_dir():
+        raise PackbedError(f"{case}: exists and is not a directory; give --out a case directory")
+    previous = rundir.read_folder_record(case) if case.is_dir() else set()
+    if previous is None:  # no record: a case of an older packbed (its README says so) or none of packbed's
+        previous = set(names) if _ours(case) else None
+    if case.is_dir() and any(case.iterdir()) and previous is None:
+        raise PackbedError(f"{case}: a directory that is no packbed OpenFOAM case; give --out a new or packbed-written one")
+    previous = previous or set()
+    # a re-export replaces the files packbed wrote and only those: the user's notes and results (100/U) stay
+    clash = sorted(name for name in names if (case / name).exists() and name not in previous)
+    if clash:
+        raise PackbedError(f"{case}: {rundir.listed(clash)} not written by packbed; a re-export replaces only "
+                           "packbed's own files: move them away first")
+    return previous
+
+
 def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment, settings: CaseSettings,
                **region_options: Any) -> dict[str, Any]:
     """Write the case directory ``case`` (whole or not at all: built beside it, then renamed)."""
     check_settings(settings)
+    check_case_target(Path(case), case_file_names(settings))  # refused before the region's minutes, not after
     surface = fluid_region(bed, shapes, treatment, **region_options)
     info = dict(surface.info)
     cell = 1.0 / settings.cells_per_dp
@@ -476,22 +509,11 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     }
     for name, text in initial_fields(settings).items():
         files[f"0/{name}"] = text
+    assert set(files) == set(case_file_names(settings)), "case_file_names must list what write_case writes"
     case = Path(case)
-    if case.exists() and not case.is_dir():
-        raise PackbedError(f"{case}: exists and is not a directory; give --out a case directory")
     from packbed.runs import rundir
 
-    previous = rundir.read_folder_record(case) if case.is_dir() else set()
-    if previous is None:  # no record: a case of an older packbed (its README says so) or none of packbed's
-        previous = set(files) if _ours(case) else None
-    if case.is_dir() and any(case.iterdir()) and previous is None:
-        raise PackbedError(f"{case}: a directory that is no packbed OpenFOAM case; give --out a new or packbed-written one")
-    previous = previous or set()
-    # a re-export replaces the files packbed wrote and only those: the user's notes and results (100/U) stay
-    clash = sorted(name for name in files if (case / name).exists() and name not in previous)
-    if clash:
-        raise PackbedError(f"{case}: {rundir.listed(clash)} not written by packbed; a re-export replaces only "
-                           "packbed's own files: move them away first")
+    previous = check_case_target(case, files)
     case.parent.mkdir(parents=True, exist_ok=True)
     build = Path(tempfile.mkdtemp(prefix=f".{case.name}.", dir=case.parent))
     try:
