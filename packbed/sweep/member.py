@@ -150,6 +150,17 @@ def request_stop(signum: int, by_sweep: bool = True) -> None:
     _stop_signal = signal.Signals(signum)
     _stop_by_sweep = _stop_by_sweep or by_sweep
     _stop.set()
+    quiet_dask()
+
+
+def quiet_dask() -> None:
+    """Dask's own log, silenced once a stop is asked for: the sweep closes its cluster next, and a worker's
+    heartbeat that meets the closed scheduler then logs a traceback (seen after ``kill -TERM -PGID`` on a
+    loaded machine) on the terminal the sweep shares, where it reads as a failure. The sweep itself says how
+    each member ended."""
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
 
 def running() -> int:

@@ -39,8 +39,8 @@ from packbed.runs import interrupt
 from packbed.solids.bed import atomic_write_text
 from packbed.errors import PackbedError
 from packbed.runs.rundir import PIPELINE_NAME
-from packbed.sweep.member import (MemberInterrupted, MemberSetup, host_cores, lock_path, run_member, state,
-                                  stop_members, threads_per_worker)
+from packbed.sweep.member import (MemberInterrupted, MemberSetup, host_cores, lock_path, quiet_dask, run_member,
+                                  state, stop_members, threads_per_worker)
 from packbed.sweep.spec import SWEEP_NAME, Sweep, describe, member_text
 
 STATUS_NAME = "sweep_status.json"
@@ -248,6 +248,10 @@ class Cluster:
                 self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                             protocol="tcp://", host="127.0.0.1",
                                             dashboard_address="127.0.0.1:0" if dashboard else None,
+                                            # without a dashboard the scheduler still serves its health routes,
+                                            # on 8787 unless told: a second sweep at once would warn it is taken
+                                            scheduler_kwargs=None if dashboard else {"dashboard_address":
+                                                                                     "127.0.0.1:0"},
                                             silence_logs=logging.ERROR,
                                             # a member's memory is what its bed needs; Dask's per-worker share
                                             # of the host would pause or restart a worker for it
@@ -285,6 +289,7 @@ class Cluster:
 
     def stop_members(self, signum: int) -> None:
         """Every worker's members stop at their next element; returns once they have checkpointed."""
+        quiet_dask()  # this process's scheduler and nannies too: the workers' connections go away next
         try:
             self.client.run(stop_members, int(signum), STOP_TIMEOUT)
         except Exception:  # a worker or the scheduler connection already gone: its members stopped with it
