@@ -166,17 +166,3 @@ def install_fixture(root: Path, module: str, entry: str, dist: str = "fixture-di
     (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
     (info / "entry_points.txt").write_text(f"[packbed]\n{entry} = {module}\n")
     return root
-
-
-#: The test files that take longest (most start processes of their own: clusters, signalled runs, compiles in a
-#: fresh interpreter), longest first. The default run hands whole files to its two workers in collection order,
-#: so these go first and the short files fill in behind them: both workers then end together (a long file
-#: handed out last kept one worker busy alone for half a minute). A file missing here only runs later.
-LONGEST_FIRST = ("test_sweep_cluster.py", "test_kernel_cache.py", "test_sweep.py", "test_hostile_inputs.py",
-                 "test_resume.py", "test_signals.py", "test_study_page.py", "test_markers.py", "test_stability.py",
-                 "test_openfoam.py", "test_mixed.py", "test_bed_hashes.py")
-
-
-def pytest_collection_modifyitems(items):
-    rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
