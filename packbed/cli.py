@@ -164,14 +164,16 @@ def run(pipeline_file: Path | None, out: Path | None, seed: int | None, force: b
 
 def declared_plots(plugins) -> list[tuple[str, list[str]]]:
     """Per installed analyser, the PNG plots ``packbed report`` writes from its results: every declared curve,
-    and every declared table of an analyser that draws its own figures (``Analyser.plot``)."""
+    and every declared table the analyser draws itself (in its ``drawings``, or any if it has its own ``plot``)."""
     from packbed.plugin.analyser import Analyser, Curve, Table
 
     out = []
     for name in plugins.analysers:
         cls = plugins.analysers.get(name)
-        draws = getattr(cls.plot, "__func__", cls.plot) is not Analyser.plot.__func__
-        stems = [o.name for o in cls.outputs if isinstance(o, Curve) or isinstance(o, Table) and draws]
+        own_plot = getattr(cls.plot, "__func__", cls.plot) is not Analyser.plot.__func__
+        drawn = cls.drawings()
+        stems = [o.name for o in cls.outputs
+                 if isinstance(o, Curve) or isinstance(o, Table) and (own_plot or o.name in drawn)]
         if stems:
             out.append((name, stems))
     return out

@@ -291,10 +291,21 @@ class Analyser:
         return scalar_rows(self.outputs, result)
 
     @classmethod
+    def drawings(cls) -> Mapping[str, Any]:
+        """The analyser's own figures: output name -> ``draw(fig, series)``, which :meth:`plot` calls (a method,
+        so that the drawing functions may be defined below the class)."""
+        return {}
+
+    @classmethod
     def plot(cls, output: Curve | Table, fig: Any, series: list[Any]) -> bool:
         """Draw ``output`` of several runs (:class:`packbed.output.plots.Series`, one per run) on ``fig``; return
-        False to leave it to packbed (a curve: a line per run, with its stderr band; a table: no plot)."""
-        return False
+        False to leave it to packbed (a curve: a line per run, with its stderr band; a table: no plot). By
+        default the :meth:`drawings` entry for the output, if any."""
+        draw = cls.drawings().get(output.name)
+        if draw is None:
+            return False
+        draw(fig, series)
+        return True
 
     @classmethod
     def upgrade(cls, result: dict[str, Any]) -> dict[str, Any]:

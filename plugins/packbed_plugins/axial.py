@@ -64,12 +64,8 @@ class Axial(Analyser):
         }
 
     @classmethod
-    def plot(cls, output, fig, series) -> bool:
-        draw = {"axial_porosity": draw_axial}.get(output.name)
-        if draw is None:
-            return False
-        draw(fig, series)
-        return True
+    def drawings(cls):
+        return {"axial_porosity": draw_axial}
 
 
 # ---- its plots (packbed report) ----------------------------------------------

@@ -70,12 +70,8 @@ class Centres(Analyser):
         }
 
     @classmethod
-    def plot(cls, output, fig, series) -> bool:
-        draw = {"centres_top": draw_centres_top, "centres_radial": draw_centres_radial}.get(output.name)
-        if draw is None:
-            return False
-        draw(fig, series)
-        return True
+    def drawings(cls):
+        return {"centres_top": draw_centres_top, "centres_radial": draw_centres_radial}
 
 
 # ---- its plots (packbed report) ----------------------------------------------

@@ -166,12 +166,8 @@ class ContactsAnalyser(Analyser):
         return rows
 
     @classmethod
-    def plot(cls, output, fig, series) -> bool:
-        draw = {"contacts": draw_coordination, "orientation": draw_orientation, "contacts_radial": draw_contacts_radial}.get(output.name)
-        if draw is None:
-            return False
-        draw(fig, series)
-        return True
+    def drawings(cls):
+        return {"contacts": draw_coordination, "orientation": draw_orientation, "contacts_radial": draw_contacts_radial}
 
 
 # ---- its plots (packbed report) ----------------------------------------------

@@ -73,11 +73,8 @@ class Geometric(Analyser):
         return rows
 
     @classmethod
-    def plot(cls, output, fig, series) -> bool:
-        if output.name != "porosity_height":
-            return False
-        draw_height(fig, series)
-        return True
+    def drawings(cls):
+        return {"porosity_height": draw_height}
 
 
 # ---- its plots (packbed report) ----------------------------------------------

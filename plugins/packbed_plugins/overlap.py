@@ -173,12 +173,8 @@ class Overlap(Analyser):
         ]
 
     @classmethod
-    def plot(cls, output, fig, series) -> bool:
-        draw = {"overlap": draw_overlap}.get(output.name)
-        if draw is None:
-            return False
-        draw(fig, series)
-        return True
+    def drawings(cls):
+        return {"overlap": draw_overlap}
 
 
 # ---- its plots (packbed report) ----------------------------------------------

@@ -195,12 +195,8 @@ class Radial(Analyser):
         return [(label, result["mean"], result["mean_stderr"])]
 
     @classmethod
-    def plot(cls, output, fig, series) -> bool:
-        draw = {"radial_porosity": draw_radial}.get(output.name)
-        if draw is None:
-            return False
-        draw(fig, series)
-        return True
+    def drawings(cls):
+        return {"radial_porosity": draw_radial}
 
 
 # ---- its plots (packbed report) ----------------------------------------------
