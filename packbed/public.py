@@ -214,7 +214,8 @@ def export(run_or_bed: Any, path: str | Path | None = None, format: str | None =
     report; a bare Bed has none. ``units`` ("mm", "cm", "m") writes the geometry in that unit, one Dp being
     the run's ``units.particle_size`` (a bare Bed has none, so it refuses); the bed stays in Dp.
     """
-    from packbed.output.export import check_options, export_run, find_exporter, run_particle_size, unit_options
+    from packbed.output.export import (call_exporter, check_options, export_run, find_exporter, run_particle_size,
+                                       unit_options)
     from packbed.plugin.manager import get_plugins
 
     plugins = plugins or get_plugins()
@@ -232,11 +233,7 @@ def export(run_or_bed: Any, path: str | Path | None = None, format: str | None =
         raise PackbedError("export: the bed has no elements; nothing to export")
     options = unit_options(exporter, options, units, run_particle_size(report),
                            "this run's pipeline" if report is not None else "a bare Bed (no pipeline)")
-    try:
-        info = exporter(bed, bed.shapes(plugins), out, report=report, **options) or {}
-    except OSError as exc:
-        raise PackbedError(f"{out}: cannot write the {exporter.name} file ({exc.strerror or exc})") from None
-    return out, {**info, "units": units} if units is not None else info
+    return out, call_exporter(exporter, bed, bed.shapes(plugins), out, report, options, units)
 
 
 # ---- analysis ---------------------------------------------------------------------------------------------

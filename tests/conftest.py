@@ -101,6 +101,15 @@ def recorded(build, plugins):
     return _recorded
 
 
+def fill_run(data: dict[str, Any], out: Path, plugins: Any, file: str = "test.yaml") -> Path:
+    """``packbed run`` of pipeline ``data`` into the run directory ``out``, in this process; returns ``out``."""
+    from packbed.pipeline import build_pipeline
+    from packbed.runs.runner import execute
+
+    execute(build_pipeline(data, file, lambda key: None, plugins), plugins, out)
+    return out
+
+
 def write_yaml(path: Path, data: dict[str, Any]) -> Path:
     import yaml
 

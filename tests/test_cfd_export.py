@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import SMALL, cli_here, merged
+from conftest import SMALL, cli_here, fill_run, merged
 from packbed.solids.bed import Bed
 from packbed.output.cfd.region import PATCHES, fluid_region, solid_region
 from packbed.output.cfd.treatment import Treatment, parse_treatment
@@ -30,13 +30,8 @@ def hand_bed(centres, diameter: float = 4.0, quats=None) -> Bed:
 @pytest.fixture(scope="module")
 def run_dir(plugins, tmp_path_factory):
     """A settled bed of 30 cylinders in a Dc = 4 column."""
-    from packbed.pipeline import build_pipeline
-    from packbed.runs.runner import execute
-
     data = merged(SMALL, name="cfd", stop={"max_elements": 30}, settle={"preset": "fast"})
-    out = tmp_path_factory.mktemp("cfd") / "run"
-    execute(build_pipeline(data, "cfd.yaml", lambda key: None, plugins), plugins, out)
-    return out
+    return fill_run(data, tmp_path_factory.mktemp("cfd") / "run", plugins, "cfd.yaml")
 
 
 def watertight(surface) -> bool:

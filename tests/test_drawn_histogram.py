@@ -8,19 +8,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import SMALL, cli_here, merged
+from conftest import SMALL, cli_here, fill_run, merged
 from packbed.output.plots import DRAWN_STEM, drawn_histograms
 from packbed.solids.bed import Bed
 
 
 def fill(plugins, out, particles):
-    from packbed.pipeline import build_pipeline
-    from packbed.runs.runner import execute
-
     data = merged(SMALL, name="drawn", particles=particles, stop={"max_elements": 12, "fill_height": None},
                   settle={"preset": "fast"}, analysers=["geometric"])
-    execute(build_pipeline(data, "drawn.yaml", lambda key: None, plugins), plugins, out)
-    return out
+    return fill_run(data, out, plugins, "drawn.yaml")
 
 
 @pytest.fixture(scope="module")

@@ -8,20 +8,15 @@ import re
 
 import pytest
 
-from conftest import SMALL, cli_here, merged
+from conftest import SMALL, cli_here, fill_run, merged
 from packbed import public
 from packbed.output.progress import reporting, stage
 
 
 @pytest.fixture(scope="module")
 def run_dir(plugins, tmp_path_factory):
-    from packbed.pipeline import build_pipeline
-    from packbed.runs.runner import execute
-
     data = merged(SMALL, name="progress", stop={"max_elements": 6}, settle={"preset": "fast"})
-    out = tmp_path_factory.mktemp("progress") / "run"
-    execute(build_pipeline(data, "progress.yaml", lambda key: None, plugins), plugins, out)
-    return out
+    return fill_run(data, tmp_path_factory.mktemp("progress") / "run", plugins, "progress.yaml")
 
 
 SECONDS = r": \d+\.\d s( in all)?$"

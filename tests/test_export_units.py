@@ -8,13 +8,11 @@ import pytest
 import trimesh
 from click.testing import CliRunner
 
-from conftest import SMALL, merged
+from conftest import SMALL, fill_run, merged
 from packbed import public
 from packbed.cli import main
 from packbed.errors import PackbedError
-from packbed.pipeline import build_pipeline
 from packbed.plugin.manager import get_plugins
-from packbed.runs.runner import execute
 from packbed.solids.bed import Bed
 
 PLUGINS = get_plugins()
@@ -24,8 +22,7 @@ def make_run(run_dir, units=None):
     data = merged(SMALL, name="units-test", seed=3, column={"diameter": 4.0},
                   particles=[{"shape": "cylinder", "fraction": 0.5}, {"shape": "sphere", "fraction": 0.5}],
                   stop={"max_elements": 8, "fill_height": None}, **({"units": units} if units else {}))
-    execute(build_pipeline(data, "units-test.yaml", lambda key: None, PLUGINS), PLUGINS, run_dir)
-    return run_dir
+    return fill_run(data, run_dir, PLUGINS, "units-test.yaml")
 
 
 @pytest.fixture(scope="module")

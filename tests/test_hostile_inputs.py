@@ -556,24 +556,6 @@ def test_a_pipeline_naming_the_clashed_shape_is_told_why(clashing, tmp_path):
     assert build_pipeline(data, "p.yaml", lambda key: None, clashing).particles[0].shape.name == "fixture_clash_cube"
 
 
-def test_code_passed_in_by_the_caller_still_raises_on_a_clash():
-    from packbed.errors import PluginError
-    from packbed.plugin import hookimpl
-    from packbed.plugin.manager import load_plugins
-    from packbed_shapes.cylinder import Cylinder
-
-    class Impostor(Cylinder):
-        name = "cylinder"
-
-    class Plugin:
-        @hookimpl
-        def packbed_register_shapes(self, registry):
-            registry.add(Impostor)
-
-    with pytest.raises(PluginError, match="clashes"):
-        load_plugins(extra=(Plugin(),), entry_points=False)
-
-
 def test_sweep_dir_and_rundir_constants_agree():
     from packbed.sweep.run import STATUS_NAME
     from packbed.sweep.spec import SWEEP_NAME

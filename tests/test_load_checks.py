@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import SMALL, merged
+from conftest import SMALL, fill_run, merged
 from packbed.cli import main
 
 PIPELINE = merged(SMALL, name="loadcheck", stop={"max_elements": 5, "fill_height": None},
@@ -21,12 +21,7 @@ PIPELINE = merged(SMALL, name="loadcheck", stop={"max_elements": 5, "fill_height
 
 @pytest.fixture(scope="module")
 def finished(plugins, tmp_path_factory) -> Path:
-    from packbed.pipeline import build_pipeline
-    from packbed.runs.runner import execute
-
-    out = tmp_path_factory.mktemp("loadcheck") / "run"
-    execute(build_pipeline(merged(PIPELINE), "loadcheck.yaml", lambda key: None, plugins), plugins, out)
-    return out
+    return fill_run(merged(PIPELINE), tmp_path_factory.mktemp("loadcheck") / "run", plugins, "loadcheck.yaml")
 
 
 def copy_of(finished: Path, tmp_path: Path) -> Path:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import SMALL, merged
+from conftest import SMALL, fill_run, merged
 from packbed.output.cfd.openfoam import failed_checks, openfoam_env, run_tool
 
 ENV = openfoam_env()
@@ -27,13 +27,8 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def run_dir(plugins, tmp_path_factory):
-    from packbed.pipeline import build_pipeline
-    from packbed.runs.runner import execute
-
     data = merged(SMALL, name="foam", seed=4, stop={"max_elements": 12}, settle={"preset": "fast"})
-    out = tmp_path_factory.mktemp("foam") / "run"
-    execute(build_pipeline(data, "foam.yaml", lambda key: None, plugins), plugins, out)
-    return out
+    return fill_run(data, tmp_path_factory.mktemp("foam") / "run", plugins, "foam.yaml")
 
 
 @pytest.mark.parametrize("treat", ["shrink:0.99", "caps:0.02", "bridges:0.2"])

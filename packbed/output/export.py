@@ -423,10 +423,15 @@ def export_run(run_dir: Path, fmt: str | None, out: Path | None = None, *, plugi
         inputs = report.get("inputs")
         refuse_onto_inputs(out, named + (list(inputs) if isinstance(inputs, dict) else []))
     claim_output(out, folder=not exporter.suffix)
+    return out, call_exporter(exporter, bed, shapes, out, report, options, units)
+
+
+def call_exporter(exporter: Any, bed: Any, shapes: Any, out: Path, report: dict[str, Any] | None,
+                  options: dict[str, Any], units: str | None) -> dict[str, Any]:
+    """What ``exporter`` reports of writing ``bed`` to ``out`` (options checked and scaled to ``units``
+    already), a failed write as one line; ``units`` joins what it reports."""
     try:
         info = exporter(bed, shapes, out, report=report, **options) or {}
     except OSError as exc:
         raise PackbedError(f"{out}: cannot write the {exporter.name} file ({exc.strerror or exc})") from None
-    if units is not None:
-        info = {**info, "units": units}
-    return out, info
+    return {**info, "units": units} if units is not None else info
