@@ -230,11 +230,6 @@ def declared_element_fields(report: dict[str, Any] | None, n: int, plugins: Any 
     return out
 
 
-def overlap_per_element(report: dict[str, Any] | None, n: int) -> np.ndarray | None:
-    """Each element's maximal overlap (in Dp) as the overlap analyser declares it, or None if the report has none."""
-    return declared_element_fields(report, n).get("overlap")
-
-
 def element_fields(bed: Any, report: dict[str, Any] | None = None, plugins: Any = None) -> dict[str, np.ndarray]:
     """Per-element data written with the meshes: id, kind index, centre height, status, ``shape_<name>`` for
     each drawn parameter (NaN where an element has its kind's value), and every per-element field the

@@ -114,18 +114,6 @@ def record(run_dir: Path, *names: str, folders: tuple[str, ...] = ()) -> None:
         atomic_write_text(run_dir / MANIFEST_NAME, json.dumps(data, indent=1))
 
 
-def record_if_run_dir(path: Path, *, folder: bool = False) -> None:
-    """Note ``path`` (a file, or a ``folder`` packbed writes whole) in its directory's manifest, if it has one."""
-    if (path.parent / MANIFEST_NAME).is_file():
-        with contextlib.suppress(OSError):
-            if folder:
-                record(path.parent, folders=(path.name,))
-            else:
-                record(path.parent, path.name)
-
-
-# ---- folders packbed writes whole ------------------------------------------
-
 def read_folder_record(folder: Path) -> set[str] | None:
     """The relative paths of the files packbed wrote in ``folder``; None where it has no readable record."""
     try:
