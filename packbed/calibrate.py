@@ -67,20 +67,23 @@ class Trial:
     value: float
     porosities: tuple[float, ...]
 
+    def _stats(self) -> dict[str, float]:
+        from packbed.sweep.ensemble import stats  # the statistics a sweep's ensembles quote
+
+        return stats(self.porosities)
+
     @property
     def mean(self) -> float:
-        return float(np.mean(self.porosities))
+        return self._stats()["mean"]
 
     @property
     def sd(self) -> float:
-        return float(np.std(self.porosities, ddof=1)) if len(self.porosities) > 1 else math.nan
+        return self._stats()["sd"]
 
     def half_width(self) -> float:
         """The 95 % half-width of the mean (Student t), as the ensembles of packbed sweep quote it."""
-        from packbed.sweep.ensemble import t_quantile
-
-        n = len(self.porosities)
-        return t_quantile(n) * self.sd / math.sqrt(n) if n > 1 else math.nan
+        summary = self._stats()
+        return summary["ci_hi"] - summary["mean"]
 
 
 @dataclass
