@@ -24,10 +24,12 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import platform
 import shutil
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from packbed.solids.correlations import EISFELD_SCHNITZLEIN
@@ -72,15 +74,17 @@ def mesh_numbers(case: Path) -> tuple[int, float]:
     return cells, volume
 
 
-def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args) -> dict:
+def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args, layers: int | None = None) -> dict:
     from packbed.output.cfd.foamrun import solve, write_profile
     from packbed.output.export import export_run
 
+    layers = args.layers if layers is None else layers
     done = case / "packbed-result" / "result.json"
     if args.reuse and done.is_file():
         row = json.loads((case / "study.json").read_text())
         # a case kept from a run at other settings is solved again, never read as this one
-        if row.get("treat") == treat and row.get("cells_per_dp") == cells_per_dp:
+        if row.get("treat") == treat and row.get("cells_per_dp") == cells_per_dp and \
+                row.get("layers", 0) == layers:
             # the bed's porosity in the exported surface's zone (0 to the top point), which the exported one is against
             row.setdefault("porosity_bed_zone", json.loads((case / "packbed.json").read_text())["porosity_bed"])
             return row
@@ -88,13 +92,14 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args) 
         shutil.rmtree(case)
     start = time.perf_counter()
     _, info = export_run(run_dir, "openfoam", case, treat=treat, cells_per_dp=cells_per_dp, reynolds=args.reynolds,
-                         iterations=args.iterations)
+                         iterations=args.iterations, layers=layers)
     # the study records the meshed porosity of every mesh; the coarse ones are solved even where it is off
     result = solve(case, porosity_tolerance=args.porosity_tol, stream=sys.stderr)
     write_profile(result, case / "packbed-result")
     cells, volume = mesh_numbers(case)
     mesh = json.loads((case / "packbed-mesh.json").read_text())
-    row = {"treat": treat, "cells_per_dp": cells_per_dp, "cells": cells, "cells_estimated": info["cells_estimated"],
+    row = {"treat": treat, "cells_per_dp": cells_per_dp, "layers": layers,
+           "layers_added": mesh.get("layers_added", {}), "cells": cells, "cells_estimated": info["cells_estimated"],
            "volume": volume, "dp": result["dp_per_length_dimensionless"], "iterations": result["iterations"],
            "ended_by": result["ended_by"], "dp_change": result["dp_change"], "porosity_mesh": mesh["porosity_mesh"],
            "porosity_bed": mesh["porosity_bed"], "porosity_exported": info["porosity_exported"],
@@ -105,13 +110,13 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args) 
     return row
 
 
-def attempt(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args) -> dict:
+def attempt(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args, layers: int | None = None) -> dict:
     """:func:`solve_one`, a case that fails (a mesh checkMesh refuses, a solver that stops) kept as its error:
     one bad mesh of an hours-long study costs its row, not the study."""
     from packbed.errors import PackbedError
 
     try:
-        return solve_one(run_dir, case, treat, cells_per_dp, args)
+        return solve_one(run_dir, case, treat, cells_per_dp, args, layers)
     except PackbedError as exc:
         print(f"cfd_study: {case}: {exc}", file=sys.stderr)
         return {"treat": treat, "cells_per_dp": cells_per_dp, "error": str(exc)}
@@ -147,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--treatments", default="shrink:0.99,caps:0.02,bridges:0.1,bridges:0.2",
                         help="treatments compared on the first shape at the middle resolution")
     parser.add_argument("--iterations", type=int, default=2000)
+    parser.add_argument("--layers", type=int, default=3,
+                        help="prism layers at the particles and the wall (snappyHexMesh; 0: none)")
+    parser.add_argument("--jobs", type=int, default=1, help="cases meshed and solved at once, one core each")
     parser.add_argument("--porosity-tol", type=float, default=0.2,
                         help="meshed porosity tolerance the study solves at (it reports the difference of each mesh)")
     parser.add_argument("--reuse", action="store_true", help="keep beds and solved cases under --runs")
@@ -170,10 +178,23 @@ def main(argv: list[str] | None = None) -> int:
         print("cfd_study: OpenFOAM is not installed (Debian: apt-get install openfoam)", file=sys.stderr)
         return 2
     plugins = get_plugins()
+    runs = {shape: fill(shape, args, plugins) for shape in shapes}
+    first = shapes[0]
+    treats = [t.strip() for t in args.treatments.split(",") if t.strip()]
+    jobs = [(runs[shape], args.runs / shape / f"case_{n:g}", args.treat, n) for shape in shapes for n in resolutions]
+    jobs += [(runs[first], args.runs / first / f"treat_{t.replace(':', '_')}_{resolutions[1]:g}", t, resolutions[1])
+             for t in treats if t != args.treat]
+    # what the prism layers do: the first shape at the middle resolution without them (or with them, when the
+    # study has none)
+    unlayered = args.runs / first / f"layers_{0 if args.layers else 3}_{resolutions[1]:g}"
+    jobs.append((runs[first], unlayered, args.treat, resolutions[1], 0 if args.layers else 3))
+    # the cases are independent directories, each solve a chain of OpenFOAM processes: --jobs of them at once
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        solved_rows = dict(zip((job[1] for job in jobs), pool.map(lambda job: attempt(*job[:4], args, *job[4:]), jobs)))
     studies = {}
     for shape in shapes:
-        run_dir = fill(shape, args, plugins)
-        rows = [attempt(run_dir, args.runs / shape / f"case_{n:g}", args.treat, n, args) for n in resolutions]
+        run_dir = runs[shape]
+        rows = [solved_rows[args.runs / shape / f"case_{n:g}"] for n in resolutions]
         solved = [r for r in rows if "error" not in r]
         numbers = bed_numbers(run_dir, plugins, shape, solved, args.reynolds) if solved else None
         h, study = None, None
@@ -182,14 +203,8 @@ def main(argv: list[str] | None = None) -> int:
             h = tuple(cell_size(r["volume"], r["cells"]) for r in (fine, mid, coarse))
             study = gci(h, (fine["dp"], mid["dp"], coarse["dp"]))
         studies[shape] = {"rows": rows, "bed": numbers, "h": h, "gci": study}
-    first = shapes[0]
-    treatments = []
-    for treat in [t.strip() for t in args.treatments.split(",") if t.strip()]:
-        if treat == args.treat:
-            treatments.append(studies[first]["rows"][1])
-            continue
-        case = args.runs / first / f"treat_{treat.replace(':', '_')}_{resolutions[1]:g}"
-        treatments.append(attempt(args.runs / first / "bed", case, treat, resolutions[1], args))
+    treatments = [studies[first]["rows"][1] if t == args.treat else
+                  solved_rows[args.runs / first / f"treat_{t.replace(':', '_')}_{resolutions[1]:g}"] for t in treats]
     figure = args.out.parent / "cfd_profile.png"
     args.out.parent.mkdir(parents=True, exist_ok=True)
     finest = args.runs / first / f"case_{resolutions[2]:g}" / "packbed-result" / "profile.png"
@@ -200,28 +215,39 @@ def main(argv: list[str] | None = None) -> int:
     # the export, meshing and solving time of every case (kept in the cases, so a --reuse page keeps it too)
     seconds = sum(r.get("seconds", 0) for s in studies.values() for r in s["rows"]) + \
         sum(r.get("seconds", 0) for r in treatments if r not in studies[first]["rows"])
-    write_page(args.out, command.strip(), args, resolutions, studies, treatments, figure.name, seconds)
+    seconds += solved_rows[unlayered].get("seconds", 0)
+    write_page(args.out, command.strip(), args, resolutions, studies, treatments, figure.name, seconds,
+               solved_rows[unlayered])
     (args.runs / "results.json").write_text(json.dumps(
         {s: {"rows": v["rows"], "bed": v["bed"], "h": v["h"], "gci": v["gci"] and v["gci"].__dict__}
          for s, v in studies.items()}
-        | {"treatments": treatments}, indent=1, default=float))
+        | {"treatments": treatments, "layers_compared": solved_rows[unlayered]}, indent=1, default=float))
     print(f"wrote {args.out}")
     return 0
+
+
+def _layers(row: dict) -> str:
+    """The mean prism layers snappyHexMesh added at the particles and the wall, of those asked."""
+    added = row.get("layers_added") or {}
+    if not row.get("layers"):
+        return "none asked"
+    return f"{added.get('fluid_particles', 0):.2g}, {added.get('fluid_wall', 0):.2g} of {row['layers']}"
 
 
 def _pct(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.1f} %"
 
 
-def write_page(path: Path, command: str, args, resolutions, studies, treatments, figure: str, seconds: float) -> None:
+def write_page(path: Path, command: str, args, resolutions, studies, treatments, figure: str, seconds: float,
+               other_layers: dict) -> None:
     ended = {"dp_settled": "Δp/L settled", "residuals": "residuals", "iteration_limit": "iteration limit",
              "stopped": "stopped"}
     lines = [
         "# Particle-resolved CFD of packbed beds: a mesh-convergence study",
         "",
         f"Made by `{command}` (OpenFOAM v1912 from Debian's `openfoam` package, {platform.machine()}, "
-        f"{seconds / 60:.0f} min of exporting, meshing and solving on one core of a machine shared with other "
-        "jobs" + (", this page rewritten from the solved cases by the same command with `--reuse`" if args.reuse
+        f"{seconds / 60:.0f} min of exporting, meshing and solving summed over the cases, "
+        f"{args.jobs} at a time on a {os.cpu_count()}-core machine" + (", this page rewritten from the solved cases by the same command with `--reuse`" if args.reuse
                   else "") + ").",
         "",
         *([f"**A small run, not the converged study.** These figures come from a run at sizes one core finishes "
@@ -235,8 +261,9 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "",
         f"- beds: one per shape, Dc = {args.column:g} Dp, filled to {args.height:g} Dp under gravity (seed {args.seed});",
         f"- cases: `packbed export RUN --format openfoam --treat {args.treat} --cells-per-dp N --reynolds "
-        f"{args.reynolds:g}` at N = {', '.join(f'{n:g}' for n in resolutions)} background cells per Dp, one "
-        "refinement level at the particles; solved by `packbed cfd solve` (steady laminar simpleFoam, SIMPLEC); "
+        f"{args.reynolds:g} --option layers={args.layers}` at N = {', '.join(f'{n:g}' for n in resolutions)} "
+        f"background cells per Dp, one refinement level at the particles, {args.layers} prism layers asked at the "
+        "particles and the wall (the share snappyHexMesh adds is in the first table); solved by `packbed cfd solve` (steady laminar simpleFoam, SIMPLEC); "
         "the run ends when the residual control is met or when Δp/L has settled (the case's runTimeControl: "
         "the mean of Δp over the last 50 iterations within 0.1 % of its value);",
         "- Δp/L: the difference of the area-averaged pressure on planes 2 Dp inside the bed's bottom and top, "
@@ -250,17 +277,18 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "",
         "## Δp/L on three meshes",
         "",
-        "| shape | N / Dp | cells (estimated) | h / Dp | meshed ε − bed ε | iterations (ended by) | Δp/L | time |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| shape | N / Dp | cells (estimated) | h / Dp | layers added (particles, wall) | meshed ε − bed ε | "
+        "iterations (ended by) | Δp/L | time |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for shape, s in studies.items():
         for row in s["rows"]:
             if "error" in row:
-                lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | failed: {row['error'][:160]} |||||| ")
+                lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | failed: {row['error'][:160]} ||||||| ")
                 continue
             h = (row["volume"] / row["cells"]) ** (1.0 / 3.0)
             lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | {row['cells']:,} ({row['cells_estimated']:,}) | "
-                         f"{h:.4f} | {row['porosity_mesh'] - row['porosity_bed']:+.4f} | {row['iterations']} "
+                         f"{h:.4f} | {_layers(row)} | {row['porosity_mesh'] - row['porosity_bed']:+.4f} | {row['iterations']} "
                          f"({ended[row['ended_by']]}) | {row['dp']:.4g} | {row['seconds'] / 60:.1f} min |")
     lines += ["", "## Extrapolated Δp/L, GCI and Eisfeld–Schnitzlein", "",
               "| shape | elements | ε (bed, section) | p | Δp/L extrapolated | GCI fine | Eisfeld–Schnitzlein | "
@@ -294,7 +322,8 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
               "| treatment | contacts treated | exported ε − bed ε (0 to the bed top) | meshed ε − bed ε (section) | "
               "Δp/L | Δp/L / this study's "
               f"`{args.treat}` |", "| --- | --- | --- | --- | --- | --- |"]
-    base = next(iter(studies.values()))["rows"][1].get("dp", math.nan)
+    first_shape = next(iter(studies))
+    base = studies[first_shape]["rows"][1].get("dp", math.nan)
     for row in treatments:
         if "error" in row:
             lines.append(f"| `{row['treat']}` | failed: {row['error'][:160]} ||||| ")
@@ -302,6 +331,18 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         lines.append(f"| `{row['treat']}` | {row['treated']} of {row['contacts']} | "
                      f"{row['porosity_exported'] - row['porosity_bed_zone']:+.4f} | "
                      f"{row['porosity_mesh'] - row['porosity_bed']:+.4f} | {row['dp']:.4g} | {row['dp'] / base:.3f} |")
+    lines += ["", "## What the prism layers do", ""]
+    if "error" in other_layers:
+        lines.append(f"The {TITLES[first_shape]} bed at {resolutions[1]:g} cells per Dp with "
+                     f"{other_layers.get('layers', '?')} layers failed: {other_layers['error'][:200]}")
+    else:
+        with_layers, without = (base, other_layers["dp"]) if args.layers else (other_layers["dp"], base)
+        lines.append(f"On the {TITLES[first_shape]} bed at {resolutions[1]:g} cells per Dp, Δp/L is {with_layers:.4g} "
+                     f"with {max(args.layers, other_layers['layers'])} prism layers asked and {without:.4g} without "
+                     f"({without / with_layers:.3f} of it; {other_layers['cells']:,} cells in the "
+                     f"{'unlayered' if args.layers else 'layered'} mesh). Without layers the wall shear, most of the "
+                     "pressure drop at this Re_p, is resolved only as well as the snapped cells' centres happen to "
+                     "sit from the wall.")
     lines += ["", "## Reading the result", ""]
     for shape, met_gci, met_es, g, ratio in verdicts:
         if g.diverging:
@@ -312,9 +353,9 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                 f"{dp[2] - dp[1]:+.3g} from {resolutions[1]:g} to {resolutions[2]:g}: the finer step moves it as much "
                 "or more, so the meshes are not in the asymptotic range, and Celik's formula (which takes |ln|) "
                 "would call that a high order with a small GCI. The finest mesh gives "
-                f"{ratio:.2f} × Eisfeld–Schnitzlein. What it would take: meshes fine enough in the gaps near the "
-                "contacts, where each refinement still adds wetted wall (more refinement levels at the particles, "
-                "or a finer background), until the step from one mesh to the next shrinks; then three of them.")
+                f"{ratio:.2f} × Eisfeld–Schnitzlein. What it would take: meshes whose wall shear is resolved "
+                "(prism layers, more refinement levels at the particles or a finer background) until the step "
+                "from one mesh to the next shrinks; then three of them.")
             continue
         text = (f"- {TITLES[shape]}: GCI of the finest mesh {_pct(g.gci_fine21)}, extrapolated Δp/L "
                 f"{ratio:.2f} × Eisfeld–Schnitzlein. ")

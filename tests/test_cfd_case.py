@@ -107,7 +107,9 @@ def test_settings_units_and_refusals():
                          (CaseSettings(particle_size=3e-3, velocity=0.1), "needs the fluid"),
                          (CaseSettings(particle_size=3e-3, density=1e3, dynamic_viscosity=1e-3, velocity=0.0),
                           "--velocity: must be a finite number > 0"),
-                         (CaseSettings(convergence_window=1), "convergence_window: must be 2")):
+                         (CaseSettings(convergence_window=1), "convergence_window: must be 2"),
+                         (CaseSettings(layers=-1), "--option layers: must be 0 to 10 prism layers, got -1"),
+                         (CaseSettings(layers=11), "--option layers: must be 0 to 10 prism layers, got 11")):
         with pytest.raises(PackbedError, match=re.escape(message)):
             check_settings(bad)
 
@@ -118,8 +120,31 @@ def test_cell_estimate_and_warning():
     settings = CaseSettings(cells_per_dp=4.0, refinement=1)
     # 100 Dp³ of fluid in (1/4 Dp)³ cells, 50 Dp² of particles: 6,400 + 0.9 · 50 · 16 · 7
     assert estimate_cells({"volume": 100.0}, 50.0, settings) == 6400 + round(0.9 * 50 * 16 * 7)
+    # three prism layers asked: the share snappyHexMesh adds, a cell on each face of the refined surface
+    layered = CaseSettings(cells_per_dp=4.0, refinement=1, layers=3)
+    assert estimate_cells({"volume": 100.0}, 50.0, layered) == 6400 + round(0.9 * 50 * 16 * 7 + 0.4 * 3 * 50 * 64)
     assert cell_warning(CELL_WARNING) is None
     assert "2,000,000 cells estimated" in cell_warning(2_000_000)
+
+
+def test_layers_reach_snappyhexmesh_and_what_it_added_is_read_back(tmp_path):
+    from packbed.output.cfd.foamrun import layers_added
+    from packbed.output.cfd.openfoam import CaseSettings, snappy_dict
+
+    plain = snappy_dict(np.zeros(3), CaseSettings())
+    assert re.search(r"addLayers\s+false;", plain) and "layers {}" in plain and "nSurfaceLayers" not in plain
+    layered = snappy_dict(np.zeros(3), CaseSettings(layers=3))
+    assert re.search(r"addLayers\s+true;", layered)
+    assert 'layers {"fluid_(particles|wall)" { nSurfaceLayers 3; }}' in layered
+    assert "expansionRatio 1.2;" in layered and "finalLayerThickness 0.5;" in layered
+    assert layers_added(tmp_path) == {}  # no log: a mesh not made here
+    # the table snappyHexMesh v1912 ends its layer stage with (from docs/cfd.md's spheres at 6 cells per Dp)
+    (tmp_path / "log.snappyHexMesh").write_text(
+        "Doing final balancing\n\npatch           faces    layers   overall thickness\n"
+        "                                  [m]       [%]\n-----           -----    ------   ---       ---\n"
+        "fluid_wall      6403     1.79     0.05      32.9    \nfluid_particles 20481    1.1      0.0209    20.6    \n"
+        "\nLayer mesh : cells:94276  faces:302174  points:118672\n")
+    assert layers_added(tmp_path) == {"fluid_wall": 1.79, "fluid_particles": 1.1}
 
 
 def test_a_case_too_big_for_memory_or_disk_is_refused_with_the_estimate(tmp_path):

@@ -386,6 +386,8 @@ def test_openfoam_takes_refinement_and_iterations_from_the_command_line(mixed_ru
     run_dir, _, _ = mixed_run
     out = tmp_path / "case"
     export(run_dir, "--format", "openfoam", "--out", str(out), "--treat", "shrink:0.98", "--cells-per-dp", "3",
-           "--option", "refinement=2", "--option", "iterations=77")
+           "--option", "refinement=2", "--option", "iterations=77", "--option", "layers=2")
     assert re.search(r"endTime\s+77;", (out / "system" / "controlDict").read_text())
     assert "particles { level (2 2);" in (out / "system" / "snappyHexMeshDict").read_text()
+    assert "nSurfaceLayers 2;" in (out / "system" / "snappyHexMeshDict").read_text()
+    assert json.loads((out / "packbed.json").read_text())["layers"] == 2

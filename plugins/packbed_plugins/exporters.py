@@ -205,6 +205,9 @@ class OpenFoamExporter:
         **REGION_PARAMS,
         "cells_per_dp": Param(float, None, optional=True, help="background cells per Dp (default 8)"),
         "refinement": Param(int, None, optional=True, help="snappyHexMesh refinement levels at the particles (default 1)"),
+        "layers": Param(int, None, optional=True,
+                        help="prism layers snappyHexMesh adds at the particles and the wall (default 0; docs/cfd.md "
+                             "measures what 3 do to Δp/L)"),
         "reynolds": Param(float, None, optional=True,
                           help="particle Reynolds number Re_p = u·Dp/nu (default 5; with units, sets the velocity)"),
         "velocity": Param(float, None, optional=True,
@@ -284,7 +287,8 @@ def case_settings(options: dict[str, Any]):
             size = None  # units.particle_size but no fluid: the dimensionless case, at Re_p
     defaults = CaseSettings()
     given = {key: options[key] if options.get(key) is not None else getattr(defaults, key)
-             for key in ("cells_per_dp", "refinement", "iterations", "convergence_tolerance", "convergence_window")}
+             for key in ("cells_per_dp", "refinement", "layers", "iterations", "convergence_tolerance",
+                         "convergence_window")}
     return CaseSettings(**given, reynolds=options.get("reynolds"), velocity=options.get("velocity"),
                         particle_size=size, density=fluid.get("density"), dynamic_viscosity=fluid.get("viscosity"))
 

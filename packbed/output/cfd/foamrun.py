@@ -275,13 +275,26 @@ def section_of(info: dict[str, Any], cells: Cells) -> Section:
     return Section(porosity, ring_porosity, interstitial, ring_velocity)
 
 
+def layers_added(case: Path) -> dict[str, float]:
+    """The mean number of prism layers snappyHexMesh added on each patch: its log's last layer table (patch,
+    faces, layers, thickness), or nothing for a mesh without layers."""
+    log = Path(case) / "log.snappyHexMesh"
+    text = log.read_text(errors="replace") if log.is_file() else ""
+    if "overall thickness" not in text:
+        return {}
+    table = text.rsplit("overall thickness", 1)[1].split("\n\n", 1)[0]
+    rows = re.findall(r"^(\S+)\s+\d+\s+([0-9.eE+-]+)\s+[0-9.eE+-]+\s+[0-9.eE+-]+\s*$", table, re.MULTILINE)
+    return {patch: float(mean) for patch, mean in rows}
+
+
 def check_mesh_porosity(case: Path, info: dict[str, Any], section: Section, tolerance: float) -> dict[str, Any]:
     """Record the meshed porosity beside the bed's; refuse the case when they differ by more than ``tolerance``."""
     bed = float(info["section"]["porosity"])
     z0, z1 = info["probe_planes"]
     record = {"porosity_mesh": section.porosity, "porosity_bed": bed, "difference": section.porosity - bed,
               "tolerance": tolerance, "zone": [z0, z1], "ready": abs(section.porosity - bed) <= tolerance,
-              "cells_per_dp": info["cells_per_dp"], "refinement": info["refinement"]}
+              "cells_per_dp": info["cells_per_dp"], "refinement": info["refinement"],
+              "layers": info.get("layers", 0), "layers_added": layers_added(case)}
     (Path(case) / MESH_RECORD).write_text(json.dumps(record, indent=1) + "\n")
     return record
 
@@ -367,7 +380,8 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
     env = environment()
     cells = int(info["cells_estimated"])
     say(stream, f"{case}: about {cells:,} cells estimated ({info['cells_per_dp']:g} background cells per Dp, "
-                f"{info['refinement']} refinement level(s) at the particles)")
+                f"{info['refinement']} refinement level(s) at the particles, {info.get('layers', 0)} prism "
+                "layer(s))")
     warning = cell_warning(cells)
     if warning:
         say(stream, f"packbed: warning: {warning}")
@@ -390,6 +404,10 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
     record = check_mesh_porosity(case, info, section_of(info, cell_data(case, env, "0", velocity=False)),
                                  porosity_tolerance)
     say(stream, f"  {porosity_line(record)}")
+    if record["layers_added"]:
+        say(stream, "  prism layers added, of " + f"{record['layers']}: " + ", ".join(
+            f"{mean:.2g} at {patch.split('_', 1)[-1]}" for patch, mean in record["layers_added"].items())
+            + " (snappyHexMesh leaves them out at contacts, edges and narrow gaps)")
     if not record["ready"]:
         raise PackbedError(f"{case}: not ready: the {porosity_line(record)} at {info['cells_per_dp']:g} cells per Dp "
                            f"and {info['refinement']} refinement level(s); export with a finer --cells-per-dp or "

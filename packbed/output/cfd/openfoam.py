@@ -68,6 +68,11 @@ CELL_WARNING = 1_000_000
 #: 62,000 cells (tests/test_openfoam.py's case, docs/cfd.md's small run at 4, 5.5 and 7.5 cells per Dp;
 #: snappyHexMesh with nCellsBetweenLevels 2, one level), which it then estimates within 12 %.
 BAND_CELLS = 0.9
+#: Most prism layers a case asks snappyHexMesh for.
+MAX_LAYERS = 10
+#: Of the layers asked for, the share snappyHexMesh adds on a bed's snapped surfaces (it collapses them at
+#: contacts, edges and narrow gaps): docs/cfd.md's sphere meshes got 1.1 of 3 at the particles, 1.8 at the wall.
+LAYER_SHARE = 0.4
 
 
 @dataclass
@@ -77,6 +82,7 @@ class CaseSettings:
 
     cells_per_dp: float = 8.0
     refinement: int = 1  # snappyHexMesh levels at the particles
+    layers: int = 0  # prism layers snappyHexMesh adds at the particles and the column wall
     reynolds: float | None = None  # None: 5, or from velocity in a case with units
     velocity: float | None = None  # m/s; only in a case with units
     iterations: int = 2000
@@ -147,6 +153,8 @@ def check_settings(settings: CaseSettings) -> None:
             raise PackbedError(f"{name}: must be a finite number {allowed}, got {value:g}")
     if not 0 <= settings.refinement <= 6:
         raise PackbedError(f"--option refinement: must be 0 to 6 levels, got {settings.refinement}")
+    if not 0 <= settings.layers <= MAX_LAYERS:
+        raise PackbedError(f"--option layers: must be 0 to {MAX_LAYERS} prism layers, got {settings.layers}")
     if not 2 <= settings.convergence_window <= settings.iterations:
         raise PackbedError(f"--option convergence_window: must be 2 to the iterations ({settings.iterations}), "
                            f"got {settings.convergence_window}")
@@ -239,10 +247,15 @@ boundary
 
 def snappy_dict(location: np.ndarray, settings: CaseSettings) -> str:
     level = settings.refinement
+    layers = (f'"{SURFACE}_(particles|wall)" {{ nSurfaceLayers {settings.layers}; }}' if settings.layers else "")
+    # layers grow outward from the wall, the last one half the cell it meets: on a snapped mesh without them the
+    # first cell's centre sits anywhere from the wall, and the wall shear, most of a bed's Δp at low Re_p, with it
+    growth = "expansionRatio 1.2;\n    finalLayerThickness 0.5;" if settings.layers else \
+        "expansionRatio 1.0;\n    finalLayerThickness 0.3;"
     body = f"""
 castellatedMesh true;
 snap            true;
-addLayers       false;
+addLayers       {'true' if settings.layers else 'false'};
 
 geometry
 {{
@@ -296,9 +309,8 @@ snapControls
 addLayersControls
 {{
     relativeSizes true;
-    layers {{}}
-    expansionRatio 1.0;
-    finalLayerThickness 0.3;
+    layers {{{layers}}}
+    {growth}
     minThickness 0.1;
     nGrow 0;
     featureAngle 60;
@@ -533,7 +545,9 @@ def estimate_cells(info: dict[str, Any], particle_area: float, settings: CaseSet
     h = 1.0 / settings.cells_per_dp
     background = info["volume"] / h ** 3
     band = BAND_CELLS * particle_area / h ** 2 * (8 ** settings.refinement - 1)
-    return int(round(background + band))
+    # a layer cell on each face of the refined surface, the share of the layers snappyHexMesh manages to add
+    layer = LAYER_SHARE * settings.layers * particle_area / (h / 2 ** settings.refinement) ** 2
+    return int(round(background + band + layer))
 
 
 def cell_warning(cells: int) -> str | None:
@@ -575,7 +589,7 @@ def readme(settings: CaseSettings, info: dict[str, Any], cores: int) -> str:
     return f"""packbed OpenFOAM case (OpenFOAM v1912; Debian: apt-get install openfoam)
 
 {flow}
-Background cells: {settings.cells_per_dp:g} per Dp, {settings.refinement} refinement level(s) at the particles;
+Background cells: {settings.cells_per_dp:g} per Dp, {settings.refinement} refinement level(s) at the particles, {settings.layers} prism layer(s);
 about {info['cells_estimated']:,} cells estimated before meshing.
 Treatment: {info['treatment']}; porosity of the fluid geometry {info['porosity_exported']:.4f}
 (bed, Monte Carlo: {info['porosity_bed']:.4f}) in z {info['porosity_zone'][0]:.4g}-{info['porosity_zone'][1]:.4g} Dp.
@@ -751,7 +765,7 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     info.update({"location_in_mesh": location.tolist(), "background": block_info, "probe_planes": list(planes),
                  "reynolds": settings.re_p, "velocity": settings.u, "viscosity": settings.viscosity,
                  "cells_per_dp": settings.cells_per_dp, "refinement": settings.refinement,
-                 "particle_area": particle_area})
+                 "layers": settings.layers, "particle_area": particle_area})
     info["cells_estimated"] = estimate_cells(info, particle_area, settings)
     warning = cell_warning(info["cells_estimated"])
     cores = os.cpu_count() or 1
@@ -761,8 +775,8 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
                    "dynamic_viscosity": settings.dynamic_viscosity} if settings.physical else {"length": "Dp"}),
         "length": length, "velocity": settings.u, "viscosity": settings.viscosity, "reynolds": settings.re_p,
         "column_radius": 0.5 * bed.column_diameter, "probe_planes": list(planes), "section": section,
-        "cells_per_dp": settings.cells_per_dp, "refinement": settings.refinement, "iterations": settings.iterations,
-        "convergence": {"tolerance": settings.convergence_tolerance, "window": settings.convergence_window},
+        "cells_per_dp": settings.cells_per_dp, "refinement": settings.refinement, "layers": settings.layers,
+        "iterations": settings.iterations, "convergence": {"tolerance": settings.convergence_tolerance, "window": settings.convergence_window},
         "cells_estimated": info["cells_estimated"], "treatment": info["treatment"],
         "fluid_volume": info["volume"], "particle_area": particle_area,
         "porosity_exported": info["porosity_exported"], "porosity_bed": info["porosity_bed"],
