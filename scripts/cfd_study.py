@@ -360,15 +360,32 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         text = (f"- {TITLES[shape]}: GCI of the finest mesh {_pct(g.gci_fine21)}, extrapolated Δp/L "
                 f"{ratio:.2f} × Eisfeld–Schnitzlein. ")
         if not met_gci:
-            text += ("The GCI target (≤ 5 %) is not met: the meshes are not in the asymptotic range "
-                     + ("(the differences change sign) " if g.oscillatory else "")
-                     + "— a finer set (each step ×1.3 or more in h) is what it takes. ")
+            text += "The GCI target (≤ 5 %) is not met"
+            if g.oscillatory or not g.converged:
+                text += (": the meshes are not in the asymptotic range"
+                         + (" (the differences change sign)" if g.oscillatory else "") + "; a finer set is what it "
+                         "takes. ")
+            else:
+                # at the apparent order the GCI falls as h^p: the cell size that would bring it to the target
+                factor = (g.gci_fine21 / GCI_TARGET) ** (1.0 / g.p)
+                text += (f": the apparent order is p = {g.p:.2f}, against the scheme's formal 1 to 2, "
+                         f"so each step of the mesh removes only a small part of the error. At that order a GCI "
+                         f"of 5 % would need cells {factor:.3g} times smaller than the finest here "
+                         f"({factor ** 3:.3g} times the cells)"
+                         + ("; one or two more steps of this family are what it takes. " if factor <= 2 else
+                            ", which is not a matter of refining this family: what it takes is a mesh whose error "
+                            "falls at the formal order (body-fitted near the contacts, prism layers that "
+                            "snappyHexMesh does not collapse there). "))
         if not met_es:
-            text += ("The extrapolated value is not within 15 % of the correlation: an extrapolation from meshes "
-                     "outside the asymptotic range, on castellated meshes that lose fluid in the narrow gaps (the "
-                     "meshed-porosity column), cannot tell the meshes' error from the correlation's; the full "
-                     "study's finer meshes and longer bed (`python scripts/cfd_study.py --out docs/cfd.md`, hours on "
-                     "one core) are what it takes to say which. ")
+            finest = studies[shape]["rows"][2]["dp"]
+            low, high = finest * (1 - g.gci_fine21), finest * (1 + g.gci_fine21)
+            es_low, es_high = b["es"] * (1 - ES_TARGET), b["es"] * (1 + ES_TARGET)
+            overlap = low <= es_high and es_low <= high
+            text += (f"The extrapolated value is not within 15 % of the correlation. The finest mesh with its GCI, "
+                     f"{low:.4g} to {high:.4g}, {'overlaps' if overlap else 'does not reach'} the correlation's "
+                     f"±15 % ({es_low:.4g} to {es_high:.4g})"
+                     + (": the CFD's own uncertainty is too wide to say whether they differ. " if overlap else
+                        ": the two differ by more than both uncertainties together. "))
         lines.append(text.rstrip())
     for shape in failed:
         lines.append(f"- {TITLES[shape]}: no GCI, a mesh or its solve failed (the table's row says why); a "

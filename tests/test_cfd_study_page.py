@@ -1,0 +1,68 @@
+"""scripts/cfd_study.py's page says what its numbers allow: a GCI and the cell size the target needs where the
+meshes converge, no GCI where they diverge, and the correlation's band beside the CFD's own."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from packbed.output.cfd.gci import gci
+
+
+@pytest.fixture(scope="module")
+def study():
+    path = Path(__file__).resolve().parents[1] / "scripts" / "cfd_study.py"
+    spec = importlib.util.spec_from_file_location("cfd_study", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def row(n: float, dp: float, cells: int) -> dict:
+    return {"treat": "bridges:0.2", "cells_per_dp": n, "layers": 3, "cells": cells, "cells_estimated": cells,
+            "volume": 60.0, "dp": dp, "iterations": 200, "ended_by": "dp_settled", "porosity_mesh": 0.521,
+            "porosity_bed": 0.520, "porosity_exported": 0.52, "porosity_bed_zone": 0.52, "seconds": 60.0,
+            "contacts": 185, "treated": 185, "layers_added": {"fluid_particles": 1.1, "fluid_wall": 1.8}}
+
+
+def page(study, tmp_path, dps: tuple[float, float, float]) -> str:
+    cells = (100_000, 300_000, 900_000)
+    rows = [row(n, dp, c) for n, dp, c in zip((6, 9, 13.5), dps, cells)]
+    h = tuple((60.0 / r["cells"]) ** (1 / 3) for r in rows[::-1])
+    bed = {"elements": 66, "eps": 0.52, "es": 96.85, "es_set": "spheres"}
+    studies = {"spheres": {"rows": rows, "bed": bed, "h": h, "gci": gci(h, tuple(r["dp"] for r in rows[::-1]))}}
+    args = argparse.Namespace(height=6.0, column=4.0, seed=3, treat="bridges:0.2", reynolds=5.0, layers=3, jobs=2,
+                              reuse=False, small=False, porosity_tol=0.2)
+    unlayered = dict(row(9, dps[1] * 0.93, 180_000), layers=0, layers_added={})
+    out = tmp_path / "cfd.md"
+    study.write_page(out, "python scripts/cfd_study.py", args, [6, 9, 13.5], studies, [rows[1]], "cfd_profile.png",
+                     600.0, unlayered)
+    return out.read_text()
+
+
+def test_a_slowly_converging_study_gets_its_gci_and_what_the_target_would_take(study, tmp_path):
+    text = page(study, tmp_path, (66.75, 68.74, 70.2))
+    assert "| spheres | 6 | 100,000 (100,000) |" in text and "1.1, 1.8 of 3" in text
+    assert "GCI not met" in text and "diverging" not in text
+    assert "the apparent order is p = " in text and "times the cells" in text
+    assert "one or two more steps of this family" in text  # p = 0.85: 1.5 times smaller cells would do
+    slow = page(study, tmp_path, (66.75, 68.74, 70.5))
+    assert "not a matter of refining this family" in slow  # p = 0.3: two orders of magnitude
+    assert "0.930 of it" in text  # the layers' comparison, from its own row
+    assert "overlaps the correlation's ±15 %" in text or "does not reach the correlation's ±15 %" in text
+
+
+def test_a_diverging_study_gets_no_gci(study, tmp_path):
+    text = page(study, tmp_path, (60.41, 63.40, 66.46))
+    assert "diverging; GCI not met" in text and "none (finest 66.46)" in text
+    assert "the apparent order is" not in text
+
+
+def test_a_converged_study_meets_its_targets(study, tmp_path):
+    # second order to 90: the differences shrink by r² between the meshes
+    h = [(60.0 / c) ** (1 / 3) for c in (100_000, 300_000, 900_000)]
+    text = page(study, tmp_path, tuple(90.0 - 40.0 * x ** 2 for x in h))
+    assert "GCI met, ES met" in text
