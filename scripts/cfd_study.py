@@ -135,7 +135,31 @@ def bed_numbers(run_dir: Path, plugins, shape_key: str, rows: list[dict], reynol
     es = eisfeld_schnitzlein(eps, d_v, bed.column_diameter, 1.0 / reynolds, 1.0, **dataclasses.asdict(constants))
     report = json.loads((run_dir / "report.json").read_text())
     return {"elements": len(bed), "height": report.get("bed_height"), "d_v": d_v, "eps": eps, "es": es,
-            "es_set": SHAPES[shape_key][1], "column": bed.column_diameter}
+            "es_set": SHAPES[shape_key][1], "column": bed.column_diameter,
+            "fluids": fluids_correlations(eps, 6.0 * shape.volume() / shape.area(), bed.column_diameter, reynolds)}
+
+
+def fluids_correlations(eps: float, d_sauter: float, column: float, reynolds: float) -> dict[str, float]:
+    """Δp/L (ρU²/Dp) of the correlations ``fluids.packed_bed`` has that are inside the ranges their sources state
+    at this bed, as the pressure_drop analyser evaluates them (d = Sauter, the wall-corrected ones given Dc)."""
+    import inspect
+
+    import fluids.packed_bed as packed_bed
+    from packbed_plugins.pressure_drop import VALIDITY, out_of_range
+
+    re_p = reynolds * d_sauter  # U = Dp = 1, ν = 1/Re_p: the Reynolds number on the Sauter diameter
+    inside = {}
+    for name, entry in packed_bed.packed_beds_correlations.items():
+        function = entry[0] if isinstance(entry, tuple) else entry
+        kwargs = {"dp": d_sauter, "voidage": eps, "vs": 1.0, "rho": 1.0, "mu": 1.0 / reynolds, "L": 1.0}
+        if "Dt" in inspect.signature(function).parameters:
+            kwargs["Dt"] = column
+        value = function(**kwargs)
+        leaves = out_of_range(VALIDITY.get(name, {}), {"Re_p": re_p, "Re_Erg": re_p / (1.0 - eps), "porosity": eps,
+                                                        "D/d": column / d_sauter})
+        if not leaves and math.isfinite(value) and value > 0:
+            inside[name] = float(value)
+    return inside
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -226,6 +250,14 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _spread(values: dict[str, float] | None) -> str:
+    """The lowest and highest of the in-range correlations, named."""
+    if not values:
+        return "none in range"
+    (low_name, low), (high_name, high) = min(values.items(), key=lambda kv: kv[1]), max(values.items(), key=lambda kv: kv[1])
+    return f"{len(values)}: {low:.4g} ({low_name}) to {high:.4g} ({high_name})"
+
+
 def _layers(row: dict) -> str:
     """The mean prism layers snappyHexMesh added at the particles and the wall, of those asked."""
     added = row.get("layers_added") or {}
@@ -273,7 +305,10 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "tested on NASA's worked example in tests/test_cfd_case.py); Richardson extrapolation to h = 0;",
         "- Eisfeld and Schnitzlein (2001, Chem. Eng. Sci. 56, 4321) with the bed's own porosity between the "
         "planes (Monte Carlo, untreated bed), d = d_v (the sphere of the particle's volume) and the paper's "
-        "constants for the shape (Raschig rings: its fit of all shapes; the paper has no ring set).",
+        "constants for the shape (Raschig rings: its fit of all shapes; the paper has no ring set);",
+        "- beside it, the correlations of `fluids.packed_bed` that are inside the ranges their sources state at "
+        "this bed (Re_p, ε, Dc/d), on the same porosity with the Sauter diameter 6V/S, as the `pressure_drop` "
+        "analyser evaluates them: how far the correlations themselves spread at Dc/Dp this small.",
         "",
         "## Δp/L on three meshes",
         "",
@@ -292,8 +327,9 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                          f"({ended[row['ended_by']]}) | {row['dp']:.4g} | {row['seconds'] / 60:.1f} min |")
     lines += ["", "## Extrapolated Δp/L, GCI and Eisfeld–Schnitzlein", "",
               "| shape | elements | ε (bed, section) | p | Δp/L extrapolated | GCI fine | Eisfeld–Schnitzlein | "
-              "extrapolated (or finest) / ES | targets (GCI ≤ 5 %, within 15 % of ES) |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "extrapolated (or finest) / ES | targets (GCI ≤ 5 %, within 15 % of ES) | `fluids`' correlations "
+              "in their ranges |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     verdicts, failed = [], []
     for shape, s in studies.items():
         g, b = s["gci"], s["bed"]
@@ -316,7 +352,8 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         gci_cell = "—" if g.diverging else _pct(g.gci_fine21)
         lines.append(f"| {TITLES[shape]} | {b['elements']} | {b['eps']:.4f} | {p_cell} | {ext_cell} | "
                      f"{gci_cell} | {b['es']:.4g} ({b['es_set']}) | {ratio_cell} | {note}"
-                     f"GCI {'met' if met_gci else 'not met'}, ES {'met' if met_es else 'not met'} |")
+                     f"GCI {'met' if met_gci else 'not met'}, ES {'met' if met_es else 'not met'} | "
+                     f"{_spread(b.get('fluids'))} |")
     lines += ["", "## Each contact treatment's effect", "",
               f"On the {TITLES[next(iter(studies))]} bed at {resolutions[1]:g} cells per Dp:", "",
               "| treatment | contacts treated | exported ε − bed ε (0 to the bed top) | meshed ε − bed ε (section) | "

@@ -32,7 +32,8 @@ def page(study, tmp_path, dps: tuple[float, float, float]) -> str:
     cells = (100_000, 300_000, 900_000)
     rows = [row(n, dp, c) for n, dp, c in zip((6, 9, 13.5), dps, cells)]
     h = tuple((60.0 / r["cells"]) ** (1 / 3) for r in rows[::-1])
-    bed = {"elements": 66, "eps": 0.52, "es": 96.85, "es_set": "spheres"}
+    bed = {"elements": 66, "eps": 0.52, "es": 96.85, "es_set": "spheres",
+           "fluids": study.fluids_correlations(0.52, 1.0, 4.0, 5.0)}
     studies = {"spheres": {"rows": rows, "bed": bed, "h": h, "gci": gci(h, tuple(r["dp"] for r in rows[::-1]))}}
     args = argparse.Namespace(height=6.0, column=4.0, seed=3, treat="bridges:0.2", reynolds=5.0, layers=3, jobs=2,
                               reuse=False, small=False, porosity_tol=0.2)
@@ -52,6 +53,15 @@ def test_a_slowly_converging_study_gets_its_gci_and_what_the_target_would_take(s
     slow = page(study, tmp_path, (66.75, 68.74, 70.5))
     assert "not a matter of refining this family" in slow  # p = 0.3: two orders of magnitude
     assert "0.930 of it" in text  # the layers' comparison, from its own row
+    import fluids.packed_bed as packed_bed
+
+    # at ε 0.52, Re_p 5, Dc 4 Dp: Ergun and Idelchik in their ranges, KTA (ε to 0.42) and Harrison et al.
+    # (Dc/d from 8.3) not
+    inside = study.fluids_correlations(0.52, 1.0, 4.0, 5.0)
+    assert inside["Ergun"] == packed_bed.Ergun(dp=1.0, voidage=0.52, vs=1.0, rho=1.0, mu=0.2)
+    assert "Idelchik" in inside and "KTA" not in inside and "Harrison, Brunner & Hecker" not in inside
+    low, high = min(inside, key=inside.get), max(inside, key=inside.get)
+    assert f"| {len(inside)}: {inside[low]:.4g} ({low}) to {inside[high]:.4g} ({high}) |" in text
     assert "overlaps the correlation's ±15 %" in text or "does not reach the correlation's ±15 %" in text
 
 
