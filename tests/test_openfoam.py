@@ -60,6 +60,24 @@ def test_each_treatment_meshes_and_passes_checkmesh(run_dir, tmp_path, treat):
     assert 2_000 < cells < 200_000
 
 
+def test_prism_layers_are_added_and_read_back(run_dir, tmp_path):
+    from click.testing import CliRunner
+
+    from packbed.cli import main
+    from packbed.output.cfd.foamrun import layers_added
+
+    case = tmp_path / "case"
+    result = CliRunner().invoke(main, ["export", str(run_dir), "--format", "openfoam", "--out", str(case),
+                                       "--treat", "bridges:0.2", "--cells-per-dp", "4", "--option", "layers=2"])
+    assert result.exit_code == 0, result.output
+    run_tool(case, ENV, "blockMesh")
+    assert "Finished meshing without any errors" in run_tool(case, ENV, "snappyHexMesh", "-overwrite")
+    assert failed_checks(run_tool(case, ENV, "checkMesh")) == 0
+    added = layers_added(case)
+    # snappyHexMesh leaves layers out at contacts and edges, never adds more than asked
+    assert set(added) == {"fluid_wall", "fluid_particles"} and all(0 < mean <= 2 for mean in added.values()), added
+
+
 def _solve(case, *extra):
     from click.testing import CliRunner
 
