@@ -117,7 +117,7 @@ def test_settings_units_and_refusals():
 def test_cell_estimate_and_warning():
     from packbed.output.cfd.openfoam import CELL_WARNING, CaseSettings, cell_warning, estimate_cells
 
-    settings = CaseSettings(cells_per_dp=4.0, refinement=1)
+    settings = CaseSettings(cells_per_dp=4.0, refinement=1, layers=0)
     # 100 Dp³ of fluid in (1/4 Dp)³ cells, 50 Dp² of particles: 6,400 + 0.9 · 50 · 16 · 7
     assert estimate_cells({"volume": 100.0}, 50.0, settings) == 6400 + round(0.9 * 50 * 16 * 7)
     # three prism layers asked: the share snappyHexMesh adds, a cell on each face of the refined surface
@@ -131,9 +131,9 @@ def test_layers_reach_snappyhexmesh_and_what_it_added_is_read_back(tmp_path):
     from packbed.output.cfd.foamrun import layers_added
     from packbed.output.cfd.openfoam import CaseSettings, snappy_dict
 
-    plain = snappy_dict(np.zeros(3), CaseSettings())
+    plain = snappy_dict(np.zeros(3), CaseSettings(layers=0))
     assert re.search(r"addLayers\s+false;", plain) and "layers {}" in plain and "nSurfaceLayers" not in plain
-    layered = snappy_dict(np.zeros(3), CaseSettings(layers=3))
+    layered = snappy_dict(np.zeros(3), CaseSettings())  # 3 by default
     assert re.search(r"addLayers\s+true;", layered)
     assert 'layers {"fluid_(particles|wall)" { nSurfaceLayers 3; }}' in layered
     assert "expansionRatio 1.2;" in layered and "finalLayerThickness 0.5;" in layered

@@ -4,8 +4,9 @@ Runs where OpenFOAM v1912 is installed (Debian: ``apt-get install openfoam``;
 ``.ci/run`` installs it when it may) and is skipped, saying so, elsewhere.
 Cheap on purpose: a Dc = 4 column of 12 cylinders (six on the base, six resting
 on them: contacts with the base, the wall and each other) at 4
-background cells per Dp, one refinement level at the particles (about 9,500
-cells, some 3 s of snappyHexMesh per treatment on one core; 30 cylinders took
+background cells per Dp, one refinement level and the default 3 prism layers at the
+particles (about 14,600 cells, 9,500 without the layers; some 3 s of snappyHexMesh
+per treatment on one core; 30 cylinders took
 twice that and meshed nothing the 12 do not). One case of them is also solved
 (``packbed cfd solve``, some 60 iterations to the Δp/L stop, 2 s): the Δp read back,
 the convergence control, a clean rerun, the porosity refusal, and the same case
@@ -57,7 +58,7 @@ def test_each_treatment_meshes_and_passes_checkmesh(run_dir, tmp_path, treat):
     for patch in ("fluid_inlet", "fluid_outlet", "fluid_wall", "fluid_particles"):
         assert patch in boundary, patch
     cells = int(report.split("cells:", 1)[1].split()[0])
-    assert 2_000 < cells < 200_000
+    assert 2_000 < cells < 200_000, cells
 
 
 def test_prism_layers_are_added_and_read_back(run_dir, tmp_path):

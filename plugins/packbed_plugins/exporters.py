@@ -206,8 +206,8 @@ class OpenFoamExporter:
         "cells_per_dp": Param(float, None, optional=True, help="background cells per Dp (default 8)"),
         "refinement": Param(int, None, optional=True, help="snappyHexMesh refinement levels at the particles (default 1)"),
         "layers": Param(int, None, optional=True,
-                        help="prism layers snappyHexMesh adds at the particles and the wall (default 0; docs/cfd.md "
-                             "measures what 3 do to Δp/L)"),
+                        help="prism layers snappyHexMesh adds at the particles and the wall (default 3; 0: none, "
+                             "docs/cfd.md measures what they do to Δp/L)"),
         "reynolds": Param(float, None, optional=True,
                           help="particle Reynolds number Re_p = u·Dp/nu (default 5; with units, sets the velocity)"),
         "velocity": Param(float, None, optional=True,
