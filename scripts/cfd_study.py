@@ -250,6 +250,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _spread_of(rows: list[dict]) -> float:
+    """The three meshes' Δp/L range over the finest one's."""
+    dp = [row["dp"] for row in rows]
+    return (max(dp) - min(dp)) / dp[-1]
+
+
+def _fluids_place(value: float, values: dict[str, float] | None) -> str:
+    """Where a Δp/L falls among the in-range correlations of fluids."""
+    if not values:
+        return ""
+    low, high = min(values.values()), max(values.values())
+    where = "inside" if low <= value <= high else "above" if value > high else "below"
+    return f", {where} the range of `fluids`' correlations ({low:.4g} to {high:.4g})"
+
+
 def _spread(values: dict[str, float] | None) -> str:
     """The lowest and highest of the in-range correlations, named."""
     if not values:
@@ -338,10 +353,13 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             failed.append(shape)
             continue
         finest = s["rows"][2]["dp"]
-        if g.diverging:  # no limit to extrapolate to: the finest mesh's value is set beside the correlation
+        if g.diverging or g.oscillatory:
+            # no limit to extrapolate to: the finest mesh's value is set beside the correlation, and an oscillating
+            # one's uncertainty is the spread of its meshes (Celik's formula would give a small GCI from it)
             ratio = finest / b["es"]
             met_gci = met_es = False
-            note, p_cell, ext_cell, ratio_cell = "diverging; ", "—", f"none (finest {finest:.4g})", f"{ratio:.3f} (finest)"
+            note = "diverging; " if g.diverging else "oscillatory; "
+            p_cell, ext_cell, ratio_cell = "—", f"none (finest {finest:.4g})", f"{ratio:.3f} (finest)"
         else:
             ratio = g.phi_ext / b["es"] if math.isfinite(g.phi_ext) else math.nan
             met_gci = g.converged and not g.oscillatory and g.gci_fine21 <= GCI_TARGET
@@ -349,7 +367,8 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             note = ("oscillatory; " if g.oscillatory else "") + ("p did not settle; " if not g.converged else "")
             p_cell, ext_cell, ratio_cell = f"{g.p:.2f}", f"{g.phi_ext:.4g}", f"{ratio:.3f}"
         verdicts.append((shape, met_gci, met_es, g, ratio))
-        gci_cell = "—" if g.diverging else _pct(g.gci_fine21)
+        gci_cell = ("—" if g.diverging else f"— (spread {_pct(_spread_of(s['rows']))})" if g.oscillatory
+                    else _pct(g.gci_fine21))
         lines.append(f"| {TITLES[shape]} | {b['elements']} | {b['eps']:.4f} | {p_cell} | {ext_cell} | "
                      f"{gci_cell} | {b['es']:.4g} ({b['es_set']}) | {ratio_cell} | {note}"
                      f"GCI {'met' if met_gci else 'not met'}, ES {'met' if met_es else 'not met'} | "
@@ -382,26 +401,39 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                      "sit from the wall.")
     lines += ["", "## Reading the result", ""]
     for shape, met_gci, met_es, g, ratio in verdicts:
-        if g.diverging:
-            dp = [row["dp"] for row in studies[shape]["rows"]]
+        rows, bed = studies[shape]["rows"], studies[shape]["bed"]
+        dp = [row["dp"] for row in rows]
+        gap = [row["porosity_mesh"] - row["porosity_bed"] for row in rows]
+        # the mesh still gains (or loses) fluid from one mesh to the next: each mesh is of a slightly other bed
+        moving_geometry = abs(gap[0] - gap[2]) > 0.005
+        geometry = (f"The meshed fluid's porosity still moves towards the bed's (meshed ε − bed ε: "
+                    f"{', '.join(f'{x:+.4f}' for x in gap)}): the narrow gaps' fluid is meshed a little more at each "
+                    "step, so each mesh is of a slightly different bed. ") if moving_geometry else ""
+        if g.diverging or g.oscillatory:
+            steps = (f"by {dp[1] - dp[0]:+.3g} from {resolutions[0]:g} to {resolutions[1]:g} cells per Dp and by "
+                     f"{dp[2] - dp[1]:+.3g} from {resolutions[1]:g} to {resolutions[2]:g}")
+            how = ("still rises as the mesh is refined, " + steps + ": the finer step moves it as much or more, so "
+                   "the meshes are not in the asymptotic range, and Celik's formula (which takes |ln|) would call "
+                   "that a high order with a small GCI") if g.diverging else (
+                   "moves one way and then the other, " + steps + f": the three meshes span "
+                   f"{_pct(_spread_of(rows))} of the finest value; across a sign change Celik's procedure gives no "
+                   "error estimate, and its formula's GCI would be a figure of that change, not of the error")
             lines.append(
-                f"- {TITLES[shape]}: no GCI and no extrapolation. Δp/L still rises as the mesh is refined, by "
-                f"{dp[1] - dp[0]:+.3g} from {resolutions[0]:g} to {resolutions[1]:g} cells per Dp and by "
-                f"{dp[2] - dp[1]:+.3g} from {resolutions[1]:g} to {resolutions[2]:g}: the finer step moves it as much "
-                "or more, so the meshes are not in the asymptotic range, and Celik's formula (which takes |ln|) "
-                "would call that a high order with a small GCI. The finest mesh gives "
-                f"{ratio:.2f} × Eisfeld–Schnitzlein. What it would take: meshes whose wall shear is resolved "
-                "(prism layers, more refinement levels at the particles or a finer background) until the step "
-                "from one mesh to the next shrinks; then three of them.")
+                f"- {TITLES[shape]}: no GCI and no extrapolation. Δp/L {how}. The finest mesh gives {ratio:.2f} × "
+                f"Eisfeld–Schnitzlein{_fluids_place(dp[2], bed.get('fluids'))}. {geometry}What it would take: "
+                + ("a contact treatment that closes those gaps the same way on every mesh (bridges, with a "
+                   "--contact-tol over every gap the coarsest mesh cannot resolve) or meshes that resolve them, "
+                   if moving_geometry
+                   else "meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
+                        "background) ")
+                + "until the step from one mesh to the next shrinks; then three of them.")
             continue
         text = (f"- {TITLES[shape]}: GCI of the finest mesh {_pct(g.gci_fine21)}, extrapolated Δp/L "
-                f"{ratio:.2f} × Eisfeld–Schnitzlein. ")
+                f"{ratio:.2f} × Eisfeld–Schnitzlein{_fluids_place(g.phi_ext, bed.get('fluids'))}. ")
         if not met_gci:
             text += "The GCI target (≤ 5 %) is not met"
-            if g.oscillatory or not g.converged:
-                text += (": the meshes are not in the asymptotic range"
-                         + (" (the differences change sign)" if g.oscillatory else "") + "; a finer set is what it "
-                         "takes. ")
+            if not g.converged:
+                text += ": the apparent order did not settle; a finer set is what it takes. "
             else:
                 # at the apparent order the GCI falls as h^p: the cell size that would bring it to the target
                 factor = (g.gci_fine21 / GCI_TARGET) ** (1.0 / g.p)
@@ -414,16 +446,15 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                             "falls at the formal order (body-fitted near the contacts, prism layers that "
                             "snappyHexMesh does not collapse there). "))
         if not met_es:
-            finest = studies[shape]["rows"][2]["dp"]
-            low, high = finest * (1 - g.gci_fine21), finest * (1 + g.gci_fine21)
-            es_low, es_high = b["es"] * (1 - ES_TARGET), b["es"] * (1 + ES_TARGET)
+            low, high = dp[2] * (1 - g.gci_fine21), dp[2] * (1 + g.gci_fine21)
+            es_low, es_high = bed["es"] * (1 - ES_TARGET), bed["es"] * (1 + ES_TARGET)
             overlap = low <= es_high and es_low <= high
             text += (f"The extrapolated value is not within 15 % of the correlation. The finest mesh with its GCI, "
                      f"{low:.4g} to {high:.4g}, {'overlaps' if overlap else 'does not reach'} the correlation's "
                      f"±15 % ({es_low:.4g} to {es_high:.4g})"
                      + (": the CFD's own uncertainty is too wide to say whether they differ. " if overlap else
                         ": the two differ by more than both uncertainties together. "))
-        lines.append(text.rstrip())
+        lines.append((text + geometry).rstrip())
     for shape in failed:
         lines.append(f"- {TITLES[shape]}: no GCI, a mesh or its solve failed (the table's row says why); a "
                      "different resolution or treatment is what it takes.")

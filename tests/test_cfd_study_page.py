@@ -28,13 +28,20 @@ def row(n: float, dp: float, cells: int) -> dict:
             "contacts": 185, "treated": 185, "layers_added": {"fluid_particles": 1.1, "fluid_wall": 1.8}}
 
 
-def page(study, tmp_path, dps: tuple[float, float, float]) -> str:
+def shape_study(study, dps: tuple[float, float, float], es: float) -> dict:
     cells = (100_000, 300_000, 900_000)
     rows = [row(n, dp, c) for n, dp, c in zip((6, 9, 13.5), dps, cells)]
     h = tuple((60.0 / r["cells"]) ** (1 / 3) for r in rows[::-1])
-    bed = {"elements": 66, "eps": 0.52, "es": 96.85, "es_set": "spheres",
+    bed = {"elements": 66, "eps": 0.52, "es": es, "es_set": "spheres",
            "fluids": study.fluids_correlations(0.52, 1.0, 4.0, 5.0)}
-    studies = {"spheres": {"rows": rows, "bed": bed, "h": h, "gci": gci(h, tuple(r["dp"] for r in rows[::-1]))}}
+    return {"rows": rows, "bed": bed, "h": h, "gci": gci(h, tuple(r["dp"] for r in rows[::-1]))}
+
+
+def page(study, tmp_path, dps: tuple[float, float, float], rings: tuple[float, float, float] | None = None) -> str:
+    studies = {"spheres": shape_study(study, dps, 96.85)}
+    if rings:
+        studies["rings"] = shape_study(study, rings, 22.8)
+    rows = studies["spheres"]["rows"]
     args = argparse.Namespace(height=6.0, column=4.0, seed=3, treat="bridges:0.2", reynolds=5.0, layers=3, jobs=2,
                               reuse=False, small=False, porosity_tol=0.2)
     unlayered = dict(row(9, dps[1] * 0.93, 180_000), layers=0, layers_added={})
@@ -76,3 +83,22 @@ def test_a_converged_study_meets_its_targets(study, tmp_path):
     h = [(60.0 / c) ** (1 / 3) for c in (100_000, 300_000, 900_000)]
     text = page(study, tmp_path, tuple(90.0 - 40.0 * x ** 2 for x in h))
     assert "GCI met, ES met" in text
+
+
+def test_an_oscillating_study_gets_the_spread_of_its_meshes_not_a_gci(study, tmp_path):
+    # the layered cylinders of docs/cfd.md: down, then up; Celik's formula gives p = 8 and a 0.1 % GCI from it
+    text = page(study, tmp_path, (70.71, 70.67, 71.32))
+    assert "oscillatory; GCI not met" in text and "none (finest 71.32)" in text
+    assert f"— (spread {100 * (71.32 - 70.67) / 71.32:.1f} %)" in text
+    assert "moves one way and then the other" in text
+
+
+def test_each_shape_is_set_beside_its_own_correlation(study, tmp_path):
+    text = page(study, tmp_path, (66.75, 68.74, 70.2), rings=(34.08, 34.31, 34.62))
+    spheres = text.split("- spheres:", 1)[1].split("\n", 1)[0]
+    assert f"({96.85 * 0.85:.4g} to {96.85 * 1.15:.4g})" in spheres  # never the rings' 22.8
+    rings = text.split("- rings:", 1)[1].split("\n", 1)[0] if "- rings:" in text else \
+        text.split("- Raschig rings", 1)[1].split("\n", 1)[0]
+    assert f"{34.62 / 22.8:.2f} × Eisfeld–Schnitzlein" in rings
+    # the meshed porosity here does not move between the meshes: the wall-shear reading, not the gaps'
+    assert "meshes whose wall shear is resolved" in rings
