@@ -142,19 +142,12 @@ def bed_numbers(run_dir: Path, plugins, shape_key: str, rows: list[dict], reynol
 def fluids_correlations(eps: float, d_sauter: float, column: float, reynolds: float) -> dict[str, float]:
     """Δp/L (ρU²/Dp) of the correlations ``fluids.packed_bed`` has that are inside the ranges their sources state
     at this bed, as the pressure_drop analyser evaluates them (d = Sauter, the wall-corrected ones given Dc)."""
-    import inspect
-
-    import fluids.packed_bed as packed_bed
     from packbed_plugins.pressure_drop import VALIDITY, out_of_range
+    from packbed_plugins.pressure_drop import fluids_correlations as evaluate
 
     re_p = reynolds * d_sauter  # U = Dp = 1, ν = 1/Re_p: the Reynolds number on the Sauter diameter
     inside = {}
-    for name, entry in packed_bed.packed_beds_correlations.items():
-        function = entry[0] if isinstance(entry, tuple) else entry
-        kwargs = {"dp": d_sauter, "voidage": eps, "vs": 1.0, "rho": 1.0, "mu": 1.0 / reynolds, "L": 1.0}
-        if "Dt" in inspect.signature(function).parameters:
-            kwargs["Dt"] = column
-        value = function(**kwargs)
+    for name, value in evaluate(eps, d_sauter, column, 1.0, 1.0 / reynolds, 1.0):
         leaves = out_of_range(VALIDITY.get(name, {}), {"Re_p": re_p, "Re_Erg": re_p / (1.0 - eps), "porosity": eps,
                                                         "D/d": column / d_sauter})
         if not leaves and math.isfinite(value) and value > 0:

@@ -55,6 +55,19 @@ VALIDITY: dict[str, dict[str, tuple[float, float]]] = {
 ES_NAME = "Eisfeld & Schnitzlein"
 
 
+def fluids_correlations(eps: float, diameter: float, column: float, rho: float, mu: float, u: float):
+    """(name, Δp/L) of every correlation ``fluids.packed_bed`` has, at this bed and flow; the wall-corrected ones
+    among them (those that take Dt) get the column."""
+    import fluids.packed_bed as packed_bed
+
+    for name, entry in packed_bed.packed_beds_correlations.items():
+        function = entry[0] if isinstance(entry, tuple) else entry
+        kwargs = {"dp": diameter, "voidage": eps, "vs": u, "rho": rho, "mu": mu, "L": 1.0}
+        if "Dt" in inspect.signature(function).parameters:
+            kwargs["Dt"] = column
+        yield name, function(**kwargs)
+
+
 def out_of_range(ranges: dict[str, tuple[float, float]], values: dict[str, float]) -> list[str]:
     """One phrase per range a value leaves, e.g. 'Re_Erg = 0.5 outside 1–2300'."""
     return [f"{name} = {values[name]:.4g} outside {lo:g}–{hi:g}" for name, (lo, hi) in ranges.items()
@@ -105,8 +118,6 @@ class PressureDrop(Analyser):
         return max(sampling_memory(v["points"]), Surface(points=v["surface_points"]).memory(context))
 
     def analyse(self, context: AnalysisContext) -> dict:
-        import fluids.packed_bed as packed_bed
-
         v = self.values
         z_lo, z_hi = interior_window(context, v["z_min"], v["z_max"])
         if not z_hi > z_lo:
@@ -149,12 +160,8 @@ class PressureDrop(Analyser):
         set_name, constants = es_constants_for(shapes)
         add(ES_NAME, eisfeld_schnitzlein(eps, d_volume, column, rho, mu, u, constants), d_volume,
             {"Re_p": ES_RANGE["Re_p"], "D/d": ES_RANGE["D/dp"], "porosity": ES_RANGE["porosity"]})
-        for name, entry in packed_bed.packed_beds_correlations.items():
-            function = entry[0] if isinstance(entry, tuple) else entry
-            kwargs = {"dp": d_sauter, "voidage": eps, "vs": u, "rho": rho, "mu": mu, "L": 1.0}
-            if "Dt" in inspect.signature(function).parameters:
-                kwargs["Dt"] = column  # the wall-corrected ones among them get the column
-            add(name, function(**kwargs), d_sauter, VALIDITY.get(name, {}))
+        for name, value in fluids_correlations(eps, d_sauter, column, rho, mu, u):
+            add(name, value, d_sauter, VALIDITY.get(name, {}))
         values = dict(zip(rows["name"], rows["value"]))
         return {
             "eisfeld_schnitzlein": values[ES_NAME],
