@@ -2,20 +2,25 @@
 
 For each shape (spheres, equilateral cylinders, Raschig rings) a bed is filled in a small column (--column,
 Dc/Dp 4–5) to --height Dp, exported as an OpenFOAM case with the contact treatment --treat at three mesh
-resolutions (--resolutions, background cells per Dp, one refinement level at the particles), meshed and
+resolutions (--resolutions, background cells per Dp, one refinement level and --layers prism layers at the
+particles), meshed and
 solved by ``packbed cfd solve`` (steady laminar simpleFoam at Re_p = --reynolds; the run ends when Δp/L has
 settled, packbed.output.cfd.openfoam's runTimeControl). Δp/L over the bed section is extrapolated to zero
 cell size (Richardson) with the grid convergence index of Celik et al. (2008) (packbed.output.cfd.gci) and
 compared with Eisfeld–Schnitzlein (2001) on the bed's own porosity (packbed.solids.correlations). The
 treatments of --treatments are each solved on the first shape's bed at the middle resolution, to show
-their effect on Δp/L.
+their effect on Δp/L, and so is the same case with and without the prism layers. Beside the correlation go
+those of fluids.packed_bed that are inside their stated ranges at the bed.
 
-    python scripts/cfd_study.py --out runs/cfd_study/cfd.md            # the full study: hours
+    python scripts/cfd_study.py --resolutions 6,9,13.5 --column 4 --height 6 --jobs 2 --out docs/cfd.md \
+        --runs runs/cfd_layers                                         # docs/cfd.md: 97 min of cases, 2 cores
+    python scripts/cfd_study.py --out runs/cfd_study/cfd.md            # the defaults' study: hours
     python scripts/cfd_study.py --shapes cylinders --resolutions 4,5.5,7.5 --column 4 --height 3 --small \
-        --out runs/cfd_small/cfd.md                                   # docs/cfd.md's small run: minutes
+        --out runs/cfd_small/cfd.md                                   # a small run through every path: minutes
 
 The page goes where --out says (default runs/cfd_study/cfd.md, never over docs/cfd.md unless asked), its
-figure beside it. Needs OpenFOAM v1912 (Debian: apt-get install openfoam); one solve at a time, one core.
+figure beside it. Needs OpenFOAM v1912 (Debian: apt-get install openfoam); --jobs cases at a time (1 by
+default), each solve on one core.
 """
 
 from __future__ import annotations
