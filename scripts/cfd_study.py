@@ -405,8 +405,8 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         # the mesh still gains (or loses) fluid from one mesh to the next: each mesh is of a slightly other bed
         moving_geometry = abs(gap[0] - gap[2]) > 0.005
         geometry = (f"The meshed fluid's porosity still moves towards the bed's (meshed ε − bed ε: "
-                    f"{', '.join(f'{x:+.4f}' for x in gap)}): the narrow gaps' fluid is meshed a little more at each "
-                    "step, so each mesh is of a slightly different bed. ") if moving_geometry else ""
+                    f"{', '.join(f'{x:+.4f}' for x in gap)}): each mesh holds a "
+                    "little more of the bed's fluid, so each is of a slightly different bed. ") if moving_geometry else ""
         if g.diverging or g.oscillatory:
             steps = (f"by {dp[1] - dp[0]:+.3g} from {resolutions[0]:g} to {resolutions[1]:g} cells per Dp and by "
                      f"{dp[2] - dp[1]:+.3g} from {resolutions[1]:g} to {resolutions[2]:g}")
@@ -419,8 +419,8 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             lines.append(
                 f"- {TITLES[shape]}: no GCI and no extrapolation. Δp/L {how}. The finest mesh gives {ratio:.2f} × "
                 f"Eisfeld–Schnitzlein{_fluids_place(dp[2], bed.get('fluids'))}. {geometry}What it would take: "
-                + ("a contact treatment that closes those gaps the same way on every mesh (bridges, with a "
-                   "--contact-tol over every gap the coarsest mesh cannot resolve) or meshes that resolve them, "
+                + ("meshes that hold the bed's fluid alike at every resolution (the meshed porosity steady from "
+                   "one to the next: snapping that keeps the particles' edges, or finer particle refinement), "
                    if moving_geometry
                    else "meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
                         "background) ")
