@@ -420,7 +420,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                 f"- {TITLES[shape]}: no GCI and no extrapolation. Δp/L {how}. The finest mesh gives {ratio:.2f} × "
                 f"Eisfeld–Schnitzlein{_fluids_place(dp[2], bed.get('fluids'))}. {geometry}What it would take: "
                 + ("meshes that hold the bed's fluid alike at every resolution (the meshed porosity steady from "
-                   "one to the next: snapping that keeps the particles' edges, or finer particle refinement), "
+                   "one to the next), "
                    if moving_geometry
                    else "meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
                         "background) ")
