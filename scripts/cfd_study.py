@@ -147,14 +147,13 @@ def bed_numbers(run_dir: Path, plugins, shape_key: str, rows: list[dict], reynol
 def fluids_correlations(eps: float, d_sauter: float, column: float, reynolds: float) -> dict[str, float]:
     """Δp/L (ρU²/Dp) of the correlations ``fluids.packed_bed`` has that are inside the ranges their sources state
     at this bed, as the pressure_drop analyser evaluates them (d = Sauter, the wall-corrected ones given Dc)."""
-    from packbed_plugins.pressure_drop import VALIDITY, out_of_range
+    from packbed_plugins.pressure_drop import VALIDITY, out_of_range, range_values
     from packbed_plugins.pressure_drop import fluids_correlations as evaluate
 
     re_p = reynolds * d_sauter  # U = Dp = 1, ν = 1/Re_p: the Reynolds number on the Sauter diameter
     inside = {}
     for name, value in evaluate(eps, d_sauter, column, 1.0, 1.0 / reynolds, 1.0):
-        leaves = out_of_range(VALIDITY.get(name, {}), {"Re_p": re_p, "Re_Erg": re_p / (1.0 - eps), "porosity": eps,
-                                                        "D/d": column / d_sauter})
+        leaves = out_of_range(VALIDITY.get(name, {}), range_values(re_p, eps, column, d_sauter))
         if not leaves and math.isfinite(value) and value > 0:
             inside[name] = float(value)
     return inside

@@ -68,6 +68,11 @@ def fluids_correlations(eps: float, diameter: float, column: float, rho: float, 
         yield name, function(**kwargs)
 
 
+def range_values(re_p: float, eps: float, column: float, diameter: float) -> dict[str, float]:
+    """The quantities the ranges of :data:`VALIDITY` are stated in, for a correlation taking ``diameter``."""
+    return {"Re_p": re_p, "Re_Erg": re_p / (1.0 - eps), "porosity": eps, "D/d": column / diameter}
+
+
 def out_of_range(ranges: dict[str, tuple[float, float]], values: dict[str, float]) -> list[str]:
     """One phrase per range a value leaves, e.g. 'Re_Erg = 0.5 outside 1–2300'."""
     return [f"{name} = {values[name]:.4g} outside {lo:g}–{hi:g}" for name, (lo, hi) in ranges.items()
@@ -145,8 +150,7 @@ class PressureDrop(Analyser):
 
         def add(name: str, value: float, diameter: float, ranges: dict) -> None:
             re_p = rho * u * diameter / mu
-            leaves = out_of_range(ranges, {"Re_p": re_p, "Re_Erg": re_p / (1.0 - eps), "porosity": eps,
-                                           "D/d": column / diameter})
+            leaves = out_of_range(ranges, range_values(re_p, eps, column, diameter))
             if not (math.isfinite(value) and value > 0):  # e.g. Guo–Sun far outside its range goes negative
                 leaves.append(f"a non-physical value ({value:.4g})")
             rows["name"].append(name)
