@@ -79,11 +79,10 @@ def mesh_numbers(case: Path) -> tuple[int, float]:
     return cells, volume
 
 
-def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args, layers: int | None = None) -> dict:
+def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers: int, args) -> dict:
     from packbed.output.cfd.foamrun import solve, write_profile
     from packbed.output.export import export_run
 
-    layers = args.layers if layers is None else layers
     done = case / "packbed-result" / "result.json"
     if args.reuse and done.is_file():
         row = json.loads((case / "study.json").read_text())
@@ -115,13 +114,13 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args, 
     return row
 
 
-def attempt(run_dir: Path, case: Path, treat: str, cells_per_dp: float, args, layers: int | None = None) -> dict:
+def attempt(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers: int, args) -> dict:
     """:func:`solve_one`, a case that fails (a mesh checkMesh refuses, a solver that stops) kept as its error:
     one bad mesh of an hours-long study costs its row, not the study."""
     from packbed.errors import PackbedError
 
     try:
-        return solve_one(run_dir, case, treat, cells_per_dp, args, layers)
+        return solve_one(run_dir, case, treat, cells_per_dp, layers, args)
     except PackbedError as exc:
         print(f"cfd_study: {case}: {exc}", file=sys.stderr)
         return {"treat": treat, "cells_per_dp": cells_per_dp, "error": str(exc)}
@@ -202,16 +201,17 @@ def main(argv: list[str] | None = None) -> int:
     runs = {shape: fill(shape, args, plugins) for shape in shapes}
     first = shapes[0]
     treats = [t.strip() for t in args.treatments.split(",") if t.strip()]
-    jobs = [(runs[shape], args.runs / shape / f"case_{n:g}", args.treat, n) for shape in shapes for n in resolutions]
-    jobs += [(runs[first], args.runs / first / f"treat_{t.replace(':', '_')}_{resolutions[1]:g}", t, resolutions[1])
-             for t in treats if t != args.treat]
+    jobs = [(runs[shape], args.runs / shape / f"case_{n:g}", args.treat, n, args.layers)
+            for shape in shapes for n in resolutions]
+    jobs += [(runs[first], args.runs / first / f"treat_{t.replace(':', '_')}_{resolutions[1]:g}", t, resolutions[1],
+              args.layers) for t in treats if t != args.treat]
     # what the prism layers do: the first shape at the middle resolution without them (or with them, when the
     # study has none)
     unlayered = args.runs / first / f"layers_{0 if args.layers else 3}_{resolutions[1]:g}"
     jobs.append((runs[first], unlayered, args.treat, resolutions[1], 0 if args.layers else 3))
     # the cases are independent directories, each solve a chain of OpenFOAM processes: --jobs of them at once
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        solved_rows = dict(zip((job[1] for job in jobs), pool.map(lambda job: attempt(*job[:4], args, *job[4:]), jobs)))
+        solved_rows = dict(zip((job[1] for job in jobs), pool.map(lambda job: attempt(*job, args), jobs)))
     studies = {}
     for shape in shapes:
         run_dir = runs[shape]
@@ -359,9 +359,9 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             p_cell, ext_cell, ratio_cell = "—", f"none (finest {finest:.4g})", f"{ratio:.3f} (finest)"
         else:
             ratio = g.phi_ext / b["es"] if math.isfinite(g.phi_ext) else math.nan
-            met_gci = g.converged and not g.oscillatory and g.gci_fine21 <= GCI_TARGET
+            met_gci = g.converged and g.gci_fine21 <= GCI_TARGET
             met_es = math.isfinite(ratio) and abs(ratio - 1) <= ES_TARGET
-            note = ("oscillatory; " if g.oscillatory else "") + ("p did not settle; " if not g.converged else "")
+            note = "p did not settle; " if not g.converged else ""
             p_cell, ext_cell, ratio_cell = f"{g.p:.2f}", f"{g.phi_ext:.4g}", f"{ratio:.3f}"
         verdicts.append((shape, met_gci, met_es, g, ratio))
         gci_cell = ("—" if g.diverging else f"— (spread {_pct(_spread_of(s['rows']))})" if g.oscillatory

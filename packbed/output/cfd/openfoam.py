@@ -83,7 +83,8 @@ class CaseSettings:
     cells_per_dp: float = 8.0
     refinement: int = 1  # snappyHexMesh levels at the particles
     # prism layers snappyHexMesh adds at the particles and the column wall: without them docs/cfd.md's Δp/L did not
-    # converge with the mesh (60.4, 63.4, 66.5 on the spheres at 6, 8.5, 12 cells per Dp); with 3 it does
+    # converge with the mesh (60.4, 63.4, 66.5 on the spheres at 6, 8.5, 12 cells per Dp); with 3 the spheres' does
+    # (p = 0.64 on 6, 9, 13.5), the cylinders' and rings' not yet (docs/cfd.md)
     layers: int = 3
     reynolds: float | None = None  # None: 5, or from velocity in a case with units
     velocity: float | None = None  # m/s; only in a case with units
