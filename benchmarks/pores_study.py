@@ -45,7 +45,6 @@ def fill(work: Path, name: str, source: Path, overrides: dict) -> Path:
 
 def one(run_dir: str, voxels_per_dp: float, conduits: bool, diffusion: float) -> dict:
     """In the child: the analyser on the run's bed, timed, with the peak resident memory it added."""
-    import numpy as np
 
     import packbed
     from packbed.plugin.analyser import AnalysisContext

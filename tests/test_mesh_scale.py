@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from conftest import REPO, SMALL, merged
+from conftest import REPO
 from packbed.config import distributions as dist
 from packbed.toolkit.surface import evaluate
 

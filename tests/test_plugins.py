@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pluggy
 import pytest
 
 from conftest import SMALL, cli_here, merged, run_cli

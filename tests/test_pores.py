@@ -5,7 +5,6 @@ no extra). Small beds at low resolution: each analysis takes a second or two."""
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest

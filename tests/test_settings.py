@@ -4,7 +4,6 @@ pipeline is frozen, every stage reads a record of its own, and the pipeline load
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from numba import njit
 
-from conftest import SMALL, merged
 from packbed.solids.geometry import BedGeometry, kernel_slots
 from packbed.kernels.points import depths
 from packbed.plugin import PENETRATION_SIGNATURE

@@ -179,7 +179,7 @@ def targets(res: dict[str, Any], scale: Scale) -> list[tuple[str, str, str, str]
         capped = {name: sum(x["step_capped"] for x in rounded if x["shape"] == name) for name in LOBED}
         ok = all(v == 0 for v in capped.values())
         sizes = r["sizes"]
-        rows.append((f"trilobe and quadrilobe beds (Dc = 10, 10 Dp, 3 seeds, fast): no element at the step cap",
+        rows.append(("trilobe and quadrilobe beds (Dc = 10, 10 Dp, 3 seeds, fast): no element at the step cap",
                      ", ".join(f"{n} {v} capped of {sum(x['elements'] for x in rounded if x['shape'] == n)}"
                                for n, v in capped.items())
                      + f" (Dc {sizes['concave_diameter']:g}, {sizes['concave_fill']:g} Dp, {sizes['seeds']} seeds)",

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from packbed.kernels._jit import jit, jit_inline
+from packbed.kernels._jit import jit_inline
 
 
 @jit_inline

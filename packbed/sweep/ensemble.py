@@ -20,7 +20,7 @@ from __future__ import annotations
 import itertools
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -295,7 +295,6 @@ def headline_lines(groups: list[GroupResult]) -> list[str]:
 
 def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_dir: Path) -> list[Path]:
     """``summary.csv`` (one row per group), and per curve a CSV and a PNG overlaying the groups."""
-    from matplotlib.figure import Figure
 
     from packbed.output.plots import save_figure
 

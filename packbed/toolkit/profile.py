@@ -265,7 +265,7 @@ def _self_crossing(edges_a: np.ndarray, edges_b: np.ndarray | None = None) -> bo
     edges_b = edges_a if same else edges_b
     lo_a, hi_a = edges_a.min(axis=1), edges_a.max(axis=1)
     lo_b, hi_b = edges_b.min(axis=1), edges_b.max(axis=1)
-    n_a, n_b = len(edges_a), len(edges_b)
+    n_a = len(edges_a)
     for i in range(n_a):
         overlap = np.nonzero((lo_b[:, 0] <= hi_a[i, 0]) & (hi_b[:, 0] >= lo_a[i, 0])
                              & (lo_b[:, 1] <= hi_a[i, 1]) & (hi_b[:, 1] >= lo_a[i, 1]))[0]

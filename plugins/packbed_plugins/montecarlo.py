@@ -8,12 +8,9 @@ the last element landed on the rough top.
 
 from __future__ import annotations
 
-import math
 
-import numpy as np
 
 from packbed.plugin.analyser import Analyser, AnalysisContext, Scalar
-from packbed.kernels.points import depths
 from packbed.plugin import hookimpl
 from packbed.config.schema import Param
 from packbed.solids.sampling import cylinder_sampler, sampling_memory, void_fraction

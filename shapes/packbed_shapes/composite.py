@@ -29,7 +29,6 @@ part frame to shape frame), sizes (3)]`` with type 0 sphere (radius),
 from __future__ import annotations
 
 import math
-from functools import cached_property
 from typing import Any
 
 import numpy as np

@@ -15,7 +15,6 @@ Patches of the fluid: ``inlet`` (the bottom plane), ``outlet`` (the top),
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
