@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -52,6 +53,9 @@ TITLES = {"spheres": "spheres", "cylinders": "equilateral cylinders", "rings": "
 #: Targets of issue 28: GCI of the finest mesh, and the extrapolated Δp/L against Eisfeld–Schnitzlein.
 GCI_TARGET = 0.05
 ES_TARGET = 0.15
+#: A mesh whose fluid porosity is within this of the exported geometry's holds its fluid (no Monte Carlo noise:
+#: both are volumes, the mesh's cells and the exported surface's).
+GEOMETRY_HELD = 0.002
 
 
 def pipeline(shape: str, column: float, height: float, seed: int) -> dict:
@@ -91,6 +95,8 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers
                 row.get("layers", 0) == layers:
             # the bed's porosity in the exported surface's zone (0 to the top point), which the exported one is against
             row.setdefault("porosity_bed_zone", json.loads((case / "packbed.json").read_text())["porosity_bed"])
+            if "porosity_exported_section" not in row:  # a case of a packbed that did not record it
+                row["porosity_exported_section"] = exported_section(run_dir, case, treat)
             return row
     if case.exists():
         shutil.rmtree(case)
@@ -107,11 +113,30 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers
            "volume": volume, "dp": result["dp_per_length_dimensionless"], "iterations": result["iterations"],
            "ended_by": result["ended_by"], "dp_change": result["dp_change"], "porosity_mesh": mesh["porosity_mesh"],
            "porosity_bed": mesh["porosity_bed"], "porosity_exported": info["porosity_exported"],
+           "porosity_exported_section": mesh["porosity_exported"],
            "porosity_bed_zone": info["porosity_bed"],
            "interstitial": result["interstitial_velocity"], "seconds": time.perf_counter() - start,
            "contacts": info["contacts_found"], "treated": info["contacts_treated"]}
     (case / "study.json").write_text(json.dumps(row, indent=1))
     return row
+
+
+@functools.cache
+def _exported_between(run_dir: Path, treat: str, z0: float, z1: float) -> float:
+    from packbed.output.cfd.region import fluid_region, section_porosity
+    from packbed.output.cfd.treatment import parse_treatment
+    from packbed.plugin.manager import get_plugins
+    from packbed.solids.bed import Bed
+
+    bed = Bed.load(run_dir / "bed.npz")
+    return section_porosity(fluid_region(bed, bed.shapes(get_plugins()), parse_treatment(treat)), z0, z1)
+
+
+def exported_section(run_dir: Path, case: Path, treat: str) -> float:
+    """The exported geometry's porosity between the case's pressure planes, for a kept case whose packbed did not
+    record it: the same for every resolution of one bed and treatment, so measured once for them."""
+    z0, z1 = json.loads((case / "packbed.json").read_text())["probe_planes"]
+    return _exported_between(run_dir, treat, z0, z1)
 
 
 def attempt(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers: int, args) -> dict:
@@ -278,6 +303,16 @@ def _layers(row: dict) -> str:
     return f"{added.get('fluid_particles', 0):.2g}, {added.get('fluid_wall', 0):.2g} of {row['layers']}"
 
 
+def _treated(row: dict) -> float:
+    """What the contact treatment changed of the porosity between the pressure planes, before any mesh."""
+    return row["porosity_exported_section"] - row["porosity_bed"]
+
+
+def _lost(row: dict) -> float:
+    """What the mesh changed of the exported geometry's porosity between the pressure planes."""
+    return row["porosity_mesh"] - row["porosity_exported_section"]
+
+
 def _pct(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.1f} %"
 
@@ -324,18 +359,18 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "",
         "## Δp/L on three meshes",
         "",
-        "| shape | N / Dp | cells (estimated) | h / Dp | layers added (particles, wall) | meshed ε − bed ε | "
-        "iterations (ended by) | Δp/L | time |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| shape | N / Dp | cells (estimated) | h / Dp | layers added (particles, wall) | exported ε − bed ε | "
+        "meshed ε − exported ε | iterations (ended by) | Δp/L | time |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for shape, s in studies.items():
         for row in s["rows"]:
             if "error" in row:
-                lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | failed: {row['error'][:160]} ||||||| ")
+                lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | failed: {row['error'][:160]} |||||||| ")
                 continue
             h = (row["volume"] / row["cells"]) ** (1.0 / 3.0)
             lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | {row['cells']:,} ({row['cells_estimated']:,}) | "
-                         f"{h:.4f} | {_layers(row)} | {row['porosity_mesh'] - row['porosity_bed']:+.4f} | {row['iterations']} "
+                         f"{h:.4f} | {_layers(row)} | {_treated(row):+.4f} | {_lost(row):+.4f} | {row['iterations']} "
                          f"({ended[row['ended_by']]}) | {row['dp']:.4g} | {row['seconds'] / 60:.1f} min |")
     lines += ["", "## Extrapolated Δp/L, GCI and Eisfeld–Schnitzlein", "",
               "| shape | elements | ε (bed, section) | p | Δp/L extrapolated | GCI fine | Eisfeld–Schnitzlein | "
@@ -372,7 +407,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                      f"{_spread(b.get('fluids'))} |")
     lines += ["", "## Each contact treatment's effect", "",
               f"On the {TITLES[next(iter(studies))]} bed at {resolutions[1]:g} cells per Dp:", "",
-              "| treatment | contacts treated | exported ε − bed ε (0 to the bed top) | meshed ε − bed ε (section) | "
+              "| treatment | contacts treated | exported ε − bed ε | meshed ε − exported ε | "
               "Δp/L | Δp/L / this study's "
               f"`{args.treat}` |", "| --- | --- | --- | --- | --- | --- |"]
     first_shape = next(iter(studies))
@@ -382,8 +417,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             lines.append(f"| `{row['treat']}` | failed: {row['error'][:160]} ||||| ")
             continue
         lines.append(f"| `{row['treat']}` | {row['treated']} of {row['contacts']} | "
-                     f"{row['porosity_exported'] - row['porosity_bed_zone']:+.4f} | "
-                     f"{row['porosity_mesh'] - row['porosity_bed']:+.4f} | {row['dp']:.4g} | {row['dp'] / base:.3f} |")
+                     f"{_treated(row):+.4f} | {_lost(row):+.4f} | {row['dp']:.4g} | {row['dp'] / base:.3f} |")
     lines += ["", "## What the prism layers do", ""]
     if "error" in other_layers:
         lines.append(f"The {TITLES[first_shape]} bed at {resolutions[1]:g} cells per Dp with "
@@ -400,12 +434,28 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
     for shape, met_gci, met_es, g, ratio in verdicts:
         rows, bed = studies[shape]["rows"], studies[shape]["bed"]
         dp = [row["dp"] for row in rows]
-        gap = [row["porosity_mesh"] - row["porosity_bed"] for row in rows]
+        lost = [_lost(row) for row in rows]
         # the mesh still gains (or loses) fluid from one mesh to the next: each mesh is of a slightly other bed
-        moving_geometry = abs(gap[0] - gap[2]) > 0.005
-        geometry = (f"The meshed fluid's porosity still moves towards the bed's (meshed ε − bed ε: "
-                    f"{', '.join(f'{x:+.4f}' for x in gap)}): each mesh holds a "
-                    "little more of the bed's fluid, so each is of a slightly different bed. ") if moving_geometry else ""
+        moving_geometry = abs(lost[0] - lost[2]) > 0.005
+        finest_holds = abs(lost[2]) <= GEOMETRY_HELD
+        geometry = (f"The meshed fluid still gains on the exported geometry from one mesh to the next (meshed ε − "
+                    f"exported ε: {', '.join(f'{x:+.4f}' for x in lost)}; the treatment's own change, about "
+                    f"{sum(_treated(row) for row in rows) / len(rows):+.3f}, comes before any mesh), so each mesh is "
+                    "of a slightly different bed" + (f"; the finest is the first that holds the exported fluid within {GEOMETRY_HELD:g}. "
+                             if finest_holds else ". ")) if moving_geometry else ""
+        if moving_geometry and finest_holds:
+            growth = rows[2]["cells"] / rows[1]["cells"]
+            r = resolutions[2] / resolutions[1]
+            remedy = (f"three meshes that each hold it, the finest here and two finer ({resolutions[2] * r:.3g} and "
+                      f"{resolutions[2] * r * r:.3g} cells per Dp: about {rows[2]['cells'] * growth / 1e6:.2g} M and "
+                      f"{rows[2]['cells'] * growth ** 2 / 1e6:.2g} M cells at this family's growth), whose steps "
+                      "shrink.")
+        elif moving_geometry:
+            remedy = ("meshes that hold the exported fluid alike at every resolution (the meshed porosity steady from "
+                      "one to the next), until the step from one mesh to the next shrinks; then three of them.")
+        else:
+            remedy = ("meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
+                      "background) until the step from one mesh to the next shrinks; then three of them.")
         if g.diverging or g.oscillatory:
             steps = (f"by {dp[1] - dp[0]:+.3g} from {resolutions[0]:g} to {resolutions[1]:g} cells per Dp and by "
                      f"{dp[2] - dp[1]:+.3g} from {resolutions[1]:g} to {resolutions[2]:g}")
@@ -418,12 +468,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             lines.append(
                 f"- {TITLES[shape]}: no GCI and no extrapolation. Δp/L {how}. The finest mesh gives {ratio:.2f} × "
                 f"Eisfeld–Schnitzlein{_fluids_place(dp[2], bed.get('fluids'))}. {geometry}What it would take: "
-                + ("meshes that hold the bed's fluid alike at every resolution (the meshed porosity steady from "
-                   "one to the next), "
-                   if moving_geometry
-                   else "meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
-                        "background) ")
-                + "until the step from one mesh to the next shrinks; then three of them.")
+                + remedy)
             continue
         text = (f"- {TITLES[shape]}: GCI of the finest mesh {_pct(g.gci_fine21)}, extrapolated Δp/L "
                 f"{ratio:.2f} × Eisfeld–Schnitzlein{_fluids_place(g.phi_ext, bed.get('fluids'))}. ")
@@ -455,10 +500,12 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
     for shape in failed:
         lines.append(f"- {TITLES[shape]}: no GCI, a mesh or its solve failed (the table's row says why); a "
                      "different resolution or treatment is what it takes.")
-    lines += ["", "The meshed porosity column shows how much fluid snappyHexMesh's castellation drops at each "
-              "resolution (the cells of narrow gaps between particles); `packbed cfd solve` refuses a mesh whose "
-              "porosity differs by more than 0.01 unless told otherwise (`--porosity-tol`; this study solves every "
-              f"mesh at {args.porosity_tol:g} and reports the difference).", "",
+    lines += ["", "The porosity columns are between the pressure planes. The exported one is what the contact "
+              "treatment itself changes (bridges add solid, shrink and caps take it away), the same on every mesh; "
+              "the meshed one is what snappyHexMesh's castellation then drops at each resolution (the cells of "
+              "narrow gaps between particles). `packbed cfd solve` prints both and refuses a mesh whose porosity "
+              "differs from the bed's by more than 0.01 unless told otherwise (`--porosity-tol`; this study solves "
+              f"every mesh at {args.porosity_tol:g} and reports the difference).", "",
               "## Axial velocity beside the porosity, finest mesh", "",
               f"![axial velocity and porosity against the wall distance]({figure})", "",
               "From `packbed cfd result` on the finest case of the first shape: the mean axial velocity in each "

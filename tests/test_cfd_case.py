@@ -190,3 +190,16 @@ def test_cfd_result_of_an_unsolved_case_says_so(tmp_path):
     (case / "packbed.json").write_text('{"packbed_case": 1}')
     result = CliRunner().invoke(main, ["cfd", "result", str(case)])
     assert result.exit_code == 2 and "not solved yet (packbed cfd solve" in result.output, result.output
+
+
+def test_the_porosity_line_parts_the_treatments_change_from_the_meshs():
+    """With the exported geometry's porosity in the record, the line says which part of the meshed fluid's
+    difference from the bed the treatment made and which the mesher; a case of an older packbed has none."""
+    from packbed.output.cfd.foamrun import porosity_line
+
+    record = {"porosity_mesh": 0.4973, "porosity_bed": 0.5213, "difference": -0.0240, "tolerance": 0.01,
+              "zone": [1.74, 5.22]}
+    assert "exported" not in porosity_line(record)
+    line = porosity_line(record | {"porosity_exported": 0.5140})
+    assert "against the bed's 0.5213 (-0.0240; tolerance 0.01)" in line
+    assert "the exported geometry's 0.5140 (treatment -0.0073, mesh -0.0167)" in line

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from conftest import SMALL, cli_here, fill_run, merged
 from packbed.solids.bed import Bed
-from packbed.output.cfd.region import PATCHES, fluid_region, solid_region
+from packbed.output.cfd.region import PATCHES, bed_porosity, fluid_region, section_porosity, solid_region
 from packbed.output.cfd.treatment import Treatment, parse_treatment
 from packbed.cli import main
 
@@ -78,7 +78,7 @@ def test_two_overlapping_cylinders_each_treatment_separates_or_joins_them(plugin
 def test_fluid_region_of_a_settled_bed_is_closed_with_four_patches(plugins, run_dir):
     bed = Bed.load(run_dir / "bed.npz")
     shapes = bed.shapes(plugins)
-    porosity = {}
+    porosity, middle = {}, {}
     for spec in TREATMENTS:
         fluid = fluid_region(bed, shapes, parse_treatment(spec))
         info = fluid.info
@@ -94,6 +94,13 @@ def test_fluid_region_of_a_settled_bed_is_closed_with_four_patches(plugins, run_
         q = info["quality"]
         assert q["triangles"] == len(fluid.faces) and q["min_angle_deg"] > 0 and q["shortest_edge"] > 0
         porosity[spec] = info["porosity_exported"]
+        # the section measure, over the zone the exporter measures in, is the same exact volume
+        assert section_porosity(fluid, *info["porosity_zone"]) == pytest.approx(info["porosity_exported"], rel=1e-9)
+        z_top = info["porosity_zone"][1]
+        middle[spec] = section_porosity(fluid, 0.25 * z_top, 0.75 * z_top)
+        if spec == "none":  # untreated, the exported geometry in a section is the bed there
+            bed_middle, stderr = bed_porosity(bed, shapes, 0.25 * z_top, 0.75 * z_top)
+            assert middle[spec] == pytest.approx(bed_middle, abs=4 * stderr + 0.003)
         tolerance = 4 * info["porosity_bed_stderr"] + 0.003  # Monte Carlo noise and the 128-gon cylinders
         if spec == "none":
             assert abs(info["porosity_change"]) < tolerance
@@ -103,6 +110,8 @@ def test_fluid_region_of_a_settled_bed_is_closed_with_four_patches(plugins, run_
     assert porosity["shrink:0.97"] > porosity["none"] + 0.01  # 9 % less solid volume
     assert porosity["caps:0.03"] > porosity["none"]
     assert porosity["bridges:0.2"] < porosity["none"]
+    # and so between two planes, where packbed cfd solve sets the meshed fluid beside it
+    assert middle["bridges:0.2"] < middle["none"] < middle["shrink:0.97"]
 
 
 def read_stl_solids(path: Path) -> dict[str, int]:

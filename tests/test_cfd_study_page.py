@@ -24,7 +24,8 @@ def study():
 def row(n: float, dp: float, cells: int) -> dict:
     return {"treat": "bridges:0.2", "cells_per_dp": n, "layers": 3, "cells": cells, "cells_estimated": cells,
             "volume": 60.0, "dp": dp, "iterations": 200, "ended_by": "dp_settled", "porosity_mesh": 0.521,
-            "porosity_bed": 0.520, "porosity_exported": 0.52, "porosity_bed_zone": 0.52, "seconds": 60.0,
+            "porosity_bed": 0.520, "porosity_exported": 0.52, "porosity_exported_section": 0.5195,
+            "porosity_bed_zone": 0.52, "seconds": 60.0,
             "contacts": 185, "treated": 185, "layers_added": {"fluid_particles": 1.1, "fluid_wall": 1.8}}
 
 
@@ -37,8 +38,11 @@ def shape_study(study, dps: tuple[float, float, float], es: float) -> dict:
     return {"rows": rows, "bed": bed, "h": h, "gci": gci(h, tuple(r["dp"] for r in rows[::-1]))}
 
 
-def page(study, tmp_path, dps: tuple[float, float, float], rings: tuple[float, float, float] | None = None) -> str:
+def page(study, tmp_path, dps: tuple[float, float, float], rings: tuple[float, float, float] | None = None,
+         meshed: tuple[float, float, float] | None = None) -> str:
     studies = {"spheres": shape_study(study, dps, 96.85)}
+    for r, eps in zip(studies["spheres"]["rows"], meshed or ()):
+        r["porosity_mesh"] = eps
     if rings:
         studies["rings"] = shape_study(study, rings, 22.8)
     rows = studies["spheres"]["rows"]
@@ -102,3 +106,19 @@ def test_each_shape_is_set_beside_its_own_correlation(study, tmp_path):
     assert f"{34.62 / 22.8:.2f} × Eisfeld–Schnitzlein" in rings
     # the meshed porosity here does not move between the meshes: the wall-shear reading, not the gaps'
     assert "meshes whose wall shear is resolved" in rings
+
+
+def test_the_page_parts_the_treatments_porosity_from_the_meshs_and_says_when_the_finest_holds_it(study, tmp_path):
+    """The exported geometry (0.5195 between the planes) against the bed (0.520) is the treatment's change; the
+    meshed fluid against the exported is the mesh's. A family that gains on it to within 0.002 on its finest mesh
+    is told to go on from that mesh; one that does not is told to hold the fluid first."""
+    held = page(study, tmp_path, (70.71, 70.67, 71.32), meshed=(0.5018, 0.5105, 0.5180))
+    assert "| spheres | 6 | 100,000 (100,000) | 0.0843 | 1.1, 1.8 of 3 | -0.0005 | -0.0177 |" in held
+    assert "meshed ε − exported ε: -0.0177, -0.0090, -0.0015" in held
+    assert "the finest is the first that holds the exported fluid within 0.002" in held
+    assert "the finest here and two finer (20.2 and 30.4 cells per Dp: about 2.7 M and 8.1 M cells" in held
+    short = page(study, tmp_path, (70.71, 70.67, 71.32), meshed=(0.5018, 0.5105, 0.5160))
+    assert "holds the exported fluid within" not in short
+    assert "meshes that hold the exported fluid alike at every resolution" in short
+    steady = page(study, tmp_path, (70.71, 70.67, 71.32))
+    assert "gains on the exported geometry" not in steady

@@ -133,6 +133,9 @@ def test_solve_reads_dp_back_and_stops_when_it_settles(plain, tmp_path):
     assert refused.exit_code == 2 and "not ready: the meshed fluid porosity" in refused.output, refused.output
     assert not mesh["ready"] and abs(mesh["difference"]) > 0.01
     assert mesh["porosity_mesh"] < mesh["porosity_bed"]  # castellation drops the cells of narrow gaps
+    # the bridges take some fluid before the mesher does: the record and the refusal part the two
+    assert mesh["porosity_mesh"] < mesh["porosity_exported"] < mesh["porosity_bed"]
+    assert "the exported geometry's" in refused.output and "a finer --cells-per-dp" in refused.output
     assert plain["solved_before"] == []  # the refusal solved nothing
 
     assert solved.exit_code == 0, solved.output

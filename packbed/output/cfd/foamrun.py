@@ -295,14 +295,23 @@ def check_mesh_porosity(case: Path, info: dict[str, Any], section: Section, tole
               "tolerance": tolerance, "zone": [z0, z1], "ready": abs(section.porosity - bed) <= tolerance,
               "cells_per_dp": info["cells_per_dp"], "refinement": info["refinement"],
               "layers": info.get("layers", 0), "layers_added": layers_added(case)}
+    exported = info["section"].get("porosity_exported")  # absent in cases of an older packbed
+    if exported is not None:
+        record["porosity_exported"] = float(exported)
     (Path(case) / MESH_RECORD).write_text(json.dumps(record, indent=1) + "\n")
     return record
 
 
 def porosity_line(record: dict[str, Any]) -> str:
-    return (f"meshed fluid porosity {record['porosity_mesh']:.4f} between z = {record['zone'][0]:.3g} and "
+    line = (f"meshed fluid porosity {record['porosity_mesh']:.4f} between z = {record['zone'][0]:.3g} and "
             f"{record['zone'][1]:.3g} Dp against the bed's {record['porosity_bed']:.4f} "
             f"({record['difference']:+.4f}; tolerance {record['tolerance']:g})")
+    if "porosity_exported" in record:
+        # the treatment changes the geometry before the mesher sees it; only the rest is the mesh's
+        exported = record["porosity_exported"]
+        line += (f"; the exported geometry's {exported:.4f} (treatment {exported - record['porosity_bed']:+.4f}, "
+                 f"mesh {record['porosity_mesh'] - exported:+.4f})")
+    return line
 
 
 # ---- solve -------------------------------------------------------------------------------------------------
@@ -409,9 +418,14 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
             f"{mean:.2g} at {patch.split('_', 1)[-1]}" for patch, mean in record["layers_added"].items())
             + " (snappyHexMesh leaves them out at contacts, edges and narrow gaps)")
     if not record["ready"]:
+        treated = record.get("porosity_exported", record["porosity_bed"]) - record["porosity_bed"]
+        # a finer mesh cannot give back what the treatment itself took: then the treatment is what to change
+        remedy = ("a lighter --treat (the treatment alone changes it by more than the tolerance)"
+                  if abs(treated) > porosity_tolerance else
+                  "a finer --cells-per-dp or --option refinement=2")
         raise PackbedError(f"{case}: not ready: the {porosity_line(record)} at {info['cells_per_dp']:g} cells per Dp "
-                           f"and {info['refinement']} refinement level(s); export with a finer --cells-per-dp or "
-                           "--option refinement=2, or accept the difference with --porosity-tol")
+                           f"and {info['refinement']} refinement level(s); export with {remedy}, "
+                           "or accept the difference with --porosity-tol")
     removed = clear_solution(case)
     if removed:
         say(stream, f"{case}: removed the earlier solution ({', '.join(removed)}); solving from 0/ as it is now")
@@ -467,6 +481,7 @@ def read_result(case: Path, env: dict[str, str] | None = None) -> dict[str, Any]
         "dp_per_length": drop, "dp_change": settling(history, window), "convergence": info["convergence"],
         "superficial_velocity": float(info["velocity"]), "interstitial_velocity": section.interstitial,
         "porosity_mesh": section.porosity, "porosity_bed": info["section"]["porosity"],
+        "porosity_exported": info["section"].get("porosity_exported"),
         "reynolds": info["reynolds"], "zone": [z0, z1],
         "profile": {"r_outer": info["section"]["r_outer"], "r_inner": info["section"]["r_inner"],
                     "porosity_bed": info["section"]["ring_porosity"], "porosity_mesh": section.ring_porosity,
@@ -495,7 +510,9 @@ def summary(result: dict[str, Any]) -> list[str]:
         f"  mean interstitial velocity {result['interstitial_velocity']:.5g} {unit_v} (superficial "
         f"{result['superficial_velocity']:.5g} {unit_v}; superficial / meshed porosity "
         f"{result['superficial_velocity'] / result['porosity_mesh']:.5g})",
-        f"  porosity in the section: meshed fluid {result['porosity_mesh']:.4f}, bed {result['porosity_bed']:.4f}",
+        f"  porosity in the section: meshed fluid {result['porosity_mesh']:.4f}, "
+        + (f"exported geometry {result['porosity_exported']:.4f}, " if result.get("porosity_exported") is not None
+           else "") + f"bed {result['porosity_bed']:.4f}",
     ]
 
 

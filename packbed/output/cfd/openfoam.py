@@ -37,7 +37,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from packbed.output.cfd.region import PatchedSurface, fluid_region
+from packbed.output.cfd.region import PatchedSurface, fluid_region, section_porosity
 from packbed.output.cfd.treatment import Treatment
 from packbed.output.cfd.writers import stl_text
 from packbed.output.progress import stage
@@ -763,6 +763,7 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     planes = (margin, z_top - margin)
     with stage("the bed's porosity between the pressure planes, and its radial profile"):
         section = bed_profile(bed, shapes, planes[0], planes[1], profile_width(settings))
+    section["porosity_exported"] = section_porosity(surface, planes[0], planes[1])
     tri = surface.vertices[surface.faces_of("particles")]
     particle_area = 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
     info.update({"location_in_mesh": location.tolist(), "background": block_info, "probe_planes": list(planes),

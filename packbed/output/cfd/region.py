@@ -50,6 +50,8 @@ class PatchedSurface:
     patch: np.ndarray  # (F,) int64
     names: tuple[str, ...]
     info: dict[str, Any] = field(default_factory=dict)
+    # the manifold3d region it was cut from, kept to measure it in other zones (the flow solver's section)
+    region: Any = field(default=None, repr=False)
 
     def faces_of(self, name: str) -> np.ndarray:
         return self.faces[self.patch == self.names.index(name)]
@@ -286,7 +288,17 @@ def fluid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *, inlet
     info["patches"] = {name: int(np.count_nonzero(surface.patch == k)) for k, name in enumerate(PATCHES)}
     info["volume"] = fluid.volume()
     surface.info = info
+    surface.region = fluid
     return surface
+
+
+def section_porosity(surface: PatchedSurface, z0: float, z1: float) -> float:
+    """Porosity of the exported fluid geometry between the planes z0 and z1 (exact, manifold3d): with the
+    bed's own there, what the treatment changed, and with the meshed fluid's, what the mesher lost."""
+    if surface.region is None:
+        raise PackbedError("section_porosity needs a fluid region from fluid_region()")
+    column = surface.info["column"]
+    return _slab(surface.region, z0, z1).volume() / _slab(_column(column["radius"], z0 - 1.0, z1 + 1.0), z0, z1).volume()
 
 
 def solid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *,
