@@ -163,6 +163,8 @@ def test_a_case_too_big_for_memory_or_disk_is_refused_with_the_estimate(tmp_path
     ("empty", [], "no packbed.json: not a case of packbed's"),
     ("case", ["--porosity-tol", "0"], "--porosity-tol: must be > 0 and < 1, got 0"),
     ("case", ["--porosity-tol", "nan"], "--porosity-tol: must be > 0 and < 1"),
+    ("case", ["--cores", "0"], "--cores: must be 1 to "),
+    ("case", ["--cores", "100000"], "(the cores of this machine), got 100000"),
 ])
 def test_cfd_solve_bad_input_is_one_line_and_exit_2(tmp_path, make, args, message):
     from click.testing import CliRunner

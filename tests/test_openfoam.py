@@ -15,6 +15,7 @@ in SI units.
 
 from __future__ import annotations
 
+import os
 import re
 
 import pytest
@@ -178,6 +179,28 @@ def test_solve_reads_dp_back_and_stops_when_it_settles(plain, tmp_path):
     reread = CliRunner().invoke(main, ["cfd", "result", str(case), "--out", str(tmp_path / "out")])
     assert reread.exit_code == 0, reread.output
     assert json.loads((tmp_path / "out" / "result.json").read_text())["dp_per_length"] == doubled["dp_per_length"]
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="a parallel solve needs two cores")
+def test_a_parallel_solve_gives_the_serial_flow_and_leaves_a_serial_case(plain, tmp_path):
+    """--cores 2: decomposePar, two MPI ranks of simpleFoam, reconstructPar; Δp/L as the serial run's (the two
+    differ only by the linear solvers' partitioning, well inside the settling tolerance), the slices removed and
+    the case read back as a serial one."""
+    import json
+    import shutil
+
+    case = tmp_path / "case"
+    shutil.copytree(plain["case"], case)  # its 0/U may have been edited by an earlier test: solve it both ways
+    assert _solve(case, "--porosity-tol", "0.2").exit_code == 0
+    serial = json.loads((case / "packbed-result" / "result.json").read_text())
+    parallel = _solve(case, "--porosity-tol", "0.2", "--cores", "2")
+    assert parallel.exit_code == 0, parallel.output
+    assert "on 2 cores" in parallel.output and "removed the earlier solution" in parallel.output
+    assert "nProcs : 2" in (case / "log.simpleFoam").read_text()
+    assert not list(case.glob("processor*"))
+    result = json.loads((case / "packbed-result" / "result.json").read_text())
+    assert result["dp_per_length_dimensionless"] == pytest.approx(serial["dp_per_length_dimensionless"], rel=5e-3)
+    assert result["ended_by"] == "dp_settled"
 
 
 def test_a_case_in_si_units_gives_the_same_flow_in_pa_per_m(run_dir, plain, tmp_path):

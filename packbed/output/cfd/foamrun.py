@@ -34,7 +34,7 @@ import numpy as np
 
 from packbed.errors import PackbedError
 from packbed.plugin.memory import available_memory
-from packbed.output.cfd.openfoam import CASE_INFO, cell_warning, failed_checks, openfoam_env
+from packbed.output.cfd.openfoam import CASE_INFO, cell_warning, decompose_dict, failed_checks, openfoam_env
 
 #: The meshed fluid's porosity between the pressure planes may differ from the bed's by this much (absolute)
 #: before a case is called ready: 0.01 is about 3 % of Δp/L by Ergun's (1 − ε)²/ε³ at ε = 0.4–0.6.
@@ -97,13 +97,15 @@ def stop_group(process: subprocess.Popen) -> None:
             continue
 
 
-def run_logged(case: Path, env: dict[str, str], command: list[str], on_line: Callable[[str], None] | None = None) -> str:
-    """Run ``command`` in ``case`` in its own session, its output in ``log.<tool>`` as it comes; raise on failure.
+def run_logged(case: Path, env: dict[str, str], command: list[str], on_line: Callable[[str], None] | None = None,
+               log_name: str | None = None) -> str:
+    """Run ``command`` in ``case`` in its own session, its output in ``log.<tool>`` (or ``log.<log_name>``) as it
+    comes; raise on failure.
 
     A KeyboardInterrupt (Ctrl-C reaches packbed, not the tool, which has its own session) or any other
     exception stops the tool's process group before it propagates.
     """
-    log_path = Path(case) / f"log.{Path(command[0]).name}"
+    log_path = Path(case) / f"log.{log_name or Path(command[0]).name}"
     process = subprocess.Popen(command, cwd=case, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                stdin=subprocess.DEVNULL, text=True, errors="replace", start_new_session=True)
     lines: list[str] = []
@@ -378,14 +380,18 @@ def say(stream: IO[str], text: str) -> None:
     print(text, file=stream, flush=True)
 
 
-def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh: bool = False,
+def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh: bool = False, cores: int = 1,
           stream: IO[str] | None = None) -> dict[str, Any]:
-    """Mesh (where needed), check the meshed porosity, and solve ``case``; returns :func:`read_result`'s dict."""
+    """Mesh (where needed), check the meshed porosity, and solve ``case`` (simpleFoam on ``cores`` cores);
+    returns :func:`read_result`'s dict."""
     stream = stream if stream is not None else sys.stderr
     case = Path(case)
     info = load_case(case)
     if not (math.isfinite(porosity_tolerance) and 0 < porosity_tolerance < 1):
         raise PackbedError(f"--porosity-tol: must be > 0 and < 1, got {porosity_tolerance:g}")
+    here = os.cpu_count() or 1
+    if not 1 <= cores <= here:
+        raise PackbedError(f"--cores: must be 1 to {here} (the cores of this machine), got {cores}")
     env = environment()
     cells = int(info["cells_estimated"])
     say(stream, f"{case}: about {cells:,} cells estimated ({info['cells_per_dp']:g} background cells per Dp, "
@@ -430,10 +436,32 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
     if removed:
         say(stream, f"{case}: removed the earlier solution ({', '.join(removed)}); solving from 0/ as it is now")
     start = time.perf_counter()
-    say(stream, f"  simpleFoam (at most {info['iterations']} iterations; Ctrl-C stops it) ...")
-    run_logged(case, env, ["simpleFoam"], Progress(case, info, stream))
+    say(stream, f"  simpleFoam (at most {info['iterations']} iterations"
+                + (f", on {cores} cores" if cores > 1 else "") + "; Ctrl-C stops it) ...")
+    if cores == 1:
+        run_logged(case, env, ["simpleFoam"], Progress(case, info, stream))
+    else:
+        solve_parallel(case, env, cores, Progress(case, info, stream))
     say(stream, f"  simpleFoam: {time.perf_counter() - start:.1f} s")
     return read_result(case, env)
+
+
+def solve_parallel(case: Path, env: dict[str, str], cores: int, progress: Callable[[str], None]) -> None:
+    """simpleFoam on ``cores`` MPI ranks: the mesh sliced along the column (the case's decomposeParDict, its
+    count set to ``cores``), the last time put back together and the slices removed, so the case reads as a
+    serial one. Its log is log.simpleFoam, as a serial run's."""
+    (case / "system" / "decomposeParDict").write_text(decompose_dict(cores))
+    run_logged(case, env, ["decomposePar", "-force"])
+    mpi_env = dict(env)
+    if hasattr(os, "geteuid") and os.geteuid() == 0:  # Open MPI refuses root without both (containers run as root)
+        mpi_env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    try:
+        run_logged(case, mpi_env, ["mpirun", "-np", str(cores), "simpleFoam", "-parallel"], progress,
+                   log_name="simpleFoam")
+        run_logged(case, env, ["reconstructPar", "-latestTime"])
+    finally:
+        for part in case.glob("processor*"):
+            shutil.rmtree(part, ignore_errors=True)
 
 
 # ---- read ------------------------------------------------------------------------------------------------
