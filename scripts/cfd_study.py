@@ -104,7 +104,7 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers
     _, info = export_run(run_dir, "openfoam", case, treat=treat, cells_per_dp=cells_per_dp, reynolds=args.reynolds,
                          iterations=args.iterations, layers=layers)
     # the study records the meshed porosity of every mesh; the coarse ones are solved even where it is off
-    result = solve(case, porosity_tolerance=args.porosity_tol, stream=sys.stderr)
+    result = solve(case, porosity_tolerance=args.porosity_tol, cores=args.cores, stream=sys.stderr)
     write_profile(result, case / "packbed-result")
     cells, volume = mesh_numbers(case)
     mesh = json.loads((case / "packbed-mesh.json").read_text())
@@ -188,7 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/cfd_study/cfd.md"), help="the page to write")
     parser.add_argument("--runs", type=Path, default=None, help="beds and cases (default: beside --out)")
     parser.add_argument("--shapes", default="spheres,cylinders,rings")
-    parser.add_argument("--resolutions", default="8,11,16", help="three background cells-per-Dp, coarse to fine")
+    parser.add_argument("--resolutions", default="8,11,16",
+                        help="three or more background cells-per-Dp, coarse to fine: the GCI is the finest three's, "
+                             "and a fourth shows how the apparent order moves")
     parser.add_argument("--column", type=float, default=4.5, help="column diameter, Dp")
     parser.add_argument("--height", type=float, default=7.0, help="fill height, Dp")
     parser.add_argument("--seed", type=int, default=3)
@@ -199,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--iterations", type=int, default=2000)
     parser.add_argument("--layers", type=int, default=3,
                         help="prism layers at the particles and the wall (snappyHexMesh; 0: none)")
-    parser.add_argument("--jobs", type=int, default=1, help="cases meshed and solved at once, one core each")
+    parser.add_argument("--jobs", type=int, default=1, help="cases meshed and solved at once")
+    parser.add_argument("--cores", type=int, default=1, help="cores each case's simpleFoam runs on (meshing is serial)")
     parser.add_argument("--porosity-tol", type=float, default=0.2,
                         help="meshed porosity tolerance the study solves at (it reports the difference of each mesh)")
     parser.add_argument("--reuse", action="store_true", help="keep beds and solved cases under --runs")
@@ -211,8 +214,12 @@ def main(argv: list[str] | None = None) -> int:
     shapes = [s.strip() for s in args.shapes.split(",") if s.strip()]
     unknown = [s for s in shapes if s not in SHAPES]
     resolutions = [float(x) for x in args.resolutions.split(",")]
-    if unknown or len(resolutions) != 3 or sorted(resolutions) != resolutions:
-        print(f"cfd_study: --shapes from {', '.join(SHAPES)}; --resolutions three, coarse to fine", file=sys.stderr)
+    if unknown or len(resolutions) < 3 or sorted(resolutions) != resolutions or len(set(resolutions)) != len(resolutions):
+        print(f"cfd_study: --shapes from {', '.join(SHAPES)}; --resolutions three or more, coarse to fine",
+              file=sys.stderr)
+        return 2
+    if not 1 <= args.cores <= (os.cpu_count() or 1):
+        print(f"cfd_study: --cores must be 1 to {os.cpu_count() or 1}, got {args.cores}", file=sys.stderr)
         return 2
 
     from packbed.output.cfd.gci import cell_size, gci
@@ -243,17 +250,17 @@ def main(argv: list[str] | None = None) -> int:
         rows = [solved_rows[args.runs / shape / f"case_{n:g}"] for n in resolutions]
         solved = [r for r in rows if "error" not in r]
         numbers = bed_numbers(run_dir, plugins, shape, solved, args.reynolds) if solved else None
-        h, study = None, None
-        if len(solved) == 3:  # a failed mesh leaves the shape without a GCI, and the page says why
-            fine, mid, coarse = rows[2], rows[1], rows[0]
-            h = tuple(cell_size(r["volume"], r["cells"]) for r in (fine, mid, coarse))
-            study = gci(h, (fine["dp"], mid["dp"], coarse["dp"]))
-        studies[shape] = {"rows": rows, "bed": numbers, "h": h, "gci": study}
+        h, study, coarser = None, None, None
+        if len(solved) == len(rows):  # a failed mesh leaves the shape without a GCI, and the page says why
+            h, study = _gci_of(rows[-3:], cell_size, gci)
+            if len(rows) > 3:  # the next three coarser: whether the apparent order holds as the meshes refine
+                coarser = _gci_of(rows[-4:-1], cell_size, gci)[1]
+        studies[shape] = {"rows": rows, "bed": numbers, "h": h, "gci": study, "gci_coarser": coarser}
     treatments = [studies[first]["rows"][1] if t == args.treat else
                   solved_rows[args.runs / first / f"treat_{t.replace(':', '_')}_{resolutions[1]:g}"] for t in treats]
     figure = args.out.parent / "cfd_profile.png"
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    finest = args.runs / first / f"case_{resolutions[2]:g}" / "packbed-result" / "profile.png"
+    finest = args.runs / first / f"case_{resolutions[-1]:g}" / "packbed-result" / "profile.png"
     if finest.is_file():
         shutil.copyfile(finest, figure)
     given = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--reuse"]
@@ -272,8 +279,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _gci_of(rows: list[dict], cell_size, gci) -> tuple:
+    """(h, Celik's GCI) of three rows, coarse to fine."""
+    fine, mid, coarse = rows[2], rows[1], rows[0]
+    h = tuple(cell_size(r["volume"], r["cells"]) for r in (fine, mid, coarse))
+    return h, gci(h, (fine["dp"], mid["dp"], coarse["dp"]))
+
+
 def _spread_of(rows: list[dict]) -> float:
-    """The three meshes' Δp/L range over the finest one's."""
+    """The meshes' Δp/L range over the finest one's."""
     dp = [row["dp"] for row in rows]
     return (max(dp) - min(dp)) / dp[-1]
 
@@ -347,7 +361,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "the mean of Δp over the last 50 iterations within 0.1 % of its value);",
         "- Δp/L: the difference of the area-averaged pressure on planes 2 Dp inside the bed's bottom and top, "
         "over their distance, in units of ρU²/Dp (a dimensionless case: U = Dp = 1, ν = 1/Re_p);",
-        "- the grid convergence index of Celik et al. (2008, J. Fluids Eng. 130, 078001) on the three meshes "
+        "- the grid convergence index of Celik et al. (2008, J. Fluids Eng. 130, 078001) on the finest three meshes "
         "(representative cell size h = (V/N)^(1/3) from checkMesh's cells and volume; packbed/output/cfd/gci.py, "
         "tested on NASA's worked example in tests/test_cfd_case.py); Richardson extrapolation to h = 0;",
         "- Eisfeld and Schnitzlein (2001, Chem. Eng. Sci. 56, 4321) with the bed's own porosity between the "
@@ -357,7 +371,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "this bed (Re_p, ε, Dc/d), on the same porosity with the Sauter diameter 6V/S, as the `pressure_drop` "
         "analyser evaluates them: how far the correlations themselves spread at Dc/Dp this small.",
         "",
-        "## Δp/L on three meshes",
+        f"## Δp/L on {len(resolutions)} meshes",
         "",
         "| shape | N / Dp | cells (estimated) | h / Dp | layers added (particles, wall) | exported ε − bed ε | "
         "meshed ε − exported ε | iterations (ended by) | Δp/L | time |",
@@ -384,7 +398,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             lines.append(f"| {TITLES[shape]} | {b['elements'] if b else '?'} | | | | | | | no GCI: a mesh failed |")
             failed.append(shape)
             continue
-        finest = s["rows"][2]["dp"]
+        finest = s["rows"][-1]["dp"]
         if g.diverging or g.oscillatory:
             # no limit to extrapolate to: the finest mesh's value is set beside the correlation, and an oscillating
             # one's uncertainty is the spread of its meshes (Celik's formula would give a small GCI from it)
@@ -399,7 +413,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             note = "p did not settle; " if not g.converged else ""
             p_cell, ext_cell, ratio_cell = f"{g.p:.2f}", f"{g.phi_ext:.4g}", f"{ratio:.3f}"
         verdicts.append((shape, met_gci, met_es, g, ratio))
-        gci_cell = ("—" if g.diverging else f"— (spread {_pct(_spread_of(s['rows']))})" if g.oscillatory
+        gci_cell = ("—" if g.diverging else f"— (spread {_pct(_spread_of(s['rows'][-3:]))})" if g.oscillatory
                     else _pct(g.gci_fine21))
         lines.append(f"| {TITLES[shape]} | {b['elements']} | {b['eps']:.4f} | {p_cell} | {ext_cell} | "
                      f"{gci_cell} | {b['es']:.4g} ({b['es_set']}) | {ratio_cell} | {note}"
@@ -432,46 +446,58 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                      "sit from the wall.")
     lines += ["", "## Reading the result", ""]
     for shape, met_gci, met_es, g, ratio in verdicts:
-        rows, bed = studies[shape]["rows"], studies[shape]["bed"]
+        # the reading is the finest three's, which the GCI is of
+        rows, bed, res = studies[shape]["rows"][-3:], studies[shape]["bed"], resolutions[-3:]
         dp = [row["dp"] for row in rows]
         lost = [_lost(row) for row in rows]
         # the mesh still gains (or loses) fluid from one mesh to the next: each mesh is of a slightly other bed
         moving_geometry = abs(lost[0] - lost[2]) > 0.005
-        finest_holds = abs(lost[2]) <= GEOMETRY_HELD
+        # the first of the three from which on every mesh holds the exported fluid (3: none does)
+        held_from = next((i for i in range(3) if all(abs(x) <= GEOMETRY_HELD for x in lost[i:])), 3)
         geometry = (f"The meshed fluid still gains on the exported geometry from one mesh to the next (meshed ε − "
                     f"exported ε: {', '.join(f'{x:+.4f}' for x in lost)}; the treatment's own change, about "
                     f"{sum(_treated(row) for row in rows) / len(rows):+.3f}, comes before any mesh), so each mesh is "
-                    "of a slightly different bed" + (f"; the finest is the first that holds the exported fluid within {GEOMETRY_HELD:g}. "
-                             if finest_holds else ". ")) if moving_geometry else ""
-        if moving_geometry and finest_holds:
+                    "of a slightly different bed"
+                    + (f"; from {res[held_from]:g} cells per Dp on the meshes hold the exported fluid within "
+                       f"{GEOMETRY_HELD:g}. " if held_from < 3 else ". ")) if moving_geometry else ""
+        if moving_geometry and 0 < held_from < 3:
             growth = rows[2]["cells"] / rows[1]["cells"]
-            r = resolutions[2] / resolutions[1]
-            remedy = (f"three meshes that each hold it, the finest here and two finer ({resolutions[2] * r:.3g} and "
-                      f"{resolutions[2] * r * r:.3g} cells per Dp: about {rows[2]['cells'] * growth / 1e6:.2g} M and "
-                      f"{rows[2]['cells'] * growth ** 2 / 1e6:.2g} M cells at this family's growth), whose steps "
-                      "shrink.")
+            r = res[2] / res[1]
+            more = [(res[2] * r ** k, rows[2]["cells"] * growth ** k) for k in range(1, held_from + 1)]
+            remedy = (f"three meshes that each hold it, {'the finest here and two' if held_from == 2 else 'the two finest here and one'} "
+                      f"finer ({' and '.join(f'{n:.3g}' for n, _ in more)} cells per Dp: about "
+                      f"{' and '.join(f'{c / 1e6:.2g} M' for _, c in more)} cells at this family's growth), whose "
+                      "steps shrink.")
         elif moving_geometry:
             remedy = ("meshes that hold the exported fluid alike at every resolution (the meshed porosity steady from "
                       "one to the next), until the step from one mesh to the next shrinks; then three of them.")
         else:
             remedy = ("meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
                       "background) until the step from one mesh to the next shrinks; then three of them.")
+        coarser = studies[shape].get("gci_coarser")
+        order = ""
+        if coarser is not None:  # a fourth mesh: how the apparent order moved from the coarser three to these
+            was = ("diverging" if coarser.diverging else "oscillatory" if coarser.oscillatory else
+                   f"p = {coarser.p:.2f} and a GCI of {_pct(coarser.gci_fine21)}")
+            order = (f"The coarser three meshes ({', '.join(f'{n:g}' for n in resolutions[-4:-1])} cells per Dp) "
+                     f"gave {was}" + ("" if g.diverging or g.oscillatory else f"; the finest three give p = {g.p:.2f}")
+                     + ". ")
         if g.diverging or g.oscillatory:
-            steps = (f"by {dp[1] - dp[0]:+.3g} from {resolutions[0]:g} to {resolutions[1]:g} cells per Dp and by "
-                     f"{dp[2] - dp[1]:+.3g} from {resolutions[1]:g} to {resolutions[2]:g}")
+            steps = (f"by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} cells per Dp and by "
+                     f"{dp[2] - dp[1]:+.3g} from {res[1]:g} to {res[2]:g}")
             how = ("still rises as the mesh is refined, " + steps + ": the finer step moves it as much or more, so "
                    "the meshes are not in the asymptotic range, and Celik's formula (which takes |ln|) would call "
                    "that a high order with a small GCI") if g.diverging else (
-                   "moves one way and then the other, " + steps + f": the three meshes span "
+                   "moves one way and then the other, " + steps + f": the finest three meshes span "
                    f"{_pct(_spread_of(rows))} of the finest value; across a sign change Celik's procedure gives no "
                    "error estimate, and its formula's GCI would be a figure of that change, not of the error")
             lines.append(
                 f"- {TITLES[shape]}: no GCI and no extrapolation. Δp/L {how}. The finest mesh gives {ratio:.2f} × "
-                f"Eisfeld–Schnitzlein{_fluids_place(dp[2], bed.get('fluids'))}. {geometry}What it would take: "
+                f"Eisfeld–Schnitzlein{_fluids_place(dp[2], bed.get('fluids'))}. {order}{geometry}What it would take: "
                 + remedy)
             continue
         text = (f"- {TITLES[shape]}: GCI of the finest mesh {_pct(g.gci_fine21)}, extrapolated Δp/L "
-                f"{ratio:.2f} × Eisfeld–Schnitzlein{_fluids_place(g.phi_ext, bed.get('fluids'))}. ")
+                f"{ratio:.2f} × Eisfeld–Schnitzlein{_fluids_place(g.phi_ext, bed.get('fluids'))}. {order}")
         if not met_gci:
             text += "The GCI target (≤ 5 %) is not met"
             if not g.converged:

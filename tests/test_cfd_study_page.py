@@ -115,10 +115,35 @@ def test_the_page_parts_the_treatments_porosity_from_the_meshs_and_says_when_the
     held = page(study, tmp_path, (70.71, 70.67, 71.32), meshed=(0.5018, 0.5105, 0.5180))
     assert "| spheres | 6 | 100,000 (100,000) | 0.0843 | 1.1, 1.8 of 3 | -0.0005 | -0.0177 |" in held
     assert "meshed ε − exported ε: -0.0177, -0.0090, -0.0015" in held
-    assert "the finest is the first that holds the exported fluid within 0.002" in held
+    assert "from 13.5 cells per Dp on the meshes hold the exported fluid within 0.002" in held
     assert "the finest here and two finer (20.2 and 30.4 cells per Dp: about 2.7 M and 8.1 M cells" in held
     short = page(study, tmp_path, (70.71, 70.67, 71.32), meshed=(0.5018, 0.5105, 0.5160))
     assert "holds the exported fluid within" not in short
     assert "meshes that hold the exported fluid alike at every resolution" in short
     steady = page(study, tmp_path, (70.71, 70.67, 71.32))
     assert "gains on the exported geometry" not in steady
+
+
+def test_a_fourth_mesh_takes_the_gci_from_the_finest_three_and_says_how_the_order_moved(study, tmp_path):
+    """Four resolutions: every mesh in the table, Celik's GCI of the finest three, and the coarser three's
+    apparent order beside it."""
+    from packbed.output.cfd.gci import cell_size
+
+    dps = (66.75, 68.74, 70.23, 71.0)
+    rows = [row(n, dp, c) for n, dp, c in zip((6, 9, 13.5, 20.25), dps, (100_000, 300_000, 900_000, 2_700_000))]
+    h, fine = study._gci_of(rows[-3:], cell_size, gci)
+    coarser = study._gci_of(rows[:3], cell_size, gci)[1]
+    bed = {"elements": 66, "eps": 0.52, "es": 96.85, "es_set": "spheres",
+           "fluids": study.fluids_correlations(0.52, 1.0, 4.0, 5.0)}
+    studies = {"spheres": {"rows": rows, "bed": bed, "h": h, "gci": fine, "gci_coarser": coarser}}
+    args = argparse.Namespace(height=6.0, column=4.0, seed=3, treat="bridges:0.2", reynolds=5.0, layers=3, jobs=2,
+                              reuse=False, small=False, porosity_tol=0.2)
+    out = tmp_path / "cfd.md"
+    study.write_page(out, "python scripts/cfd_study.py", args, [6, 9, 13.5, 20.25], studies, [rows[1]],
+                     "cfd_profile.png", 600.0, dict(row(9, 64.0, 180_000), layers=0, layers_added={}))
+    text = out.read_text()
+    assert "## Δp/L on 4 meshes" in text and "| spheres | 20.25 | 2,700,000 (2,700,000) |" in text
+    assert fine.p > coarser.p  # the finest step shrank faster than the one before
+    assert f"| spheres | 66 | 0.5200 | {fine.p:.2f} |" in text
+    assert (f"The coarser three meshes (6, 9, 13.5 cells per Dp) gave p = {coarser.p:.2f} and a GCI of "
+            f"{100 * coarser.gci_fine21:.1f} %; the finest three give p = {fine.p:.2f}.") in text
