@@ -2,25 +2,25 @@
 
 For each shape (spheres, equilateral cylinders, Raschig rings) a bed is filled in a small column (--column,
 Dc/Dp 4–5) to --height Dp, exported as an OpenFOAM case with the contact treatment --treat at three mesh
-resolutions (--resolutions, background cells per Dp, one refinement level and --layers prism layers at the
-particles), meshed and
+or more resolutions (--resolutions, background cells per Dp, one refinement level and --layers prism layers at
+the particles), meshed and
 solved by ``packbed cfd solve`` (steady laminar simpleFoam at Re_p = --reynolds; the run ends when Δp/L has
 settled, packbed.output.cfd.openfoam's runTimeControl). Δp/L over the bed section is extrapolated to zero
 cell size (Richardson) with the grid convergence index of Celik et al. (2008) (packbed.output.cfd.gci) and
 compared with Eisfeld–Schnitzlein (2001) on the bed's own porosity (packbed.solids.correlations). The
-treatments of --treatments are each solved on the first shape's bed at the middle resolution, to show
+treatments of --treatments are each solved on the first shape's bed at the second resolution, to show
 their effect on Δp/L, and so is the same case with and without the prism layers. Beside the correlation go
 those of fluids.packed_bed that are inside their stated ranges at the bed.
 
-    python scripts/cfd_study.py --resolutions 6,9,13.5 --column 4 --height 6 --jobs 2 --out docs/cfd.md \
-        --runs runs/cfd_layers                                         # docs/cfd.md: 97 min of cases, 2 cores
+    python scripts/cfd_study.py --resolutions 6,9,13.5,20.25 --column 4 --height 6 --layers 3 --jobs 3 \
+        --out docs/cfd.md --runs runs/cfd_layers             # docs/cfd.md: 273 min of cases, 3 at a time, 2 cores
     python scripts/cfd_study.py --out runs/cfd_study/cfd.md            # the defaults' study: hours
     python scripts/cfd_study.py --shapes cylinders --resolutions 4,5.5,7.5 --column 4 --height 3 --small \
         --out runs/cfd_small/cfd.md                                   # a small run through every path: minutes
 
 The page goes where --out says (default runs/cfd_study/cfd.md, never over docs/cfd.md unless asked), its
 figure beside it. Needs OpenFOAM v1912 (Debian: apt-get install openfoam); --jobs cases at a time (1 by
-default), each solve on one core.
+default), each solve on --cores cores (1 by default).
 """
 
 from __future__ import annotations
@@ -56,6 +56,8 @@ ES_TARGET = 0.15
 #: A mesh whose fluid porosity is within this of the exported geometry's holds its fluid (no Monte Carlo noise:
 #: both are volumes, the mesh's cells and the exported surface's).
 GEOMETRY_HELD = 0.002
+#: Below this apparent order the meshes are taken as outside the asymptotic range (the scheme's formal order is 1-2).
+LOWEST_ORDER = 0.5
 
 
 def pipeline(shape: str, column: float, height: float, seed: int) -> dict:
@@ -272,7 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     write_page(args.out, command.strip(), args, resolutions, studies, treatments, figure.name, seconds,
                solved_rows[unlayered])
     (args.runs / "results.json").write_text(json.dumps(
-        {s: {"rows": v["rows"], "bed": v["bed"], "h": v["h"], "gci": v["gci"] and v["gci"].__dict__}
+        {s: {"rows": v["rows"], "bed": v["bed"], "h": v["h"], "gci": v["gci"] and v["gci"].__dict__,
+             "gci_coarser": v["gci_coarser"] and v["gci_coarser"].__dict__}
          for s, v in studies.items()}
         | {"treatments": treatments, "layers_compared": solved_rows[unlayered]}, indent=1, default=float))
     print(f"wrote {args.out}")
@@ -409,8 +412,12 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         else:
             ratio = g.phi_ext / b["es"] if math.isfinite(g.phi_ext) else math.nan
             met_gci = g.converged and g.gci_fine21 <= GCI_TARGET
-            met_es = math.isfinite(ratio) and abs(ratio - 1) <= ES_TARGET
-            note = "p did not settle; " if not g.converged else ""
+            # an extrapolation is set against the correlation only where its own error is known to the target:
+            # at an order far below the scheme's it can land anywhere, near the correlation too
+            within = math.isfinite(ratio) and abs(ratio - 1) <= ES_TARGET
+            met_es = within and met_gci
+            note = ("p did not settle; " if not g.converged else
+                    "within 15 % only by an extrapolation its GCI does not trust; " if within and not met_gci else "")
             p_cell, ext_cell, ratio_cell = f"{g.p:.2f}", f"{g.phi_ext:.4g}", f"{ratio:.3f}"
         verdicts.append((shape, met_gci, met_es, g, ratio))
         gci_cell = ("—" if g.diverging else f"— (spread {_pct(_spread_of(s['rows'][-3:]))})" if g.oscillatory
@@ -451,15 +458,24 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         dp = [row["dp"] for row in rows]
         lost = [_lost(row) for row in rows]
         # the mesh still gains (or loses) fluid from one mesh to the next: each mesh is of a slightly other bed
-        moving_geometry = abs(lost[0] - lost[2]) > 0.005
-        # the first of the three from which on every mesh holds the exported fluid (3: none does)
-        held_from = next((i for i in range(3) if all(abs(x) <= GEOMETRY_HELD for x in lost[i:])), 3)
-        geometry = (f"The meshed fluid still gains on the exported geometry from one mesh to the next (meshed ε − "
-                    f"exported ε: {', '.join(f'{x:+.4f}' for x in lost)}; the treatment's own change, about "
-                    f"{sum(_treated(row) for row in rows) / len(rows):+.3f}, comes before any mesh), so each mesh is "
-                    "of a slightly different bed"
-                    + (f"; from {res[held_from]:g} cells per Dp on the meshes hold the exported fluid within "
-                       f"{GEOMETRY_HELD:g}. " if held_from < 3 else ". ")) if moving_geometry else ""
+        moving_geometry = abs(lost[0]) - abs(lost[2]) > 0.005
+        # the first of the three from which on the meshes hold the same fluid (3: none does, 2: only the finest is
+        # within reach of the exported geometry's)
+        held_from = next((i for i in range(2) if all(abs(b - a) <= GEOMETRY_HELD
+                                                    for a, b in zip(lost[i:], lost[i + 1:]))),
+                         2 if abs(lost[2]) <= GEOMETRY_HELD else 3)
+        listed = (f"meshed ε − exported ε: {', '.join(f'{x:+.4f}' for x in lost)}; the treatment's own change, "
+                  f"about {sum(_treated(row) for row in rows) / len(rows):+.3f}, comes before any mesh")
+        if not moving_geometry:
+            geometry = ""
+        elif held_from < 3:
+            geometry = (f"The meshed fluid gained on the exported geometry up to {res[held_from]:g} cells per Dp "
+                        f"({listed}): the coarser meshes are of a slightly different bed, and from "
+                        f"{res[held_from]:g} on the meshes hold the same fluid (within {GEOMETRY_HELD:g} of each "
+                        "other or of the exported geometry). ")
+        else:
+            geometry = (f"The meshed fluid still gains on the exported geometry from one mesh to the next ({listed}), "
+                        "so each mesh is of a slightly different bed. ")
         if moving_geometry and 0 < held_from < 3:
             growth = rows[2]["cells"] / rows[1]["cells"]
             r = res[2] / res[1]
@@ -477,10 +493,10 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         coarser = studies[shape].get("gci_coarser")
         order = ""
         if coarser is not None:  # a fourth mesh: how the apparent order moved from the coarser three to these
-            was = ("diverging" if coarser.diverging else "oscillatory" if coarser.oscillatory else
-                   f"p = {coarser.p:.2f} and a GCI of {_pct(coarser.gci_fine21)}")
+            was = ("diverged" if coarser.diverging else "oscillated" if coarser.oscillatory else
+                   f"gave p = {coarser.p:.2f} and a GCI of {_pct(coarser.gci_fine21)}")
             order = (f"The coarser three meshes ({', '.join(f'{n:g}' for n in resolutions[-4:-1])} cells per Dp) "
-                     f"gave {was}" + ("" if g.diverging or g.oscillatory else f"; the finest three give p = {g.p:.2f}")
+                     f"{was}" + ("" if g.diverging or g.oscillatory else f"; the finest three give p = {g.p:.2f}")
                      + ". ")
         if g.diverging or g.oscillatory:
             steps = (f"by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} cells per Dp and by "
@@ -502,6 +518,10 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             text += "The GCI target (≤ 5 %) is not met"
             if not g.converged:
                 text += ": the apparent order did not settle; a finer set is what it takes. "
+            elif g.p < LOWEST_ORDER:
+                text += (f": the apparent order is p = {g.p:.2f}, far below the scheme's formal 1 to 2, so the "
+                         "meshes are not yet in the asymptotic range, where Richardson's extrapolation and the GCI "
+                         "hold; what it takes is finer meshes, until the order rises towards the formal one. ")
             else:
                 # at the apparent order the GCI falls as h^p: the cell size that would bring it to the target
                 factor = (g.gci_fine21 / GCI_TARGET) ** (1.0 / g.p)
@@ -513,7 +533,11 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                             ", which is not a matter of refining this family: what it takes is a mesh whose error "
                             "falls at the formal order (body-fitted near the contacts, prism layers that "
                             "snappyHexMesh does not collapse there). "))
-        if not met_es:
+        if within_untrusted := (not met_es and math.isfinite(ratio) and abs(ratio - 1) <= ES_TARGET):
+            text += (f"The extrapolated value, {g.phi_ext:.4g}, lies within 15 % of the correlation, but it rests on "
+                     f"p = {g.p:.2f} and a GCI of {_pct(g.gci_fine21)}: this page does not count that as met; the "
+                     f"finest mesh itself gives {dp[2] / bed['es']:.2f} × Eisfeld–Schnitzlein. ")
+        if not met_es and not within_untrusted:
             low, high = dp[2] * (1 - g.gci_fine21), dp[2] * (1 + g.gci_fine21)
             es_low, es_high = bed["es"] * (1 - ES_TARGET), bed["es"] * (1 + ES_TARGET)
             overlap = low <= es_high and es_low <= high

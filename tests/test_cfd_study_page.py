@@ -61,8 +61,11 @@ def test_a_slowly_converging_study_gets_its_gci_and_what_the_target_would_take(s
     assert "GCI not met" in text and "diverging" not in text
     assert "the apparent order is p = " in text and "times the cells" in text
     assert "one or two more steps of this family" in text  # p = 0.85: 1.5 times smaller cells would do
-    slow = page(study, tmp_path, (66.75, 68.74, 70.5))
-    assert "not a matter of refining this family" in slow  # p = 0.3: two orders of magnitude
+    slow = page(study, tmp_path, (66.75, 68.74, 70.3))
+    assert "not a matter of refining this family" in slow  # p = 0.67: 2.9 times smaller cells
+    slower = page(study, tmp_path, (66.75, 68.74, 70.5))
+    assert "not yet in the asymptotic range" in slower  # p = 0.3: no cell size from an order that low
+    assert "times the cells" not in slower
     assert "0.930 of it" in text  # the layers' comparison, from its own row
     import fluids.packed_bed as packed_bed
 
@@ -115,10 +118,11 @@ def test_the_page_parts_the_treatments_porosity_from_the_meshs_and_says_when_the
     held = page(study, tmp_path, (70.71, 70.67, 71.32), meshed=(0.5018, 0.5105, 0.5180))
     assert "| spheres | 6 | 100,000 (100,000) | 0.0843 | 1.1, 1.8 of 3 | -0.0005 | -0.0177 |" in held
     assert "meshed ε − exported ε: -0.0177, -0.0090, -0.0015" in held
-    assert "from 13.5 cells per Dp on the meshes hold the exported fluid within 0.002" in held
+    assert "gained on the exported geometry up to 13.5 cells per Dp" in held
+    assert "from 13.5 on the meshes hold the same fluid (within 0.002 of each other or of the exported" in held
     assert "the finest here and two finer (20.2 and 30.4 cells per Dp: about 2.7 M and 8.1 M cells" in held
     short = page(study, tmp_path, (70.71, 70.67, 71.32), meshed=(0.5018, 0.5105, 0.5160))
-    assert "holds the exported fluid within" not in short
+    assert "hold the same fluid" not in short and "still gains on the exported geometry" in short
     assert "meshes that hold the exported fluid alike at every resolution" in short
     steady = page(study, tmp_path, (70.71, 70.67, 71.32))
     assert "gains on the exported geometry" not in steady
@@ -147,3 +151,12 @@ def test_a_fourth_mesh_takes_the_gci_from_the_finest_three_and_says_how_the_orde
     assert f"| spheres | 66 | 0.5200 | {fine.p:.2f} |" in text
     assert (f"The coarser three meshes (6, 9, 13.5 cells per Dp) gave p = {coarser.p:.2f} and a GCI of "
             f"{100 * coarser.gci_fine21:.1f} %; the finest three give p = {fine.p:.2f}.") in text
+
+
+def test_an_extrapolation_at_a_low_order_is_not_counted_as_meeting_the_correlation(study, tmp_path):
+    """At p = 0.34 the extrapolation (84.0) lands within 15 % of Eisfeld–Schnitzlein (96.85); with its GCI of
+    24 % that is not a result, and the page says so instead of calling the target met."""
+    text = page(study, tmp_path, (66.75, 68.74, 70.5))
+    assert "within 15 % only by an extrapolation its GCI does not trust; GCI not met, ES not met" in text
+    assert "lies within 15 % of the correlation, but it rests on p = 0.34" in text
+    assert "ES met" not in text
