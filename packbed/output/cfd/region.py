@@ -232,11 +232,15 @@ def _patched(solid, names: tuple[str, ...], classify) -> PatchedSurface:
     return PatchedSurface(vertices, faces, patch, names)
 
 
+def _volume_share(solid, column, z0: float, z1: float) -> float:
+    """The share of the column between the planes z0 and z1 that ``solid`` fills (exact, manifold3d)."""
+    return _slab(solid, z0, z1).volume() / _slab(column, z0, z1).volume()
+
+
 def _porosity_info(bed, shapes, region_solid, column, z_top: float, info: dict[str, Any], fluid: bool) -> None:
     """Porosity of the exported geometry in the bed zone (0 < z < top point) beside the bed's Monte Carlo value."""
-    column_volume = _slab(column, 0.0, z_top).volume()
-    inside = _slab(region_solid, 0.0, z_top).volume()
-    porosity = inside / column_volume if fluid else 1.0 - inside / column_volume
+    share = _volume_share(region_solid, column, 0.0, z_top)
+    porosity = share if fluid else 1.0 - share
     mc, err = bed_porosity(bed, shapes, 0.0, z_top)
     info["porosity_zone"] = [0.0, z_top]
     info["porosity_exported"] = porosity
@@ -297,8 +301,7 @@ def section_porosity(surface: PatchedSurface, z0: float, z1: float) -> float:
     bed's own there, what the treatment changed, and with the meshed fluid's, what the mesher lost."""
     if surface.region is None:
         raise PackbedError("section_porosity needs a fluid region from fluid_region()")
-    column = surface.info["column"]
-    return _slab(surface.region, z0, z1).volume() / _slab(_column(column["radius"], z0 - 1.0, z1 + 1.0), z0, z1).volume()
+    return _volume_share(surface.region, _column(surface.info["column"]["radius"], z0 - 1.0, z1 + 1.0), z0, z1)
 
 
 def solid_region(bed: Any, shapes: Sequence[Any], treatment: Treatment, *,
