@@ -99,6 +99,7 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers
             row.setdefault("porosity_bed_zone", json.loads((case / "packbed.json").read_text())["porosity_bed"])
             if "porosity_exported_section" not in row:  # a case of a packbed that did not record it
                 row["porosity_exported_section"] = exported_section(run_dir, case, treat)
+                (case / "study.json").write_text(json.dumps(row, indent=1))  # measured once, kept with the case
             return row
     if case.exists():
         shutil.rmtree(case)
@@ -216,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     shapes = [s.strip() for s in args.shapes.split(",") if s.strip()]
     unknown = [s for s in shapes if s not in SHAPES]
     resolutions = [float(x) for x in args.resolutions.split(",")]
-    if unknown or len(resolutions) < 3 or sorted(resolutions) != resolutions or len(set(resolutions)) != len(resolutions):
+    ascending = all(a < b for a, b in zip(resolutions, resolutions[1:]))
+    if unknown or len(resolutions) < 3 or not ascending:
         print(f"cfd_study: --shapes from {', '.join(SHAPES)}; --resolutions three or more, coarse to fine",
               file=sys.stderr)
         return 2
@@ -406,7 +408,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             # no limit to extrapolate to: the finest mesh's value is set beside the correlation, and an oscillating
             # one's uncertainty is the spread of its meshes (Celik's formula would give a small GCI from it)
             ratio = finest / b["es"]
-            met_gci = met_es = False
+            met_gci = met_es = within = False
             note = "diverging; " if g.diverging else "oscillatory; "
             p_cell, ext_cell, ratio_cell = "—", f"none (finest {finest:.4g})", f"{ratio:.3f} (finest)"
         else:
@@ -419,7 +421,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             note = ("p did not settle; " if not g.converged else
                     "within 15 % only by an extrapolation its GCI does not trust; " if within and not met_gci else "")
             p_cell, ext_cell, ratio_cell = f"{g.p:.2f}", f"{g.phi_ext:.4g}", f"{ratio:.3f}"
-        verdicts.append((shape, met_gci, met_es, g, ratio))
+        verdicts.append((shape, met_gci, met_es, within, g, ratio))
         gci_cell = ("—" if g.diverging else f"— (spread {_pct(_spread_of(s['rows'][-3:]))})" if g.oscillatory
                     else _pct(g.gci_fine21))
         lines.append(f"| {TITLES[shape]} | {b['elements']} | {b['eps']:.4f} | {p_cell} | {ext_cell} | "
@@ -452,7 +454,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                      "pressure drop at this Re_p, is resolved only as well as the snapped cells' centres happen to "
                      "sit from the wall.")
     lines += ["", "## Reading the result", ""]
-    for shape, met_gci, met_es, g, ratio in verdicts:
+    for shape, met_gci, met_es, within, g, ratio in verdicts:
         # the reading is the finest three's, which the GCI is of
         rows, bed, res = studies[shape]["rows"][-3:], studies[shape]["bed"], resolutions[-3:]
         dp = [row["dp"] for row in rows]
@@ -476,20 +478,6 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         else:
             geometry = (f"The meshed fluid still gains on the exported geometry from one mesh to the next ({listed}), "
                         "so each mesh is of a slightly different bed. ")
-        if moving_geometry and 0 < held_from < 3:
-            growth = rows[2]["cells"] / rows[1]["cells"]
-            r = res[2] / res[1]
-            more = [(res[2] * r ** k, rows[2]["cells"] * growth ** k) for k in range(1, held_from + 1)]
-            remedy = (f"three meshes that each hold it, {'the finest here and two' if held_from == 2 else 'the two finest here and one'} "
-                      f"finer ({' and '.join(f'{n:.3g}' for n, _ in more)} cells per Dp: about "
-                      f"{' and '.join(f'{c / 1e6:.2g} M' for _, c in more)} cells at this family's growth), whose "
-                      "steps shrink.")
-        elif moving_geometry:
-            remedy = ("meshes that hold the exported fluid alike at every resolution (the meshed porosity steady from "
-                      "one to the next), until the step from one mesh to the next shrinks; then three of them.")
-        else:
-            remedy = ("meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
-                      "background) until the step from one mesh to the next shrinks; then three of them.")
         coarser = studies[shape].get("gci_coarser")
         order = ""
         if coarser is not None:  # a fourth mesh: how the apparent order moved from the coarser three to these
@@ -499,6 +487,23 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                      f"{was}" + ("" if g.diverging or g.oscillatory else f"; the finest three give p = {g.p:.2f}")
                      + ". ")
         if g.diverging or g.oscillatory:
+            # a moving geometry is never held from the first mesh (the three would be within 0.004 of each other)
+            if moving_geometry and held_from < 3:
+                growth = rows[2]["cells"] / rows[1]["cells"]
+                r = res[2] / res[1]
+                more = [(res[2] * r ** k, rows[2]["cells"] * growth ** k) for k in range(1, held_from + 1)]
+                kept = "the finest here and two" if held_from == 2 else "the two finest here and one"
+                remedy = (f"three meshes that each hold it, {kept} finer "
+                          f"({' and '.join(f'{n:.3g}' for n, _ in more)} cells per Dp: about "
+                          f"{' and '.join(f'{c / 1e6:.2g} M' for _, c in more)} cells at this family's growth), "
+                          "whose steps shrink.")
+            elif moving_geometry:
+                remedy = ("meshes that hold the exported fluid alike at every resolution (the meshed porosity steady "
+                          "from one to the next), until the step from one mesh to the next shrinks; then three of "
+                          "them.")
+            else:
+                remedy = ("meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
+                          "background) until the step from one mesh to the next shrinks; then three of them.")
             steps = (f"by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} cells per Dp and by "
                      f"{dp[2] - dp[1]:+.3g} from {res[1]:g} to {res[2]:g}")
             how = ("still rises as the mesh is refined, " + steps + ": the finer step moves it as much or more, so "
@@ -533,11 +538,11 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                             ", which is not a matter of refining this family: what it takes is a mesh whose error "
                             "falls at the formal order (body-fitted near the contacts, prism layers that "
                             "snappyHexMesh does not collapse there). "))
-        if within_untrusted := (not met_es and math.isfinite(ratio) and abs(ratio - 1) <= ES_TARGET):
+        if within and not met_es:
             text += (f"The extrapolated value, {g.phi_ext:.4g}, lies within 15 % of the correlation, but it rests on "
                      f"p = {g.p:.2f} and a GCI of {_pct(g.gci_fine21)}: this page does not count that as met; the "
                      f"finest mesh itself gives {dp[2] / bed['es']:.2f} × Eisfeld–Schnitzlein. ")
-        if not met_es and not within_untrusted:
+        if not within:
             low, high = dp[2] * (1 - g.gci_fine21), dp[2] * (1 + g.gci_fine21)
             es_low, es_high = bed["es"] * (1 - ES_TARGET), bed["es"] * (1 + ES_TARGET)
             overlap = low <= es_high and es_low <= high
