@@ -295,7 +295,6 @@ def headline_lines(groups: list[GroupResult]) -> list[str]:
 
 def write_outputs(description: dict[str, Any], groups: list[GroupResult], out_dir: Path) -> list[Path]:
     """``summary.csv`` (one row per group), and per curve a CSV and a PNG overlaying the groups."""
-
     from packbed.output.plots import save_figure
 
     out_dir = Path(out_dir)

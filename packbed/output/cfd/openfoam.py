@@ -84,7 +84,7 @@ class CaseSettings:
     refinement: int = 1  # snappyHexMesh levels at the particles
     # prism layers snappyHexMesh adds at the particles and the column wall: without them docs/cfd.md's Δp/L did not
     # converge with the mesh (60.4, 63.4, 66.5 on the spheres at 6, 8.5, 12 cells per Dp); with 3 the spheres' does
-    # (p = 0.64 on 6, 9, 13.5), the cylinders' and rings' not yet (docs/cfd.md)
+    # (p = 1.16, GCI 3.7 % on 9, 13.5, 20.25), the cylinders' not yet (p = 0.15) and the rings' not (docs/cfd.md)
     layers: int = 3
     reynolds: float | None = None  # None: 5, or from velocity in a case with units
     velocity: float | None = None  # m/s; only in a case with units
