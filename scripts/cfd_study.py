@@ -105,12 +105,16 @@ def kept(case: Path, treat: str, cells_per_dp: float, layers: int, args) -> dict
 
 def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers: int, args) -> dict:
     from packbed.output.cfd.foamrun import solve, write_profile
+    from packbed.output.cfd.openfoam import recorded_cells
     from packbed.output.export import export_run
 
     row = kept(case, treat, cells_per_dp, layers, args)
     if row is not None:
+        written = json.loads((case / "packbed.json").read_text())
         # the bed's porosity in the exported surface's zone (0 to the top point), which the exported one is against
-        row.setdefault("porosity_bed_zone", json.loads((case / "packbed.json").read_text())["porosity_bed"])
+        row.setdefault("porosity_bed_zone", written["porosity_bed"])
+        # what this packbed estimates before meshing such a case, not what the one that wrote it did
+        row["cells_estimated"] = recorded_cells(written)
         if "porosity_exported_section" not in row:  # a case of a packbed that did not record it
             row["porosity_exported_section"] = exported_section(run_dir, case, treat)
             (case / "study.json").write_text(json.dumps(row, indent=1))  # measured once, kept with the case
@@ -599,6 +603,9 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         "the mean of Δp over the last 50 iterations within 0.1 % of its value);",
         "- Δp/L: the difference of the area-averaged pressure on planes 2 Dp inside the bed's bottom and top, "
         "over their distance, in units of ρU²/Dp (a dimensionless case: U = Dp = 1, ν = 1/Re_p);",
+        "- cells: checkMesh's, and in brackets those packbed estimates before meshing from the case's packbed.json "
+        "(`estimate_cells` in packbed/output/cfd/openfoam.py, its constants fitted to meshes like these by "
+        "scripts/fit_cell_estimate.py);",
         "- the grid convergence index of Celik et al. (2008, J. Fluids Eng. 130, 078001) on the finest three meshes "
         "(representative cell size h = (V/N)^(1/3) from checkMesh's cells and volume; packbed/output/cfd/gci.py, "
         "tested on NASA's worked example in tests/test_cfd_case.py); Richardson extrapolation to h = 0;",

@@ -115,16 +115,45 @@ def test_settings_units_and_refusals():
 
 
 def test_cell_estimate_and_warning():
-    from packbed.output.cfd.openfoam import CELL_WARNING, CaseSettings, cell_warning, estimate_cells
+    from packbed.output.cfd.openfoam import (BAND_CELLS, CELL_WARNING, LAYER_COLLAPSE_PARTICLES,
+                                            LAYER_COLLAPSE_WALL, CaseSettings, cell_warning, estimate_cells,
+                                            layer_stack)
 
     settings = CaseSettings(cells_per_dp=4.0, refinement=1, layers=0)
-    # 100 Dp³ of fluid in (1/4 Dp)³ cells, 50 Dp² of particles: 6,400 + 0.9 · 50 · 16 · 7
-    assert estimate_cells({"volume": 100.0}, 50.0, settings) == 6400 + round(0.9 * 50 * 16 * 7)
-    # three prism layers asked: the share snappyHexMesh adds, a cell on each face of the refined surface
+    # 100 Dp³ of fluid in (1/4 Dp)³ cells, 50 Dp² of particles refined once: 6,400 + the band, split 8 ways
+    assert estimate_cells(100.0, 50.0, 30.0, settings) == round(6400 + BAND_CELLS * 50 * 16 * 7)
+    # three prism layers: 1.2 apart, the outermost half its cell, 0.5 + 0.5/1.2 + 0.5/1.44 cells thick
+    assert layer_stack(3) == pytest.approx(0.5 * (1 + 1 / 1.2 + 1 / 1.44)) and layer_stack(0) == 0
     layered = CaseSettings(cells_per_dp=4.0, refinement=1, layers=3)
-    assert estimate_cells({"volume": 100.0}, 50.0, layered) == 6400 + round(0.9 * 50 * 16 * 7 + 0.4 * 3 * 50 * 64)
+    particles = 1 - LAYER_COLLAPSE_PARTICLES * layer_stack(3) / 8  # the stack on the refined cells, 1/8 Dp
+    wall = 1 - LAYER_COLLAPSE_WALL * layer_stack(3) / 4
+    assert 0 < particles < wall < 1  # fewer layers collapse at the wall, which meets fewer contacts
+    assert estimate_cells(100.0, 50.0, 30.0, layered) == round(
+        6400 + BAND_CELLS * 50 * 16 * 7 + 3 * (particles * 50 * 64 + wall * 30 * 16))
+    # finer cells, thinner layers: fewer collapse, the share snappyHexMesh adds rises towards all
+    finer = [estimate_cells(100.0, 50.0, 30.0, CaseSettings(cells_per_dp=n, refinement=1, layers=3)) -
+             estimate_cells(100.0, 50.0, 30.0, CaseSettings(cells_per_dp=n, refinement=1, layers=0))
+             for n in (4.0, 8.0, 32.0, 1000.0)]
+    faces = [3 * (50 * (2 * n) ** 2 + 30 * n ** 2) for n in (4.0, 8.0, 32.0, 1000.0)]
+    shares = [cells / total for cells, total in zip(finer, faces)]
+    assert shares == sorted(shares) and shares[-1] > 0.99
+    # a stack thicker than collapses everywhere adds nothing, never fewer than none
+    coarse = CaseSettings(cells_per_dp=0.5, refinement=0, layers=10)
+    assert estimate_cells(100.0, 50.0, 30.0, coarse) == round(100 / 8)
     assert cell_warning(CELL_WARNING) is None
     assert "2,000,000 cells estimated" in cell_warning(2_000_000)
+
+
+def test_a_case_of_an_older_packbed_is_estimated_again():
+    from packbed.output.cfd.openfoam import CaseSettings, estimate_cells, recorded_cells
+
+    info = {"fluid_volume": 100.0, "particle_area": 50.0, "cells_per_dp": 6.0, "refinement": 1, "layers": 3,
+            "column": {"radius": 2.0, "z_inlet": -1.0, "z_outlet": 7.0}, "cells_estimated": 1}
+    wall = 2 * math.pi * 2.0 * 8.0  # no wall_area recorded: the cylinder's
+    assert recorded_cells(info) == estimate_cells(100.0, 50.0, wall, CaseSettings(cells_per_dp=6.0, layers=3))
+    assert recorded_cells(info | {"wall_area": 10.0}) == estimate_cells(100.0, 50.0, 10.0,
+                                                                       CaseSettings(cells_per_dp=6.0, layers=3))
+    assert recorded_cells({"cells_estimated": 1234}) == 1234  # without the terms, the estimate it carries
 
 
 def test_layers_reach_snappyhexmesh_and_what_it_added_is_read_back(tmp_path):
@@ -150,16 +179,20 @@ def test_layers_reach_snappyhexmesh_and_what_it_added_is_read_back(tmp_path):
 def test_a_case_too_big_for_memory_or_disk_is_refused_with_the_estimate(tmp_path):
     from packbed.errors import PackbedError
     from packbed.output.cfd.foamrun import check_room
+    from packbed.output.cfd.openfoam import recorded_cells
 
     check_room(tmp_path, 50_000, 8 * 2**30, 2**40)  # 50,000 cells: a few hundred MiB
-    with pytest.raises(PackbedError, match=r"about 2,000,000 cells need about 8\.7 GiB of memory to mesh \(4\.5 KiB an "
+    with pytest.raises(PackbedError, match=r"about 2,000,000 cells need about 6\.8 GiB of memory to mesh \(3\.5 KiB an "
                                            r"estimated cell\), 4\.0 GiB available"):
         check_room(tmp_path, 2_000_000, 4 * 2**30, 2**40)
-    # docs/cfd.md's finest meshes (estimated cells, snappyHexMesh's measured peak): on a machine with only their
-    # peak free, the check asks for more, not less
-    for estimated, peak in ((4_277_346, 13.3 * 2**30), (4_933_504, 20.0 * 2**30)):
+    # docs/cfd.md's finest meshes (their packbed.json's terms, snappyHexMesh's measured peak): on a machine with
+    # only their peak free, the check asks for more, not less
+    for volume, particles, z_outlet, peak in ((77.0919, 206.695, 7.96606, 13.3 * 2**30),
+                                             (89.3323, 237.269, 8.04849, 20.0 * 2**30)):
+        info = {"fluid_volume": volume, "particle_area": particles, "cells_per_dp": 30.375, "refinement": 1,
+                "layers": 3, "column": {"radius": 2.0, "z_inlet": -1.0, "z_outlet": z_outlet}}
         with pytest.raises(PackbedError, match="refused"):
-            check_room(tmp_path, estimated, int(peak), 2**40)
+            check_room(tmp_path, recorded_cells(info), int(peak), 2**40)
     with pytest.raises(PackbedError, match=r"need about 1\.9 GiB of disk .* 1\.0 GiB free: refused"):
         check_room(tmp_path, 2_000_000, None, 2**30)
 

@@ -34,7 +34,8 @@ import numpy as np
 
 from packbed.errors import PackbedError
 from packbed.plugin.memory import available_memory
-from packbed.output.cfd.openfoam import CASE_INFO, cell_warning, decompose_dict, failed_checks, openfoam_env
+from packbed.output.cfd.openfoam import (CASE_INFO, cell_warning, decompose_dict, failed_checks, openfoam_env,
+                                        recorded_cells)
 
 #: The meshed fluid's porosity between the pressure planes may differ from the bed's by this much (absolute)
 #: before a case is called ready: 0.01 is about 3 % of Δp/L by Ergun's (1 − ε)²/ε³ at ε = 0.4–0.6.
@@ -44,10 +45,10 @@ MESH_RECORD = "packbed-mesh.json"
 #: Where ``packbed cfd result`` writes by default, inside the case.
 RESULT_DIR = "packbed-result"
 #: Memory snappyHexMesh takes at its peak per *estimated* cell (bytes), above :data:`MEMORY_BASE`: the refusal
-#: works from the estimate, so it is measured against it. 2.5 KiB on a 62,000-cell mesh; on docs/cfd.md's
-#: finest, 13.3 GiB for the cylinders' 4.28 M estimated cells (3.3 KiB; 5.45 M made) and 20.0 GiB for the
-#: Raschig rings' 4.93 M (4.25 KiB; 6.37 M made: their layer addition grows the mesh most). Taken as 4.5 KiB.
-MEMORY_PER_CELL = 4608
+#: works from the estimate (:func:`~packbed.output.cfd.openfoam.recorded_cells`), so it is measured against it.
+#: On docs/cfd.md's finest meshes, 13.3 GiB for the cylinders' 5.51 M estimated cells (2.5 KiB; 5.45 M made) and
+#: 20.0 GiB for the Raschig rings' 6.31 M (3.3 KiB; 6.37 M made). Taken as 3.5 KiB.
+MEMORY_PER_CELL = 3584
 MEMORY_BASE = 128 * 2**20
 #: Disk a case takes per cell (bytes): measured 0.37 KiB (mesh, one solution, logs, postProcessing) on that mesh.
 DISK_PER_CELL = 1024
@@ -397,7 +398,7 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
         if not 1 <= count <= here:
             raise PackbedError(f"{option}: must be 1 to {here} (the cores of this machine), got {count}")
     env = environment()
-    cells = int(info["cells_estimated"])
+    cells = recorded_cells(info)
     say(stream, f"{case}: about {cells:,} cells estimated ({info['cells_per_dp']:g} background cells per Dp, "
                 f"{info['refinement']} refinement level(s) at the particles, {info.get('layers', 0)} prism "
                 "layer(s))")

@@ -64,15 +64,27 @@ CONVERGENCE_TOLERANCE = 1e-3
 CONVERGENCE_WINDOW = 50
 #: Above this many estimated cells the export and ``packbed cfd solve`` warn (a C1 bed at 8 cells/Dp is ~2 M).
 CELL_WARNING = 1_000_000
-#: Thickness of the refined band at the particles, in background cells: fitted to four meshes of 9,500 to
-#: 62,000 cells (tests/test_openfoam.py's case, docs/cfd.md's small run at 4, 5.5 and 7.5 cells per Dp;
-#: snappyHexMesh with nCellsBetweenLevels 2, one level), which it then estimates within 12 %.
-BAND_CELLS = 0.9
+#: Thickness of the refined band at the particles, in background cells (snappyHexMesh with nCellsBetweenLevels
+#: 2, one level). This and the two collapse constants below are fitted by ``scripts/fit_cell_estimate.py``: the
+#: collapse constants to the layers snappyHexMesh added, the band then to the cells made, on 24 meshes of 14,600
+#: to 6.4 M cells, 3 prism layers (one without), one level: docs/cfd.md's spheres, cylinders and rings at 6 to
+#: 30.375 cells per Dp (the spheres also in a column 8 Dp wide, and with each contact treatment) and the 12
+#: cylinders of tests/test_openfoam.py at 4, 5, 6 and 8. It estimates docs/cfd.md's within -5 to +6 % from 13.5
+#: cells per Dp up and up to 17 % high at 6 (its spheres' mesh without layers 15 % low), and the 12 loosely packed
+#: cylinders (fewer contacts, fewer layers collapse) 10 to 31 % low.
+BAND_CELLS = 0.78
 #: Most prism layers a case asks snappyHexMesh for.
 MAX_LAYERS = 10
-#: Of the layers asked for, the share snappyHexMesh adds on a bed's snapped surfaces (it collapses them at
-#: contacts, edges and narrow gaps): docs/cfd.md's sphere meshes got 1.1 of 3 at the particles, 1.8 at the wall.
-LAYER_SHARE = 0.4
+#: Prism layers grow from a surface by this ratio, the outermost this thick relative to the cell it meets.
+LAYER_EXPANSION = 1.2
+FINAL_LAYER_THICKNESS = 0.5
+#: snappyHexMesh collapses prism layers where surfaces come closer than the layers are thick (at contacts, edges
+#: and the narrow gaps beside them), an area that grows with the stack's thickness: of the layers asked, it adds
+#: the share 1 - K · (stack thickness in Dp), which rises as the cells, and the layers with them, thin (docs/cfd.md's
+#: meshes got a quarter to a third at 6 cells per Dp, 85 % at 30). K at the particles, and at the column wall
+#: (fewer contacts per area).
+LAYER_COLLAPSE_PARTICLES = 5.8
+LAYER_COLLAPSE_WALL = 1.4
 
 
 @dataclass
@@ -253,8 +265,8 @@ def snappy_dict(location: np.ndarray, settings: CaseSettings) -> str:
     layers = (f'"{SURFACE}_(particles|wall)" {{ nSurfaceLayers {settings.layers}; }}' if settings.layers else "")
     # layers grow outward from the wall, the last one half the cell it meets: on a snapped mesh without them the
     # first cell's centre sits anywhere from the wall, and the wall shear, most of a bed's Δp at low Re_p, with it
-    growth = "expansionRatio 1.2;\n    finalLayerThickness 0.5;" if settings.layers else \
-        "expansionRatio 1.0;\n    finalLayerThickness 0.3;"
+    growth = (f"expansionRatio {LAYER_EXPANSION:g};\n    finalLayerThickness {FINAL_LAYER_THICKNESS:g};"
+              if settings.layers else "expansionRatio 1.0;\n    finalLayerThickness 0.3;")
     body = f"""
 castellatedMesh true;
 snap            true;
@@ -542,15 +554,67 @@ boundaryField
     }
 
 
-def estimate_cells(info: dict[str, Any], particle_area: float, settings: CaseSettings) -> int:
-    """Cells snappyHexMesh will make, estimated before meshing: the fluid volume in background cells plus a band
-    of refined cells at the particles (:data:`BAND_CELLS` background cells thick, each split 8^level ways)."""
-    h = 1.0 / settings.cells_per_dp
-    background = info["volume"] / h ** 3
-    band = BAND_CELLS * particle_area / h ** 2 * (8 ** settings.refinement - 1)
-    # a layer cell on each face of the refined surface, the share of the layers snappyHexMesh manages to add
-    layer = LAYER_SHARE * settings.layers * particle_area / (h / 2 ** settings.refinement) ** 2
-    return int(round(background + band + layer))
+def layer_stack(layers: int) -> float:
+    """The thickness of ``layers`` prism layers, in cells of the surface they grow on."""
+    return sum(FINAL_LAYER_THICKNESS * LAYER_EXPANSION ** -k for k in range(layers))
+
+
+@dataclass(frozen=True)
+class CellTerms:
+    """What the cell estimate is made of, before its fitted constants: background cells in the fluid, faces of the
+    refined particle surface and of the column wall, and each one's prism-layer stack (Dp)."""
+
+    background: float
+    band: float
+    particle_faces: float
+    wall_faces: float
+    stack_particles: float
+    stack_wall: float
+    layers: int
+
+    @classmethod
+    def of(cls, fluid_volume: float, particle_area: float, wall_area: float, settings: CaseSettings) -> "CellTerms":
+        h = 1.0 / settings.cells_per_dp
+        fine = h / 2 ** settings.refinement
+        stack = layer_stack(settings.layers)
+        return cls(background=fluid_volume / h ** 3,
+                   # each background cell of the band is split 8^level ways
+                   band=particle_area / h ** 2 * (8 ** settings.refinement - 1),
+                   particle_faces=particle_area / fine ** 2, wall_faces=wall_area / h ** 2,
+                   stack_particles=stack * fine, stack_wall=stack * h, layers=settings.layers)
+
+    def cells(self, band_cells: float = BAND_CELLS, collapse_particles: float = LAYER_COLLAPSE_PARTICLES,
+              collapse_wall: float = LAYER_COLLAPSE_WALL) -> float:
+        particles = max(0.0, 1.0 - collapse_particles * self.stack_particles)
+        wall = max(0.0, 1.0 - collapse_wall * self.stack_wall)
+        return (self.background + band_cells * self.band
+                + self.layers * (particles * self.particle_faces + wall * self.wall_faces))
+
+
+def estimate_cells(fluid_volume: float, particle_area: float, wall_area: float, settings: CaseSettings) -> int:
+    """Cells snappyHexMesh will make, estimated before meshing: the fluid volume in background cells, a band of
+    refined cells at the particles (:data:`BAND_CELLS` background cells thick) and a layer cell on each face of
+    the particle and wall surfaces for each layer snappyHexMesh adds (:data:`LAYER_COLLAPSE_PARTICLES`)."""
+    return int(round(CellTerms.of(fluid_volume, particle_area, wall_area, settings).cells()))
+
+
+def recorded_wall_area(info: dict[str, Any]) -> float:
+    """The column wall's area in a case's packbed.json: recorded, or for a case of a packbed that did not record
+    it, the cylinder's between the inlet and the outlet."""
+    if "wall_area" in info:
+        return float(info["wall_area"])
+    column = info["column"]
+    return 2 * math.pi * column["radius"] * (column["z_outlet"] - column["z_inlet"])
+
+
+def recorded_cells(info: dict[str, Any]) -> int:
+    """A written case's cells, estimated again from its packbed.json with this packbed's estimate (a case written
+    by an older one carries an older estimate); the estimate it carries where it lacks the terms."""
+    if not {"fluid_volume", "particle_area", "column"} <= info.keys():
+        return int(info["cells_estimated"])
+    settings = CaseSettings(cells_per_dp=info["cells_per_dp"], refinement=info["refinement"],
+                            layers=info.get("layers", 0))
+    return estimate_cells(info["fluid_volume"], info["particle_area"], recorded_wall_area(info), settings)
 
 
 def cell_warning(cells: int) -> str | None:
@@ -744,6 +808,12 @@ def bed_profile(bed: Any, shapes: Sequence[Any], z0: float, z1: float, width: fl
             "r_outer": outer.tolist(), "r_inner": inner.tolist(), "ring_porosity": porosity}
 
 
+def solid_area(surface: Any, solid: str) -> float:
+    """The area of one solid of the fluid region's surface."""
+    tri = surface.vertices[surface.faces_of(solid)]
+    return 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+
+
 def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment, settings: CaseSettings,
                **region_options: Any) -> dict[str, Any]:
     """Write the case directory ``case`` (whole or not at all: built beside it, then renamed)."""
@@ -764,13 +834,12 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
     with stage("the bed's porosity between the pressure planes, and its radial profile"):
         section = bed_profile(bed, shapes, planes[0], planes[1], profile_width(settings))
     section["porosity_exported"] = section_porosity(surface, planes[0], planes[1])
-    tri = surface.vertices[surface.faces_of("particles")]
-    particle_area = 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+    particle_area, wall_area = solid_area(surface, "particles"), solid_area(surface, "wall")
     info.update({"location_in_mesh": location.tolist(), "background": block_info, "probe_planes": list(planes),
                  "reynolds": settings.re_p, "velocity": settings.u, "viscosity": settings.viscosity,
                  "cells_per_dp": settings.cells_per_dp, "refinement": settings.refinement,
-                 "layers": settings.layers, "particle_area": particle_area})
-    info["cells_estimated"] = estimate_cells(info, particle_area, settings)
+                 "layers": settings.layers, "particle_area": particle_area, "wall_area": wall_area})
+    info["cells_estimated"] = estimate_cells(info["volume"], particle_area, wall_area, settings)
     warning = cell_warning(info["cells_estimated"])
     cores = os.cpu_count() or 1
     record = {
@@ -782,7 +851,7 @@ def write_case(bed: Any, shapes: Sequence[Any], case: Path, treatment: Treatment
         "cells_per_dp": settings.cells_per_dp, "refinement": settings.refinement, "layers": settings.layers,
         "iterations": settings.iterations, "convergence": {"tolerance": settings.convergence_tolerance, "window": settings.convergence_window},
         "cells_estimated": info["cells_estimated"], "treatment": info["treatment"],
-        "fluid_volume": info["volume"], "particle_area": particle_area,
+        "fluid_volume": info["volume"], "particle_area": particle_area, "wall_area": wall_area,
         "porosity_exported": info["porosity_exported"], "porosity_bed": info["porosity_bed"],
         "porosity_zone": info["porosity_zone"], "column": info["column"], "elements": len(bed),
         "kinds": sorted({type(shape).__name__ for shape in shapes}),
