@@ -319,7 +319,9 @@ def main(argv: list[str] | None = None) -> int:
         wide_rows = [solved_rows[case] for case in wide_cases]
         solved = [r for r in wide_rows if "error" not in r]
         wide = {"column": wide_column, "rows": wide_rows,
-                "bed": bed_numbers(wide_run, plugins, first, solved, args.reynolds) if solved else None}
+                "bed": bed_numbers(wide_run, plugins, first, solved, args.reynolds) if solved else None,
+                # three meshes or more: the wider column's own convergence, not only its ratio to the study's
+                "gci": _gci_of(wide_rows[-3:], cell_size, gci)[1] if len(solved) == len(wide_rows) >= 3 else None}
     figure = args.out.parent / "cfd_profile.png"
     args.out.parent.mkdir(parents=True, exist_ok=True)
     finest = args.runs / first / f"case_{per_shape[first][-1]:g}" / "packbed-result" / "profile.png"
@@ -339,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
              "gci": v["gci"] and v["gci"].__dict__,
              "gci_coarser": v["gci_coarser"] and v["gci_coarser"].__dict__}
          for s, v in studies.items()}
-        | {"treatments": treatments, "layers_compared": solved_rows[unlayered], "wider": wide}, indent=1,
+        | {"treatments": treatments, "layers_compared": solved_rows[unlayered],
+           "wider": wide and wide | {"gci": wide["gci"] and wide["gci"].__dict__}}, indent=1,
         default=float))
     print(f"wrote {args.out}")
     return 0
@@ -562,14 +565,49 @@ def _wider_section(study: dict, wide: dict, shape: str, args) -> list[str]:
                 text += (f" Carried to the study's extrapolated Δp/L ({g.phi_ext / narrow_bed['es']:.2f} × the "
                          f"correlation), the same shift gives {carried:.2f} × in the wider column, "
                          f"{'inside' if abs(carried - 1) <= ES_TARGET else 'outside'} the correlation's 15 %, if it "
-                         "holds on finer meshes as it holds between these (its wider meshes at the study's finer "
-                         "resolutions are what would tell).")
+                         "holds on finer meshes as it holds between these" +
+                         (". " if wide.get("gci") else " (its wider meshes at the study's finer resolutions are what "
+                          "would tell)."))
         else:
             text += "The gap to the correlation grows as its wall terms shrink, so it is not in the wall terms."
     else:
         text += (f": the ratio moves by {_pct(shift - 1)} as the wall's share falls, no more than it moves between "
                  f"the meshes ({_pct(spread)}), so the gap to the correlation does not follow its wall terms.")
-    return lines + ["", text]
+    return lines + ["", text] + _wider_convergence(wide, column, study["resolutions"][-1])
+
+
+def _at_formal_orders(g) -> dict[float, float]:
+    """The GCI at the scheme's formal order and at first order, for an apparent order above the formal one."""
+    from packbed.output.cfd.gci import SAFETY_FACTOR
+
+    return {q: SAFETY_FACTOR * g.e_a21 / (g.r21 ** q - 1) for q in (FORMAL_ORDER, 1.0)}
+
+
+def _wider_convergence(wide: dict, column: float, study_finest: float) -> list[str]:
+    """The wider column's own grid convergence, where it has three meshes: its extrapolated Δp/L against its own
+    Eisfeld-Schnitzlein, the comparison the carried shift only estimates."""
+    g, bed, rows = wide.get("gci"), wide["bed"], wide["rows"][-3:]
+    if g is None:
+        return []
+    meshes = ", ".join(f"{row['cells_per_dp']:g}" for row in rows)
+    if g.diverging or g.oscillatory:
+        return ["", f"In the {column:g} Dp column the three meshes ({meshes} cells per Dp) "
+                    f"{'diverge' if g.diverging else 'oscillate'}: no extrapolation; the finest gives "
+                    f"{rows[-1]['dp'] / bed['es']:.2f} × Eisfeld–Schnitzlein."]
+    ratio = g.phi_ext / bed["es"]
+    met_gci = g.converged and g.gci_fine21 <= GCI_TARGET
+    text = (f"In the {column:g} Dp column its own three meshes ({meshes} cells per Dp) give p = {g.p:.2f}, a GCI of "
+            f"the finest of {_pct(g.gci_fine21)} ({'within' if met_gci else 'above'} the 5 % target) and an "
+            f"extrapolated Δp/L of {g.phi_ext:.4g}: {ratio:.2f} × Eisfeld–Schnitzlein on that bed, "
+            f"{'inside' if abs(ratio - 1) <= ES_TARGET else 'outside'} the correlation's 15 %")
+    if g.converged and g.p > FORMAL_ORDER:
+        at = _at_formal_orders(g)
+        text += (f" (the apparent order is above the scheme's formal 2: at p = 2 the GCI is {_pct(at[FORMAL_ORDER])}, "
+                 f"at p = 1 {_pct(at[1.0])})")
+    return ["", text + (". " if met_gci else "; the GCI target is not met there, so this extrapolation is not "
+                        "trusted to the target. ") +
+            (f"Its finest mesh, {rows[-1]['cells_per_dp']:g} cells per Dp, is coarser than the study's finest "
+             f"({study_finest:g}) in its own column." if rows[-1]["cells_per_dp"] < study_finest else "")]
 
 
 def write_page(path: Path, command: str, args, resolutions, studies, treatments, figure: str, seconds: float,
@@ -766,7 +804,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
         if g.converged and g.p > FORMAL_ORDER:
             # an order above the scheme's own is a finest step smaller than the history gives, not a faster
             # convergence: the GCI at the formal orders is the figure to trust
-            at = {q: 1.25 * g.e_a21 / (g.r21 ** q - 1) for q in (FORMAL_ORDER, 1.0)}
+            at = _at_formal_orders(g)
             text += (f"The apparent order, p = {g.p:.2f}, is above the scheme's formal 1 to 2: at p = 2 the GCI "
                      f"is {_pct(at[FORMAL_ORDER])} and at p = 1 {_pct(at[1.0])}, the safer figures"
                      f"{'; the target holds at both' if max(at.values()) <= GCI_TARGET else ''}. ")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from packbed.output.cfd.gci import gci
+from packbed.output.cfd.gci import cell_size, gci
 
 
 @pytest.fixture(scope="module")
@@ -228,17 +228,22 @@ def test_wider_takes_a_wider_column_at_the_studys_own_meshes_and_refuses_what_is
         assert isinstance(refused, str) and said in refused
 
 
-def wider_page(study, tmp_path, wide_dps: tuple[float, float]) -> str:
+WIDE_CELLS = (400_000, 1_200_000, 3_600_000)
+
+
+def wider_page(study, tmp_path, wide_dps: tuple[float, ...]) -> str:
     """The converged spheres of the wall-share test (Δp/L 73 - 40 h² against ES 96.85, 55 without its wall terms),
-    their bed also in a column 8 Dp wide at 6 and 9 cells per Dp, where ES gives 80 and 60 without its wall terms."""
+    their bed also in a column 8 Dp wide at 6 and 9 (and 13.5) cells per Dp, where ES gives 80 and 60 without its
+    wall terms."""
     h = [(60.0 / c) ** (1 / 3) for c in (100_000, 300_000, 900_000)]
     studies = {"spheres": shape_study(study, tuple(73.0 - 40.0 * x ** 2 for x in h), 96.85)}
     # ES on the meshes' own fluid porosity: 100 at the narrow meshes (they gained fluid), 80 at the wide ones
     studies["spheres"]["bed"].update(es_unbounded=55.0, es_wider=74.6, column=4.0, d_v=1.0, es_meshed={6: 100.0, 9: 100.0})
-    wide_rows = [dict(row(n, dp, c), jobs=2) for n, dp, c in zip((6, 9), wide_dps, (400_000, 1_200_000))]
+    wide_rows = [dict(row(n, dp, c), jobs=2) for n, dp, c in zip((6, 9, 13.5), wide_dps, WIDE_CELLS)]
     wide = {"column": 8.0, "rows": wide_rows,
             "bed": {"elements": 264, "d_v": 1.0, "eps": 0.47, "es": 80.0, "es_unbounded": 60.0,
-                    "es_meshed": {6: 80.0, 9: 80.0}}}
+                    "es_meshed": {6: 80.0, 9: 80.0, 13.5: 80.0}},
+            "gci": study._gci_of(wide_rows, cell_size, gci)[1] if len(wide_rows) >= 3 else None}
     args = argparse.Namespace(height=6.0, column=4.0, seed=3, treat="bridges:0.2", reynolds=5.0, layers=3, jobs=2,
                               reuse=False, small=False, porosity_tol=0.2)
     out = tmp_path / "cfd.md"
@@ -285,3 +290,21 @@ def test_an_order_above_the_schemes_gives_the_gci_at_the_formal_orders_too(study
     at2, at1 = (1.25 * fine.e_a21 / (fine.r21 ** q - 1) for q in (2.0, 1.0))
     assert (f"is above the scheme's formal 1 to 2: at p = 2 the GCI is {100 * at2:.1f} % and at p = 1 "
             f"{100 * at1:.1f} %, the safer figures; the target holds at both") in text
+
+
+def test_a_wider_column_of_three_meshes_gets_its_own_gci_and_extrapolation(study, tmp_path):
+    """The wide column's Δp/L 76 - 30 h² on three meshes refined by 3^(1/3): p = 2, extrapolated 76 = 0.95 of its
+    ES (80), inside 15 %; two meshes give no such paragraph, and three that diverge give no extrapolation."""
+    h = [(60.0 / c) ** (1 / 3) for c in WIDE_CELLS]
+    text = wider_page(study, tmp_path, tuple(76.0 - 30.0 * x ** 2 for x in h))
+    g = gci(h[::-1], tuple(76.0 - 30.0 * x ** 2 for x in h[::-1]))
+    assert g.p == pytest.approx(2.0, abs=1e-6)
+    assert (f"In the 8 Dp column its own three meshes (6, 9, 13.5 cells per Dp) give p = 2.00, a GCI of the finest "
+            f"of {100 * g.gci_fine21:.1f} % (within the 5 % target) and an extrapolated Δp/L of 76: 0.95 × "
+            "Eisfeld–Schnitzlein on that bed, inside the correlation's 15 %. ") in text
+    # the carried shift no longer asks for the wider meshes that are here
+    assert "its wider meshes at the study's finer resolutions are what would tell" not in text
+    assert "In the 8 Dp column its own" not in wider_page(study, tmp_path, (76.0, 76.0))
+    diverging = wider_page(study, tmp_path, (70.0, 72.0, 80.0))
+    assert ("In the 8 Dp column the three meshes (6, 9, 13.5 cells per Dp) diverge: no extrapolation; the finest "
+            "gives 1.00 × Eisfeld–Schnitzlein.") in diverging
