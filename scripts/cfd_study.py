@@ -494,6 +494,23 @@ def _pct(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.1f} %"
 
 
+def _iterative(rows: list[dict], res: list[float], g) -> str:
+    """Whether the finest three's iterative error is below their discretisation error, as the GCI takes it to be:
+    Δp/L's change over each case's convergence window beside the finest step."""
+    from packbed.output.cfd.openfoam import CONVERGENCE_WINDOW
+
+    changes = [abs(row["dp_change"]) for row in rows if "dp_change" in row]
+    if len(changes) < len(rows):
+        return ""
+    most = max(range(len(rows)), key=lambda i: changes[i])
+    share = changes[most] / g.e_a21
+    return (f"Over the last {CONVERGENCE_WINDOW} iterations of each of the three, Δp/L moved at most "
+            f"{100 * changes[most]:.2g} % (at {res[most]:g} cells per Dp), {share:.2g} of the finest step "
+            f"({_pct(g.e_a21)}): " +
+            ("the iterative error is an order below the meshes', as the GCI takes it to be. " if share <= 0.1 else
+             "not an order below it, so part of that step may be iteration rather than mesh. "))
+
+
 def _wider_section(study: dict, wide: dict, shape: str, args) -> list[str]:
     """The first shape's Δp/L in the study's column and a wider one at the same meshes, each over its own
     Eisfeld-Schnitzlein (with and without the wall terms): whether the CFD's gap to the correlation follows the
@@ -800,7 +817,8 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
                 + remedy)
             continue
         text = (f"- {TITLES[shape]}: GCI of the finest mesh {_pct(g.gci_fine21)}, extrapolated Δp/L "
-                f"{ratio:.2f} × Eisfeld–Schnitzlein{_fluids_place(g.phi_ext, bed.get('fluids'))}. {order}")
+                f"{ratio:.2f} × Eisfeld–Schnitzlein{_fluids_place(g.phi_ext, bed.get('fluids'))}. {order}"
+                f"{_iterative(rows, res, g)}")
         if g.converged and g.p > FORMAL_ORDER:
             # an order above the scheme's own is a finest step smaller than the history gives, not a faster
             # convergence: the GCI at the formal orders is the figure to trust

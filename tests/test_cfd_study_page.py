@@ -40,11 +40,14 @@ def shape_study(study, dps: tuple[float, float, float], es: float) -> dict:
 
 
 def page(study, tmp_path, dps: tuple[float, float, float], rings: tuple[float, float, float] | None = None,
-         meshed: tuple[float, float, float] | None = None, bed: dict | None = None) -> str:
+         meshed: tuple[float, float, float] | None = None, bed: dict | None = None,
+         dp_change: tuple[float, float, float] | None = None) -> str:
     studies = {"spheres": shape_study(study, dps, 96.85)}
     studies["spheres"]["bed"].update(bed or {})
     for r, eps in zip(studies["spheres"]["rows"], meshed or ()):
         r["porosity_mesh"] = eps
+    for r, change in zip(studies["spheres"]["rows"], dp_change or ()):
+        r["dp_change"] = change
     if rings:
         studies["rings"] = shape_study(study, rings, 22.8)
     rows = studies["spheres"]["rows"]
@@ -308,3 +311,18 @@ def test_a_wider_column_of_three_meshes_gets_its_own_gci_and_extrapolation(study
     diverging = wider_page(study, tmp_path, (70.0, 72.0, 80.0))
     assert ("In the 8 Dp column the three meshes (6, 9, 13.5 cells per Dp) diverge: no extrapolation; the finest "
             "gives 1.00 × Eisfeld–Schnitzlein.") in diverging
+
+
+def test_the_iterative_error_is_set_beside_the_finest_step(study, tmp_path):
+    """Δp/L 73 - 40 h² (a finest step of some 1.4 %): a change of 0.001 % over the last 50 iterations is an order
+    below it; 0.5 % at the middle mesh is not, and the page names that mesh."""
+    dps = tuple(73.0 - 40.0 * ((60.0 / c) ** (1 / 3)) ** 2 for c in (100_000, 300_000, 900_000))
+    step = shape_study(study, dps, 96.85)["gci"].e_a21
+    settled = page(study, tmp_path, dps, dp_change=(1e-5, 1e-5, 1e-5))
+    assert (f"Over the last 50 iterations of each of the three, Δp/L moved at most 0.001 % (at 6 cells per Dp), "
+            f"{1e-5 / step:.2g} of the finest step ({100 * step:.1f} %): the iterative error is an order below the "
+            "meshes', as the GCI takes it to be.") in settled
+    drifting = page(study, tmp_path, dps, dp_change=(1e-5, -5e-3, 1e-5))
+    assert (f"moved at most 0.5 % (at 9 cells per Dp), {5e-3 / step:.2g} of the finest step ({100 * step:.1f} %): "
+            "not an order below it, so part of that step may be iteration rather than mesh.") in drifting
+    assert "Over the last 50 iterations" not in page(study, tmp_path, dps)  # rows that did not record it
