@@ -57,6 +57,10 @@ ES_TARGET = 0.15
 #: A mesh whose fluid porosity is within this of the exported geometry's holds its fluid (no Monte Carlo noise:
 #: both are volumes, the mesh's cells and the exported surface's).
 GEOMETRY_HELD = 0.002
+#: Celik's GCI takes the finest step to be all mesh: a case of the finest three whose Δp/L moved by more than
+#: this share of that step over its convergence window is solved again on its mesh, to a settling ten times
+#: tighter, before the GCI is taken.
+ITERATIVE_SHARE = 0.1
 #: Below this apparent order the meshes are taken as outside the asymptotic range (the scheme's formal order is 1-2).
 LOWEST_ORDER = 0.5
 #: The scheme's highest formal order (second-order discretisation): an apparent order above it is not trusted.
@@ -140,6 +144,31 @@ def solve_one(run_dir: Path, case: Path, treat: str, cells_per_dp: float, layers
            "contacts": info["contacts_found"], "treated": info["contacts_treated"],
            # how it ran, for its time: the cases solved at once and the cores of its simpleFoam
            "jobs": args.at_once, "cores": args.cores}
+    (case / "study.json").write_text(json.dumps(row, indent=1))
+    return row
+
+
+def settle_again(case: Path, row: dict, args) -> dict:
+    """A case solved again on the mesh it has, to a settling of Δp/L ten times tighter than its last; its row
+    keeps what the solve before gave. A solve that fails keeps the row as it was, saying why."""
+    from packbed.errors import PackbedError
+    from packbed.output.cfd.foamrun import solve, write_profile
+
+    tolerance = json.loads((case / "packbed.json").read_text())["convergence"]["tolerance"] / 10
+    start = time.perf_counter()
+    try:
+        result = solve(case, porosity_tolerance=args.porosity_tol, cores=args.cores, settle_tolerance=tolerance,
+                       stream=sys.stderr)
+    except PackbedError as exc:
+        print(f"cfd_study: {case}: settling again: {exc}", file=sys.stderr)
+        return row
+    write_profile(result, case / "packbed-result")
+    seconds = time.perf_counter() - start
+    before = {key: row[key] for key in ("dp", "iterations", "ended_by", "dp_change", "interstitial")}
+    row = dict(row, dp=result["dp_per_length_dimensionless"], iterations=result["iterations"],
+               ended_by=result["ended_by"], dp_change=result["dp_change"], interstitial=result["interstitial_velocity"],
+               seconds=row["seconds"] + seconds,
+               settled_again={"tolerance": tolerance, "seconds": seconds, "cores": args.cores, "before": before})
     (case / "study.json").write_text(json.dumps(row, indent=1))
     return row
 
@@ -308,6 +337,13 @@ def main(argv: list[str] | None = None) -> int:
         h, study, coarser = None, None, None
         if len(solved) == len(rows):  # a failed mesh leaves the shape without a GCI, and the page says why
             h, study = _gci_of(rows[-3:], cell_size, gci)
+            cases = [args.runs / shape / f"case_{n:g}" for n in per_shape[shape]]
+            again = [i for i, share in zip(range(len(rows) - 3, len(rows)), _iterative_shares(rows[-3:], study))
+                     if share > ITERATIVE_SHARE]
+            for i in again:
+                rows[i] = settle_again(cases[i], rows[i], args)
+            if again:
+                h, study = _gci_of(rows[-3:], cell_size, gci)
             if len(rows) > 3:  # the next three coarser: whether the apparent order holds as the meshes refine
                 coarser = _gci_of(rows[-4:-1], cell_size, gci)[1]
         studies[shape] = {"rows": rows, "bed": numbers, "h": h, "gci": study, "gci_coarser": coarser,
@@ -499,16 +535,41 @@ def _iterative(rows: list[dict], res: list[float], g) -> str:
     Δp/L's change over each case's convergence window beside the finest step."""
     from packbed.output.cfd.openfoam import CONVERGENCE_WINDOW
 
-    changes = [abs(row["dp_change"]) for row in rows if "dp_change" in row]
-    if len(changes) < len(rows):
+    shares = _iterative_shares(rows, g)
+    if not shares:
         return ""
-    most = max(range(len(rows)), key=lambda i: changes[i])
-    share = changes[most] / g.e_a21
+    most = max(range(len(rows)), key=lambda i: shares[i])
+    share = shares[most]
+    changes = [abs(row["dp_change"]) for row in rows]
     return (f"Over the last {CONVERGENCE_WINDOW} iterations of each of the three, Δp/L moved at most "
             f"{100 * changes[most]:.2g} % (at {res[most]:g} cells per Dp), {share:.2g} of the finest step "
             f"({_pct(g.e_a21)}): " +
-            ("the iterative error is an order below the meshes', as the GCI takes it to be. " if share <= 0.1 else
-             "not an order below it, so part of that step may be iteration rather than mesh. "))
+            ("the iterative error is an order below the meshes', as the GCI takes it to be. "
+             if share <= ITERATIVE_SHARE else "not an order below it, so part of that step may be iteration rather "
+             "than mesh. ") + _settled_again(rows, res))
+
+
+def _settled_cell(row: dict) -> str:
+    again = row.get("settled_again")
+    return f"; solved again to a settling of {again['tolerance']:g}" if again else ""
+
+
+def _iterative_shares(rows: list[dict], g) -> list[float]:
+    """Each row's change of Δp/L over its convergence window, over the finest step (none where not recorded)."""
+    if not all("dp_change" in row for row in rows) or not g.e_a21:
+        return []
+    return [abs(row["dp_change"]) / g.e_a21 for row in rows]
+
+
+def _settled_again(rows: list[dict], res: list[float]) -> str:
+    """What solving a case again to a tighter settling changed of its Δp/L."""
+    again = [(n, row) for n, row in zip(res, rows) if "settled_again" in row]
+    return "".join(
+        f"The {n:g} mesh, whose Δp/L had moved by {100 * abs(row['settled_again']['before']['dp_change']):.2g} %, "
+        f"was solved again on its mesh to a settling of {row['settled_again']['tolerance']:g}: "
+        f"{row['settled_again']['before']['iterations']} to {row['iterations']} iterations, Δp/L "
+        f"{row['settled_again']['before']['dp']:.5g} to {row['dp']:.5g} ({_pct(row['dp'] / row['settled_again']['before']['dp'] - 1)}). "
+        for n, row in again)
 
 
 def _wider_section(study: dict, wide: dict, shape: str, args) -> list[str]:
@@ -688,7 +749,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             h = (row["volume"] / row["cells"]) ** (1.0 / 3.0)
             lines.append(f"| {TITLES[shape]} | {row['cells_per_dp']:g} | {row['cells']:,} ({row['cells_estimated']:,}) | "
                          f"{h:.4f} | {_layers(row)} | {_treated(row):+.4f} | {_lost(row):+.4f} | {row['iterations']} "
-                         f"({ended[row['ended_by']]}) | {row['dp']:.4g} | {_time(row)} |")
+                         f"({ended[row['ended_by']]}{_settled_cell(row)}) | {row['dp']:.4g} | {_time(row)} |")
     lines += ["", "## Extrapolated Δp/L, GCI and Eisfeld–Schnitzlein", "",
               "| shape | elements | ε (bed, section) | p | Δp/L extrapolated | GCI fine | Eisfeld–Schnitzlein | "
               "extrapolated (or finest) / ES | targets (GCI ≤ 5 %, within 15 % of ES) | `fluids`' correlations "

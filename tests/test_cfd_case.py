@@ -204,6 +204,8 @@ def test_a_case_too_big_for_memory_or_disk_is_refused_with_the_estimate(tmp_path
     ("case", ["--porosity-tol", "nan"], "--porosity-tol: must be > 0 and < 1"),
     ("case", ["--cores", "0"], "--cores: must be 1 to "),
     ("case", ["--cores", "100000"], "(the cores of this machine), got 100000"),
+    ("case", ["--settle-tol", "0"], "--settle-tol: must be > 0 and at most 0.5 (relative change of Δp/L), got 0"),
+    ("case", ["--settle-tol", "inf"], "--settle-tol: must be > 0 and at most 0.5"),
 ])
 def test_cfd_solve_bad_input_is_one_line_and_exit_2(tmp_path, make, args, message):
     from click.testing import CliRunner

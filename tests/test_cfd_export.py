@@ -223,3 +223,27 @@ def test_drawn_parameters_have_their_own_contacts_and_bodies(plugins, build, tmp
     fluid = fluid_region(bed, bed.shapes(plugins), parse_treatment("none"))
     assert watertight(fluid)
     assert abs(fluid.info["porosity_change"]) < 4 * fluid.info["porosity_bed_stderr"] + 0.003
+
+
+def test_a_case_is_set_to_a_tighter_settling_without_a_new_export(run_dir, tmp_path):
+    """``packbed cfd solve --settle-tol``'s rewrite: the runTimeControl's tolerance and packbed.json's, the rest of
+    the controlDict (planes, iterations, window) and every file the mesh is made from as exported."""
+    import json
+
+    from packbed.output.cfd.foamrun import load_case, set_settle_tolerance
+
+    case = tmp_path / "case"
+    result = CliRunner().invoke(main, ["export", str(run_dir), "--format", "openfoam", "--out", str(case),
+                                       "--cells-per-dp", "4", "--option", "convergence_window=20"])
+    assert result.exit_code == 0, result.output
+    control = (case / "system/controlDict").read_text()
+    meshed_from = {name: (case / name).read_bytes() for name in
+                   ("system/blockMeshDict", "system/snappyHexMeshDict", "constant/triSurface/fluid.stl")}
+    info = set_settle_tolerance(case, load_case(case), 1e-4)
+    tighter = (case / "system/controlDict").read_text()
+    assert re.search(r"tolerance\s+0\.001;", control) and re.search(r"tolerance\s+0\.0001;", tighter)
+    # nothing else of the controlDict moves: the same planes, iterations and window
+    assert tighter.replace("0.0001", "X") == control.replace("0.001", "X")
+    assert info["convergence"] == {"tolerance": 1e-4, "window": 20}
+    assert json.loads((case / "packbed.json").read_text())["convergence"] == {"tolerance": 1e-4, "window": 20}
+    assert {name: (case / name).read_bytes() for name in meshed_from} == meshed_from

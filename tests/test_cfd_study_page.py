@@ -326,3 +326,27 @@ def test_the_iterative_error_is_set_beside_the_finest_step(study, tmp_path):
     assert (f"moved at most 0.5 % (at 9 cells per Dp), {5e-3 / step:.2g} of the finest step ({100 * step:.1f} %): "
             "not an order below it, so part of that step may be iteration rather than mesh.") in drifting
     assert "Over the last 50 iterations" not in page(study, tmp_path, dps)  # rows that did not record it
+
+
+def test_a_case_settled_again_says_what_the_tighter_settling_changed(study, tmp_path):
+    """A middle mesh whose Δp/L had moved 0.5 % over its window, solved again to a settling of 1e-4: its row and
+    the reading say so, with the iterations and Δp/L before and after."""
+    dps = tuple(73.0 - 40.0 * ((60.0 / c) ** (1 / 3)) ** 2 for c in (100_000, 300_000, 900_000))
+    studies = {"spheres": shape_study(study, dps, 96.85)}
+    middle = studies["spheres"]["rows"][1]
+    for r in studies["spheres"]["rows"]:
+        r["dp_change"] = 1e-5
+    middle["settled_again"] = {"tolerance": 1e-4, "seconds": 30.0, "cores": 2,
+                               "before": {"dp": dps[1] * 1.004, "iterations": 80, "ended_by": "dp_settled",
+                                          "dp_change": -5e-3, "interstitial": 2.0}}
+    assert study._iterative_shares(studies["spheres"]["rows"], studies["spheres"]["gci"])[1] == pytest.approx(
+        1e-5 / studies["spheres"]["gci"].e_a21)
+    args = argparse.Namespace(height=6.0, column=4.0, seed=3, treat="bridges:0.2", reynolds=5.0, layers=3, jobs=2,
+                              reuse=False, small=False, porosity_tol=0.2)
+    out = tmp_path / "cfd.md"
+    study.write_page(out, "python scripts/cfd_study.py", args, [6, 9, 13.5], studies, [middle], "cfd_profile.png",
+                     600.0, dict(row(9, 64.0, 180_000), layers=0, layers_added={}))
+    text = out.read_text()
+    assert "| 200 (Δp/L settled; solved again to a settling of 0.0001) |" in text
+    assert (f"The 9 mesh, whose Δp/L had moved by 0.5 %, was solved again on its mesh to a settling of 0.0001: "
+            f"80 to 200 iterations, Δp/L {dps[1] * 1.004:.5g} to {dps[1]:.5g} (-0.4 %).") in text

@@ -181,6 +181,25 @@ def test_solve_reads_dp_back_and_stops_when_it_settles(plain, tmp_path):
     assert json.loads((tmp_path / "out" / "result.json").read_text())["dp_per_length"] == doubled["dp_per_length"]
 
 
+def test_a_tighter_settling_solves_on_the_mesh_the_case_has(plain, tmp_path):
+    """--settle-tol 1e-5 on a solved case: the mesh kept, more iterations to the settling, and a Δp/L within the
+    default settling's own change of the first solve's."""
+    import json
+    import shutil
+
+    case = tmp_path / "case"
+    shutil.copytree(plain["case"], case)
+    assert _solve(case, "--porosity-tol", "0.2").exit_code == 0
+    loose = json.loads((case / "packbed-result" / "result.json").read_text())
+    tight = _solve(case, "--porosity-tol", "0.2", "--settle-tol", "1e-5")
+    assert tight.exit_code == 0, tight.output
+    assert "mesh: the one in constant/polyMesh" in tight.output
+    settled = json.loads((case / "packbed-result" / "result.json").read_text())
+    assert settled["convergence"]["tolerance"] == 1e-5 and settled["ended_by"] in ("dp_settled", "residuals")
+    assert settled["iterations"] > loose["iterations"] and settled["dp_change"] < loose["dp_change"]
+    assert settled["dp_per_length_dimensionless"] == pytest.approx(loose["dp_per_length_dimensionless"], rel=5e-3)
+
+
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="a parallel solve needs two cores")
 def test_a_parallel_solve_gives_the_serial_flow_and_leaves_a_serial_case(plain, tmp_path):
     """--cores 2: decomposePar, two MPI ranks of simpleFoam, reconstructPar; Δp/L as the serial run's (the two

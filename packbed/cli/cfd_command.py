@@ -38,17 +38,21 @@ def _report(result: dict, out: Path | None, case: Path) -> None:
 @click.option("--mesh-cores", type=int, default=1, show_default=True,
               help="snappyHexMesh on this many cores (MPI; reconstructParMesh); not the serial mesh cell for "
                    "cell, so a mesh study makes every mesh on one count")
+@click.option("--settle-tol", "settle_tolerance", type=float, default=None,
+              help="stop once Δp/L's mean over the convergence window is within this (relative) of its value; "
+                   "rewrites the case's runTimeControl (default: the one it was exported with, 0.001)")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="where the profile CSV, plot and result.json go (default: CASE/packbed-result)")
 def solve(case: Path, porosity_tolerance: float | None, remesh: bool, cores: int, mesh_cores: int,
-          out: Path | None) -> None:
+          settle_tolerance: float | None, out: Path | None) -> None:
     """Mesh CASE (blockMesh, snappyHexMesh, checkMesh), check its meshed porosity, solve it (simpleFoam), and
     print Δp/L, the mean interstitial velocity, and the radial profiles (as `packbed cfd result`).
 
     The cell count estimated is printed before meshing, with a warning above 1,000,000. A mesh whose fluid
     porosity between the pressure planes differs from the bed's by more than --porosity-tol is refused
     (exit 2): export with a finer --cells-per-dp or --option refinement=2. An earlier solution is removed
-    first (said in one line), so an edited 0/U is what runs. --cores N solves on N MPI ranks and puts the
+    first (said in one line), so an edited 0/U is what runs; --settle-tol solves a meshed case again to a
+    tighter settling of Δp/L on the mesh it has. --cores N solves on N MPI ranks and puts the
     result back together as a serial case; --mesh-cores N does the same for snappyHexMesh. Progress goes to
     stderr; Ctrl-C stops the OpenFOAM processes, none left behind.
     """
@@ -63,7 +67,8 @@ def solve(case: Path, porosity_tolerance: float | None, remesh: bool, cores: int
     try:
         with interrupt.catching(), interrupt.raising():
             result = run_case(case, porosity_tolerance=POROSITY_TOLERANCE if porosity_tolerance is None
-                              else porosity_tolerance, remesh=remesh, cores=cores, mesh_cores=mesh_cores)
+                              else porosity_tolerance, remesh=remesh, cores=cores, mesh_cores=mesh_cores,
+                              settle_tolerance=settle_tolerance)
     except interrupt.Stop as stop:
         name = signal.Signals(stop.signum).name
         fail(f"{name}: stopped; the OpenFOAM tool that ran was stopped too (see the case's log.* files); "

@@ -34,8 +34,8 @@ import numpy as np
 
 from packbed.errors import PackbedError
 from packbed.plugin.memory import available_memory
-from packbed.output.cfd.openfoam import (CASE_INFO, cell_warning, decompose_dict, failed_checks, openfoam_env,
-                                        recorded_cells)
+from packbed.output.cfd.openfoam import (CASE_INFO, CaseSettings, cell_warning, control_dict, decompose_dict,
+                                        failed_checks, openfoam_env, recorded_cells)
 
 #: The meshed fluid's porosity between the pressure planes may differ from the bed's by this much (absolute)
 #: before a case is called ready: 0.01 is about 3 % of Δp/L by Ergun's (1 − ε)²/ε³ at ε = 0.4–0.6.
@@ -380,19 +380,38 @@ def check_room(case: Path, cells: int, memory: int | None, disk: int) -> None:
                            f"({DISK_PER_CELL // 1024} KiB a cell), {disk / gib:.1f} GiB free: refused; {hint}")
 
 
+def set_settle_tolerance(case: Path, info: dict[str, Any], tolerance: float) -> dict[str, Any]:
+    """Rewrite the case's Δp/L convergence control (system/controlDict, packbed.json) for ``tolerance``: a case
+    is solved to a tighter settling on the mesh it has, without exporting and meshing it again."""
+    if not (math.isfinite(tolerance) and 0 < tolerance <= 0.5):
+        raise PackbedError(f"--settle-tol: must be > 0 and at most 0.5 (relative change of Δp/L), got {tolerance:g}")
+    convergence = dict(info["convergence"], tolerance=tolerance)
+    settings = CaseSettings(iterations=int(info["iterations"]), convergence_tolerance=tolerance,
+                            convergence_window=int(convergence["window"]))
+    z0, z1 = (z * float(info["length"]) for z in info["probe_planes"])
+    (Path(case) / "system" / "controlDict").write_text(control_dict(settings, z0, z1))
+    info = dict(info, convergence=convergence)
+    (Path(case) / CASE_INFO).write_text(json.dumps(info, indent=1) + "\n")
+    return info
+
+
 def say(stream: IO[str], text: str) -> None:
     print(text, file=stream, flush=True)
 
 
 def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh: bool = False, cores: int = 1,
-          mesh_cores: int = 1, stream: IO[str] | None = None) -> dict[str, Any]:
+          mesh_cores: int = 1, settle_tolerance: float | None = None,
+          stream: IO[str] | None = None) -> dict[str, Any]:
     """Mesh (where needed; snappyHexMesh on ``mesh_cores`` cores), check the meshed porosity, and solve ``case``
-    (simpleFoam on ``cores`` cores); returns :func:`read_result`'s dict."""
+    (simpleFoam on ``cores`` cores), to ``settle_tolerance`` of Δp/L where given (the case's own otherwise);
+    returns :func:`read_result`'s dict."""
     stream = stream if stream is not None else sys.stderr
     case = Path(case)
     info = load_case(case)
     if not (math.isfinite(porosity_tolerance) and 0 < porosity_tolerance < 1):
         raise PackbedError(f"--porosity-tol: must be > 0 and < 1, got {porosity_tolerance:g}")
+    if settle_tolerance is not None:
+        info = set_settle_tolerance(case, info, settle_tolerance)
     here = os.cpu_count() or 1
     for option, count in (("--cores", cores), ("--mesh-cores", mesh_cores)):
         if not 1 <= count <= here:
