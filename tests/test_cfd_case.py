@@ -246,3 +246,43 @@ def test_the_porosity_line_parts_the_treatments_change_from_the_meshs():
     line = porosity_line(record | {"porosity_exported": 0.5140})
     assert "against the bed's 0.5213 (-0.0240; tolerance 0.01)" in line
     assert "the exported geometry's 0.5140 (treatment -0.0073, mesh -0.0167)" in line
+
+
+def test_a_mesh_is_current_when_snappyhexmesh_finished_and_checkmesh_passed_after_it(tmp_path):
+    """snappyHexMesh's "with 1 illegal faces" after layer addition is a finished mesh when checkMesh passed it
+    (docs/cfd.md's ring meshes ended so, and were meshed again for nothing); an unfinished log, a failed or older
+    checkMesh, or a dictionary newer than the mesh is not current."""
+    import os
+
+    from packbed.output.cfd.foamrun import mesh_is_current
+
+    case = tmp_path / "case"
+    (case / "constant" / "polyMesh").mkdir(parents=True)
+    (case / "system").mkdir()
+    (case / "system" / "snappyHexMeshDict").write_text("dict")
+    owner = case / "constant" / "polyMesh" / "owner"
+    owner.write_text("mesh")
+    snappy, check = case / "log.snappyHexMesh", case / "log.checkMesh"
+    snappy.write_text("Finished meshing with 1 illegal faces (concave, zero area or negative cell pyramid volume)\n"
+                      "Finished meshing in = 6333.22 s.\nEnd\n")
+    check.write_text("Mesh OK.\n")
+
+    def at(path, seconds):
+        os.utime(path, (seconds, seconds))
+
+    for path, seconds in ((case / "system" / "snappyHexMeshDict", 100), (owner, 200), (snappy, 200), (check, 300)):
+        at(path, seconds)
+    assert mesh_is_current(case)
+    snappy.write_text("Layer addition iteration 3\n")  # stopped while it meshed
+    assert not mesh_is_current(case)
+    snappy.write_text("Finished meshing without any errors\nFinished meshing in = 3.2 s.\n")
+    assert mesh_is_current(case)
+    check.write_text(" ***Failed 2 mesh checks.\n")
+    at(check, 300)
+    assert not mesh_is_current(case)
+    check.write_text("Mesh OK.\n")
+    at(check, 150)  # older than the mesh: not the mesh checkMesh passed
+    assert not mesh_is_current(case)
+    at(check, 300)
+    at(case / "system" / "snappyHexMeshDict", 250)  # edited after the mesh was made
+    assert not mesh_is_current(case)

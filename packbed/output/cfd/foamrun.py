@@ -209,10 +209,16 @@ def clear_solution(case: Path) -> list[str]:
 
 
 def mesh_is_current(case: Path) -> bool:
-    """A mesh snappyHexMesh finished, newer than the dictionaries and the surface it was made from."""
+    """A mesh snappyHexMesh finished and checkMesh then passed, newer than the dictionaries and the surface it was
+    made from. snappyHexMesh's own "illegal faces" after layer addition do not unmake it: checkMesh is the judge,
+    as when the mesh was made."""
     owner = Path(case) / "constant" / "polyMesh" / "owner"
-    log = Path(case) / "log.snappyHexMesh"
-    if not owner.is_file() or not log.is_file() or "Finished meshing without any errors" not in log.read_text():
+    log, check = Path(case) / "log.snappyHexMesh", Path(case) / "log.checkMesh"
+    if not (owner.is_file() and log.is_file() and check.is_file()):
+        return False
+    if "Finished meshing" not in log.read_text(errors="replace") or check.stat().st_mtime < owner.stat().st_mtime:
+        return False
+    if failed_checks(check.read_text(errors="replace")) != 0:
         return False
     sources = [Path(case) / "system" / name for name in ("blockMeshDict", "snappyHexMeshDict", "meshQualityDict")]
     sources.append(Path(case) / "constant" / "triSurface" / "fluid.stl")
