@@ -164,10 +164,14 @@ def settle_again(case: Path, row: dict, args) -> dict:
         return row
     write_profile(result, case / "packbed-result")
     seconds = time.perf_counter() - start
-    before = {key: row[key] for key in ("dp", "iterations", "ended_by", "dp_change", "interstitial")}
+    before = {key: row[key] for key in ("dp", "iterations", "ended_by", "dp_change", "interstitial", "cells")}
+    # the mesh as it is now: the same one, unless the solve had to make it again (the row says if it differs)
+    cells, volume = mesh_numbers(case)
+    mesh = json.loads((case / "packbed-mesh.json").read_text())
     row = dict(row, dp=result["dp_per_length_dimensionless"], iterations=result["iterations"],
                ended_by=result["ended_by"], dp_change=result["dp_change"], interstitial=result["interstitial_velocity"],
-               seconds=row["seconds"] + seconds,
+               cells=cells, volume=volume, porosity_mesh=mesh["porosity_mesh"],
+               layers_added=mesh.get("layers_added", {}), seconds=row["seconds"] + seconds,
                settled_again={"tolerance": tolerance, "seconds": seconds, "cores": args.cores, "before": before})
     (case / "study.json").write_text(json.dumps(row, indent=1))
     return row
@@ -568,7 +572,9 @@ def _settled_again(rows: list[dict], res: list[float]) -> str:
         f"The {n:g} mesh, whose Δp/L had moved by {100 * abs(row['settled_again']['before']['dp_change']):.2g} %, "
         f"was solved again on its mesh to a settling of {row['settled_again']['tolerance']:g}: "
         f"{row['settled_again']['before']['iterations']} to {row['iterations']} iterations, Δp/L "
-        f"{row['settled_again']['before']['dp']:.5g} to {row['dp']:.5g} ({_pct(row['dp'] / row['settled_again']['before']['dp'] - 1)}). "
+        f"{row['settled_again']['before']['dp']:.5g} to {row['dp']:.5g} ({_pct(row['dp'] / row['settled_again']['before']['dp'] - 1)})"
+        + (f", on a mesh made again ({row['settled_again']['before']['cells']:,} cells before, {row['cells']:,} now). "
+           if row["settled_again"]["before"].get("cells", row["cells"]) != row["cells"] else ". ")
         for n, row in again)
 
 
