@@ -38,6 +38,16 @@ SMALL = {
 }
 
 
+def load_script(name: str):
+    """A script of scripts/ as a module (they are not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def merged(base: dict[str, Any], **sections: Any) -> dict[str, Any]:
     """A deep copy of ``base`` with whole sections replaced (``settle=...``) or, for dicts, updated."""
     out = copy.deepcopy(base)

@@ -4,21 +4,16 @@ meshes converge, no GCI where they diverge, and the correlation's band beside th
 from __future__ import annotations
 
 import argparse
-import importlib.util
-from pathlib import Path
 
 import pytest
 
+from conftest import load_script
 from packbed.output.cfd.gci import cell_size, gci
 
 
 @pytest.fixture(scope="module")
 def study():
-    path = Path(__file__).resolve().parents[1] / "scripts" / "cfd_study.py"
-    spec = importlib.util.spec_from_file_location("cfd_study", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("cfd_study")
 
 
 def row(n: float, dp: float, cells: int) -> dict:

@@ -3,23 +3,19 @@ nothing it can fit."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 from pathlib import Path
 
 import pytest
 
+from conftest import load_script
 from packbed.output.cfd.openfoam import CaseSettings, CellTerms
 
 
 @pytest.fixture(scope="module")
 def fit():
-    path = Path(__file__).resolve().parents[1] / "scripts" / "fit_cell_estimate.py"
-    spec = importlib.util.spec_from_file_location("fit_cell_estimate", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("fit_cell_estimate")
 
 
 def meshed_case(root: Path, n: float, layers: int, band: float, particles: float, wall: float) -> Path:

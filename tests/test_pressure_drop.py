@@ -47,13 +47,9 @@ def test_the_paper_constants_follow_the_shape():
 
 
 def test_cfd_study_uses_the_moved_correlation():
-    import importlib.util
-    from pathlib import Path
+    from conftest import load_script
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "cfd_study.py"
-    spec = importlib.util.spec_from_file_location("cfd_study", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("cfd_study")
     # the script's kinematic form: the same formula at ρ = 1 (ν = μ)
     assert module.eisfeld_schnitzlein(0.4, 1.0, 5.0, 0.2, 1.0, **module.ES_CYLINDERS) == pytest.approx(
         eisfeld_schnitzlein(0.4, 1.0, 5.0, 1.0, 0.2, 1.0, EISFELD_SCHNITZLEIN["cylinders"]), rel=1e-14)

@@ -4,23 +4,14 @@ docs/sensitivity.md from scripts/sensitivity_page.py (issue 11). Slow: it fills 
 from __future__ import annotations
 
 import csv
-import importlib.util
 import math
 
 import pytest
 
-from conftest import REPO, write_yaml
+from conftest import load_script, write_yaml
 from test_sweep import run_here, run_members_here
 
 pytestmark = pytest.mark.slow
-
-
-def load_script(name: str):
-    """A script of scripts/ as a module (they are not a package)."""
-    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 BASE = {
