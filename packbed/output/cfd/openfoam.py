@@ -71,7 +71,8 @@ CELL_WARNING = 1_000_000
 #: 30.375 cells per Dp (the spheres also in a column 8 Dp wide, and with each contact treatment) and the 12
 #: cylinders of tests/test_openfoam.py at 4, 5, 6 and 8. It estimates docs/cfd.md's within -5 to +6 % from 13.5
 #: cells per Dp up and up to 17 % high at 6 (its spheres' mesh without layers 15 % low), and the 12 loosely packed
-#: cylinders (fewer contacts, fewer layers collapse) 10 to 31 % low.
+#: cylinders (fewer contacts, fewer layers collapse) 10 to 31 % low. Fitted before it was meshed, it gave the
+#: spheres' bed in a column 8 Dp wide at 13.5 cells per Dp 2,824,834 cells; snappyHexMesh made 2,888,786 (-2.2 %).
 BAND_CELLS = 0.78
 #: Most prism layers a case asks snappyHexMesh for.
 MAX_LAYERS = 10
