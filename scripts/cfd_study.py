@@ -152,9 +152,10 @@ def settle_again(case: Path, row: dict, args) -> dict:
     """A case solved again on the mesh it has, to a settling of Δp/L ten times tighter than its last; its row
     keeps what the solve before gave. A solve that fails keeps the row as it was, saying why."""
     from packbed.errors import PackbedError
-    from packbed.output.cfd.foamrun import solve, write_profile
+    from packbed.output.cfd.foamrun import mesh_is_current, solve, write_profile
 
     tolerance = json.loads((case / "packbed.json").read_text())["convergence"]["tolerance"] / 10
+    meshed = not mesh_is_current(case)  # the solve makes the mesh again first: its time is in this one's
     start = time.perf_counter()
     try:
         result = solve(case, porosity_tolerance=args.porosity_tol, cores=args.cores, settle_tolerance=tolerance,
@@ -172,7 +173,8 @@ def settle_again(case: Path, row: dict, args) -> dict:
                ended_by=result["ended_by"], dp_change=result["dp_change"], interstitial=result["interstitial_velocity"],
                cells=cells, volume=volume, porosity_mesh=mesh["porosity_mesh"],
                layers_added=mesh.get("layers_added", {}), seconds=row["seconds"] + seconds,
-               settled_again={"tolerance": tolerance, "seconds": seconds, "cores": args.cores, "before": before})
+               settled_again={"tolerance": tolerance, "seconds": seconds, "cores": args.cores, "jobs": 1,
+                              "meshed": meshed, "before": before})
     (case / "study.json").write_text(json.dumps(row, indent=1))
     return row
 
@@ -527,7 +529,15 @@ def _time(row: dict) -> str:
         ran.append(f"{row['jobs']} at once")
     if row.get("cores", 1) > 1:
         ran.append(f"{row['cores']} cores")
-    return f"{row['seconds'] / 60:.1f} min" + (f" ({', '.join(ran)})" if ran else "")
+    again = row.get("settled_again")
+    first = row["seconds"] - (again["seconds"] if again else 0.0)
+    if not again:
+        return f"{first / 60:.1f} min" + (f" ({', '.join(ran)})" if ran else "")
+    how = ", ".join(x for x in (f"{again['jobs']} at once" if "jobs" in again else "",
+                                f"{again['cores']} cores" if again.get("cores", 1) > 1 else "") if x)
+    return (f"{first / 60:.1f} min" + (f" ({', '.join(ran)})" if ran else "") +
+            f" + {again['seconds'] / 60:.1f} min {'meshed and ' if again.get('meshed') else ''}solved again"
+            + (f" ({how})" if how else ""))
 
 
 def _pct(x: float) -> str:
@@ -550,7 +560,7 @@ def _iterative(rows: list[dict], res: list[float], g) -> str:
             f"({_pct(g.e_a21)}): " +
             ("the iterative error is an order below the meshes', as the GCI takes it to be. "
              if share <= ITERATIVE_SHARE else "not an order below it, so part of that step may be iteration rather "
-             "than mesh. ") + _settled_again(rows, res))
+             "than mesh. ") + _settled_again(rows, res, g))
 
 
 def _settled_cell(row: dict) -> str:
@@ -565,17 +575,25 @@ def _iterative_shares(rows: list[dict], g) -> list[float]:
     return [abs(row["dp_change"]) / g.e_a21 for row in rows]
 
 
-def _settled_again(rows: list[dict], res: list[float]) -> str:
-    """What solving a case again to a tighter settling changed of its Δp/L."""
-    again = [(n, row) for n, row in zip(res, rows) if "settled_again" in row]
-    return "".join(
-        f"The {n:g} mesh, whose Δp/L had moved by {100 * abs(row['settled_again']['before']['dp_change']):.2g} %, "
-        f"was solved again on its mesh to a settling of {row['settled_again']['tolerance']:g}: "
-        f"{row['settled_again']['before']['iterations']} to {row['iterations']} iterations, Δp/L "
-        f"{row['settled_again']['before']['dp']:.5g} to {row['dp']:.5g} ({_pct(row['dp'] / row['settled_again']['before']['dp'] - 1)})"
-        + (f", on a mesh made again ({row['settled_again']['before']['cells']:,} cells before, {row['cells']:,} now). "
-           if row["settled_again"]["before"].get("cells", row["cells"]) != row["cells"] else ". ")
-        for n, row in again)
+def _settled_again(rows: list[dict], res: list[float], g) -> str:
+    """What solving a case again to a tighter settling changed of its Δp/L, beside the finest step."""
+    text = ""
+    for n, row in zip(res, rows):
+        again = row.get("settled_again")
+        if not again:
+            continue
+        before = again["before"]
+        change = row["dp"] / before["dp"] - 1
+        text += (f"The mesh at {n:g} cells per Dp, whose Δp/L had moved by {100 * abs(before['dp_change']):.2g} %, "
+                 f"was solved again to a settling of {again['tolerance']:g}: {before['iterations']} to "
+                 f"{row['iterations']} iterations, Δp/L {before['dp']:.5g} to {row['dp']:.5g} "
+                 f"({100 * change:+.2g} %)")
+        if before.get("cells", row["cells"]) != row["cells"]:
+            text += f", on a mesh made again ({before['cells']:,} cells before, {row['cells']:,} now)"
+        # what was left of the iteration, against the step the GCI takes to be the mesh's
+        text += (": the step was the mesh's, not the iteration's. " if abs(change) <= ITERATIVE_SHARE * g.e_a21
+                 else ". ")
+    return text
 
 
 def _wider_section(study: dict, wide: dict, shape: str, args) -> list[str]:
@@ -675,9 +693,17 @@ def _wider_convergence(wide: dict, column: float, study_finest: float) -> list[s
         return []
     meshes = ", ".join(f"{row['cells_per_dp']:g}" for row in rows)
     if g.diverging or g.oscillatory:
-        return ["", f"In the {column:g} Dp column the three meshes ({meshes} cells per Dp) "
-                    f"{'diverge' if g.diverging else 'oscillate'}: no extrapolation; the finest gives "
-                    f"{rows[-1]['dp'] / bed['es']:.2f} × Eisfeld–Schnitzlein."]
+        from packbed.output.cfd.foamrun import MEMORY_BASE, MEMORY_PER_CELL
+
+        dp, res = [row["dp"] for row in rows], [row["cells_per_dp"] for row in rows]
+        (n, cells), = _next_meshes(rows, res, 1)
+        how = ("the finer step is no smaller, so these meshes are not yet in the asymptotic range"
+               if g.diverging else "it moves one way and then the other")
+        return ["", f"In the {column:g} Dp column Δp/L moves by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} "
+                    f"cells per Dp and by {dp[2] - dp[1]:+.3g} from {res[1]:g} to {res[2]:g}: {how}, and there is "
+                    f"no extrapolation; the finest gives {dp[2] / bed['es']:.2f} × Eisfeld–Schnitzlein. The next "
+                    f"mesh of this family, {n:.4g} cells per Dp, is about {cells / 1e6:.2g} M cells and "
+                    f"{(MEMORY_BASE + MEMORY_PER_CELL * cells) / 2**30:.0f} GiB to mesh."]
     ratio = g.phi_ext / bed["es"]
     met_gci = g.converged and g.gci_fine21 <= GCI_TARGET
     text = (f"In the {column:g} Dp column its own three meshes ({meshes} cells per Dp) give p = {g.p:.2f}, a GCI of "

@@ -304,8 +304,11 @@ def test_a_wider_column_of_three_meshes_gets_its_own_gci_and_extrapolation(study
     assert "its wider meshes at the study's finer resolutions are what would tell" not in text
     assert "In the 8 Dp column its own" not in wider_page(study, tmp_path, (76.0, 76.0))
     diverging = wider_page(study, tmp_path, (70.0, 72.0, 80.0))
-    assert ("In the 8 Dp column the three meshes (6, 9, 13.5 cells per Dp) diverge: no extrapolation; the finest "
-            "gives 1.00 × Eisfeld–Schnitzlein.") in diverging
+    # the next mesh at the family's last growth in cells (3 times) and the refusal's 3.5 KiB a cell
+    assert ("In the 8 Dp column Δp/L moves by +2 from 6 to 9 cells per Dp and by +8 from 9 to 13.5: the finer step "
+            "is no smaller, so these meshes are not yet in the asymptotic range, and there is no extrapolation; the "
+            "finest gives 1.00 × Eisfeld–Schnitzlein. The next mesh of this family, 20.25 cells per Dp, is about "
+            "11 M cells and 36 GiB to mesh.") in diverging
 
 
 def test_the_iterative_error_is_set_beside_the_finest_step(study, tmp_path):
@@ -343,5 +346,18 @@ def test_a_case_settled_again_says_what_the_tighter_settling_changed(study, tmp_
                      600.0, dict(row(9, 64.0, 180_000), layers=0, layers_added={}))
     text = out.read_text()
     assert "| 200 (Δp/L settled; solved again to a settling of 0.0001) |" in text
-    assert (f"The 9 mesh, whose Δp/L had moved by 0.5 %, was solved again on its mesh to a settling of 0.0001: "
-            f"80 to 200 iterations, Δp/L {dps[1] * 1.004:.5g} to {dps[1]:.5g} (-0.4 %).") in text
+    assert "| 0.5 min + 0.5 min solved again (2 cores) |" in text  # 60 s in all, 30 of them again (no jobs recorded)
+    # a change of 0.4 %, against a finest step of some 1.4 %: more than a tenth of it
+    assert (f"The mesh at 9 cells per Dp, whose Δp/L had moved by 0.5 %, was solved again to a settling of 0.0001: "
+            f"80 to 200 iterations, Δp/L {dps[1] * 1.004:.5g} to {dps[1]:.5g} (-0.4 %). ") in text
+    middle["settled_again"]["before"]["dp"] = dps[1] * 1.00001
+    out.unlink()
+    study.write_page(out, "python scripts/cfd_study.py", args, [6, 9, 13.5], studies, [middle], "cfd_profile.png",
+                     600.0, dict(row(9, 64.0, 180_000), layers=0, layers_added={}))
+    assert "(-0.001 %): the step was the mesh's, not the iteration's." in out.read_text()
+    # a case whose mesh had to be made again, beside another case: its time says both
+    middle["settled_again"].update(meshed=True, jobs=2)
+    out.unlink()
+    study.write_page(out, "python scripts/cfd_study.py", args, [6, 9, 13.5], studies, [middle], "cfd_profile.png",
+                     600.0, dict(row(9, 64.0, 180_000), layers=0, layers_added={}))
+    assert "| 0.5 min + 0.5 min meshed and solved again (2 at once, 2 cores) |" in out.read_text()
