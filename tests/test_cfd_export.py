@@ -237,6 +237,13 @@ def test_a_case_is_set_to_a_tighter_settling_without_a_new_export(run_dir, tmp_p
                                        "--cells-per-dp", "4", "--option", "convergence_window=20"])
     assert result.exit_code == 0, result.output
     control = (case / "system/controlDict").read_text()
+    # a solve refused for another of its inputs leaves the case as it was
+    from packbed.errors import PackbedError
+    from packbed.output.cfd.foamrun import solve
+
+    with pytest.raises(PackbedError, match="--cores: must be 1 to"):
+        solve(case, cores=0, settle_tolerance=1e-4)
+    assert (case / "system/controlDict").read_text() == control
     meshed_from = {name: (case / name).read_bytes() for name in
                    ("system/blockMeshDict", "system/snappyHexMeshDict", "constant/triSurface/fluid.stl")}
     info = set_settle_tolerance(case, load_case(case), 1e-4)

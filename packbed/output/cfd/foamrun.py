@@ -386,11 +386,15 @@ def check_room(case: Path, cells: int, memory: int | None, disk: int) -> None:
                            f"({DISK_PER_CELL // 1024} KiB a cell), {disk / gib:.1f} GiB free: refused; {hint}")
 
 
+def check_settle_tolerance(tolerance: float) -> None:
+    if not (math.isfinite(tolerance) and 0 < tolerance <= 0.5):
+        raise PackbedError(f"--settle-tol: must be > 0 and at most 0.5 (relative change of Δp/L), got {tolerance:g}")
+
+
 def set_settle_tolerance(case: Path, info: dict[str, Any], tolerance: float) -> dict[str, Any]:
     """Rewrite the case's Δp/L convergence control (system/controlDict, packbed.json) for ``tolerance``: a case
     is solved to a tighter settling on the mesh it has, without exporting and meshing it again."""
-    if not (math.isfinite(tolerance) and 0 < tolerance <= 0.5):
-        raise PackbedError(f"--settle-tol: must be > 0 and at most 0.5 (relative change of Δp/L), got {tolerance:g}")
+    check_settle_tolerance(tolerance)
     convergence = dict(info["convergence"], tolerance=tolerance)
     settings = CaseSettings(iterations=int(info["iterations"]), convergence_tolerance=tolerance,
                             convergence_window=int(convergence["window"]))
@@ -417,12 +421,14 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
     if not (math.isfinite(porosity_tolerance) and 0 < porosity_tolerance < 1):
         raise PackbedError(f"--porosity-tol: must be > 0 and < 1, got {porosity_tolerance:g}")
     if settle_tolerance is not None:
-        info = set_settle_tolerance(case, info, settle_tolerance)
+        check_settle_tolerance(settle_tolerance)
     here = os.cpu_count() or 1
     for option, count in (("--cores", cores), ("--mesh-cores", mesh_cores)):
         if not 1 <= count <= here:
             raise PackbedError(f"{option}: must be 1 to {here} (the cores of this machine), got {count}")
     env = environment()
+    if settle_tolerance is not None:  # the case is rewritten only once the rest of the call is known to be good
+        info = set_settle_tolerance(case, info, settle_tolerance)
     cells = recorded_cells(info)
     say(stream, f"{case}: about {cells:,} cells estimated ({info['cells_per_dp']:g} background cells per Dp, "
                 f"{info['refinement']} refinement level(s) at the particles, {info.get('layers', 0)} prism "
