@@ -91,8 +91,10 @@ def wider_dir(runs: Path, shape: str, column: float) -> Path:
 
 def mesh_numbers(case: Path) -> tuple[int, float]:
     """(cells, total volume) from checkMesh's log."""
+    from packbed.output.cfd.openfoam import checkmesh_cells
+
     log = (case / "log.checkMesh").read_text()
-    cells = int(log.split("cells:", 1)[1].split()[0])
+    cells = checkmesh_cells(log)
     volume = float(log.split("Total volume =", 1)[1].split()[0].rstrip("."))
     return cells, volume
 
@@ -523,21 +525,28 @@ def _mesh_count(studies: dict) -> str:
 
 
 def _time(row: dict) -> str:
-    """A case's wall time, with the cases that shared the machine and its solve's cores where recorded."""
-    ran = []
-    if "jobs" in row:
-        ran.append(f"{row['jobs']} at once")
-    if row.get("cores", 1) > 1:
-        ran.append(f"{row['cores']} cores")
+    """A case's wall time, with the cases that shared the machine and its solve's cores where recorded; a case
+    solved again has that second solve's time after it."""
     again = row.get("settled_again")
     first = row["seconds"] - (again["seconds"] if again else 0.0)
-    if not again:
-        return f"{first / 60:.1f} min" + (f" ({', '.join(ran)})" if ran else "")
-    how = ", ".join(x for x in (f"{again['jobs']} at once" if "jobs" in again else "",
-                                f"{again['cores']} cores" if again.get("cores", 1) > 1 else "") if x)
-    return (f"{first / 60:.1f} min" + (f" ({', '.join(ran)})" if ran else "") +
-            f" + {again['seconds'] / 60:.1f} min {'meshed and ' if again.get('meshed') else ''}solved again"
-            + (f" ({how})" if how else ""))
+    text = f"{first / 60:.1f} min{_how_ran(row)}"
+    if again:
+        text += f" + {again['seconds'] / 60:.1f} min {'meshed and ' if again.get('meshed') else ''}solved again"
+        text += _how_ran(again)
+    return text
+
+
+def _how_ran(record: dict) -> str:
+    """The cases solved at once and the solve's cores, where recorded."""
+    ran = ([f"{record['jobs']} at once"] if "jobs" in record else []) + \
+        ([f"{record['cores']} cores"] if record.get("cores", 1) > 1 else [])
+    return f" ({', '.join(ran)})" if ran else ""
+
+
+def _steps(dp: list[float], res: list[float]) -> str:
+    """How Δp/L moves from the first of three meshes to the second and from the second to the third."""
+    return (f"by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} cells per Dp and by {dp[2] - dp[1]:+.3g} from "
+            f"{res[1]:g} to {res[2]:g}")
 
 
 def _pct(x: float) -> str:
@@ -554,9 +563,8 @@ def _iterative(rows: list[dict], res: list[float], g) -> str:
         return ""
     most = max(range(len(rows)), key=lambda i: shares[i])
     share = shares[most]
-    changes = [abs(row["dp_change"]) for row in rows]
     return (f"Over the last {CONVERGENCE_WINDOW} iterations of each of the three, Δp/L moved at most "
-            f"{100 * changes[most]:.2g} % (at {res[most]:g} cells per Dp), {share:.2g} of the finest step "
+            f"{100 * abs(rows[most]['dp_change']):.2g} % (at {res[most]:g} cells per Dp), {share:.2g} of the finest step "
             f"({_pct(g.e_a21)}): " +
             ("the iterative error is an order below the meshes', as the GCI takes it to be. "
              if share <= ITERATIVE_SHARE else "not an order below it, so part of that step may be iteration rather "
@@ -691,21 +699,20 @@ def _wider_convergence(wide: dict, column: float, study_finest: float) -> list[s
     g, bed, rows = wide.get("gci"), wide["bed"], wide["rows"][-3:]
     if g is None:
         return []
-    meshes = ", ".join(f"{row['cells_per_dp']:g}" for row in rows)
     if g.diverging or g.oscillatory:
-        from packbed.output.cfd.foamrun import MEMORY_BASE, MEMORY_PER_CELL
+        from packbed.output.cfd.foamrun import memory_to_mesh
 
         dp, res = [row["dp"] for row in rows], [row["cells_per_dp"] for row in rows]
         (n, cells), = _next_meshes(rows, res, 1)
         how = ("the finer step is no smaller, so these meshes are not yet in the asymptotic range"
                if g.diverging else "it moves one way and then the other")
-        return ["", f"In the {column:g} Dp column Δp/L moves by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} "
-                    f"cells per Dp and by {dp[2] - dp[1]:+.3g} from {res[1]:g} to {res[2]:g}: {how}, and there is "
+        return ["", f"In the {column:g} Dp column Δp/L moves {_steps(dp, res)}: {how}, and there is "
                     f"no extrapolation; the finest gives {dp[2] / bed['es']:.2f} × Eisfeld–Schnitzlein. The next "
                     f"mesh of this family, {n:.4g} cells per Dp, is about {cells / 1e6:.2g} M cells and "
-                    f"{(MEMORY_BASE + MEMORY_PER_CELL * cells) / 2**30:.0f} GiB to mesh."]
+                    f"{memory_to_mesh(cells) / 2**30:.0f} GiB to mesh."]
     ratio = g.phi_ext / bed["es"]
     met_gci = g.converged and g.gci_fine21 <= GCI_TARGET
+    meshes = ", ".join(f"{row['cells_per_dp']:g}" for row in rows)
     text = (f"In the {column:g} Dp column its own three meshes ({meshes} cells per Dp) give p = {g.p:.2f}, a GCI of "
             f"the finest of {_pct(g.gci_fine21)} ({'within' if met_gci else 'above'} the 5 % target) and an "
             f"extrapolated Δp/L of {g.phi_ext:.4g}: {ratio:.2f} × Eisfeld–Schnitzlein on that bed, "
@@ -896,8 +903,7 @@ def write_page(path: Path, command: str, args, resolutions, studies, treatments,
             else:
                 remedy = ("meshes whose wall shear is resolved (more refinement levels at the particles, or a finer "
                           "background) until the step from one mesh to the next shrinks; then three of them.")
-            steps = (f"by {dp[1] - dp[0]:+.3g} from {res[0]:g} to {res[1]:g} cells per Dp and by "
-                     f"{dp[2] - dp[1]:+.3g} from {res[1]:g} to {res[2]:g}")
+            steps = _steps(dp, res)
             how = ("still rises as the mesh is refined, " + steps + ": the finer step moves it as much or more, so "
                    "the meshes are not in the asymptotic range, and Celik's formula (which takes |ln|) would call "
                    "that a high order with a small GCI") if g.diverging else (

@@ -24,7 +24,7 @@ from pathlib import Path
 def meshed(case: Path) -> dict | None:
     """A meshed case's estimate terms, cells made and layers added, or None when it is not meshed."""
     from packbed.output.cfd.foamrun import layers_added
-    from packbed.output.cfd.openfoam import CaseSettings, CellTerms, recorded_wall_area
+    from packbed.output.cfd.openfoam import CaseSettings, CellTerms, checkmesh_cells, recorded_wall_area
 
     if not ((case / "packbed.json").is_file() and (case / "log.checkMesh").is_file()):
         return None
@@ -32,7 +32,7 @@ def meshed(case: Path) -> dict | None:
     settings = CaseSettings(cells_per_dp=info["cells_per_dp"], refinement=info["refinement"],
                             layers=info.get("layers", 0))
     terms = CellTerms.of(info["fluid_volume"], info["particle_area"], recorded_wall_area(info), settings)
-    cells = int((case / "log.checkMesh").read_text().split("cells:", 1)[1].split()[0])
+    cells = checkmesh_cells((case / "log.checkMesh").read_text())
     return {"case": case, "terms": terms, "cells": cells, "added": layers_added(case)}
 
 

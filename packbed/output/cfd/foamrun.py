@@ -34,8 +34,8 @@ import numpy as np
 
 from packbed.errors import PackbedError
 from packbed.plugin.memory import available_memory
-from packbed.output.cfd.openfoam import (CASE_INFO, CaseSettings, cell_warning, control_dict, decompose_dict,
-                                        failed_checks, openfoam_env, recorded_cells)
+from packbed.output.cfd.openfoam import (CASE_INFO, CaseSettings, cell_warning, checkmesh_cells, control_dict,
+                                        decompose_dict, failed_checks, openfoam_env, recorded_cells)
 
 #: The meshed fluid's porosity between the pressure planes may differ from the bed's by this much (absolute)
 #: before a case is called ready: 0.01 is about 3 % of Δp/L by Ergun's (1 − ε)²/ε³ at ε = 0.4–0.6.
@@ -371,9 +371,14 @@ def peak_memory() -> int:
     return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
 
 
+def memory_to_mesh(cells: float) -> float:
+    """Bytes snappyHexMesh takes at its peak for ``cells`` estimated cells."""
+    return MEMORY_BASE + MEMORY_PER_CELL * cells
+
+
 def check_room(case: Path, cells: int, memory: int | None, disk: int) -> None:
     """Refuse a case whose estimated cells need more memory or disk than there is, with the estimate."""
-    need_memory = MEMORY_BASE + MEMORY_PER_CELL * cells
+    need_memory = memory_to_mesh(cells)
     need_disk = DISK_PER_CELL * cells
     gib = 2.0 ** 30
     hint = "export with a coarser --cells-per-dp, fewer --option refinement levels or a smaller bed"
@@ -449,7 +454,7 @@ def solve(case: Path, *, porosity_tolerance: float = POROSITY_TOLERANCE, remesh:
         if failed != 0:
             raise PackbedError(f"{case}: checkMesh failed {failed if failed is not None else 'its'} mesh checks "
                                "(log.checkMesh): the case is not ready; try another --cells-per-dp or treatment")
-        meshed = int(log.split("cells:", 1)[1].split()[0]) if "cells:" in log else None
+        meshed = checkmesh_cells(log)
         say(stream, f"  mesh: {meshed:,} cells (estimated {cells:,}), checkMesh OK" if meshed else "  mesh: checkMesh OK")
     else:
         say(stream, "  mesh: the one in constant/polyMesh, newer than its dictionaries and surface (--remesh meshes again)")

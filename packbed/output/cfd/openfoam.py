@@ -970,6 +970,13 @@ def run_tool(case: Path, env: dict[str, str], *command: str, timeout: float = 36
     return log
 
 
+def checkmesh_cells(checkmesh_log: str) -> int | None:
+    """The cells checkMesh counted, None if the log does not say."""
+    if "cells:" not in checkmesh_log:
+        return None
+    return int(checkmesh_log.split("cells:", 1)[1].split()[0])
+
+
 def failed_checks(checkmesh_log: str) -> int | None:
     """checkMesh's count of failed checks (0 for 'Mesh OK.'), None if the log says neither."""
     import re
